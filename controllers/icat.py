@@ -1,0 +1,114 @@
+"""The iCAT task-priority solver (Simetti & Casalino 2016): one level's math and a hierarchy.
+
+Plain numpy, no knowledge of what any task means: a level is an activation ``A``
+(diagonal, given as its m entries or as an m x m matrix), a Jacobian ``J`` (m x n) and a
+reference ``xdot`` (m). Units are the task's: ``J ydot`` and ``xdot`` share them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+
+DEFAULT_LAMBDA = 1e-4
+"""Peak damping added to a vanishing squared singular value (course default)."""
+DEFAULT_THRESHOLD = 0.01
+"""Singular values below this are damped (course default)."""
+DEFAULT_ETA = 10.0
+"""Weight of the ``(I - Q)`` regularisation that keeps higher levels' space untouched."""
+
+
+def reg_pinv(M: np.ndarray, lam: float = DEFAULT_LAMBDA, threshold: float = DEFAULT_THRESHOLD) -> np.ndarray:
+    """Regularized pseudo-inverse of ``M`` (k x l), returned as l x k.
+
+    Singular values ``s >= threshold`` are inverted exactly; below, ``1/s`` becomes
+    ``s / (s^2 + p)`` with ``p = lam (1 + cos(pi s / threshold)) / 2``, a bell that reaches
+    ``lam`` at ``s = 0``. The result is continuous in ``M`` and bounded by
+    ``max(1/threshold, 1/(2 sqrt(lam)))`` in norm (up to the bell's shape); ``M = 0`` gives 0.
+    """
+    M = np.asarray(M, dtype=float)
+    if M.size == 0:
+        return np.zeros(M.shape[::-1])
+    U, s, Vt = np.linalg.svd(M, full_matrices=False)
+    p = np.where(s < threshold, lam * 0.5 * (1.0 + np.cos(np.pi * s / threshold)), 0.0)
+    denom = s * s + p
+    # s = 0 with lam = 0 would divide 0 by 0: such a direction is simply not inverted.
+    s_plus = np.divide(s, denom, out=np.zeros_like(s), where=denom > 0.0)
+    return (Vt.T * s_plus) @ U.T
+
+
+def _activation_vector(A: np.ndarray, m: int) -> np.ndarray:
+    a = np.asarray(A, dtype=float)
+    if a.ndim == 2:
+        a = np.diagonal(a)
+    if a.shape != (m,):
+        raise ValueError(f"activation has shape {np.shape(A)}, expected ({m},) or ({m}, {m})")
+    return a
+
+
+def _weighted_pinv(X: np.ndarray, a: np.ndarray, R: np.ndarray | None, lam: float, threshold: float, eta: float) -> np.ndarray:
+    """``X^{#,A,Q} = RegPinv(X^T A X + eta R^T R) X^T A A`` with ``R = I - Q`` (None: Q = I)."""
+    XtA = X.T * a
+    M = XtA @ X
+    if R is not None:
+        M = M + eta * (R.T @ R)
+    return reg_pinv(M, lam, threshold) @ (XtA * a)
+
+
+def icat_level(
+    A: np.ndarray,
+    J: np.ndarray,
+    Q: np.ndarray,
+    rho: np.ndarray,
+    xdot: np.ndarray,
+    lam: float = DEFAULT_LAMBDA,
+    threshold: float = DEFAULT_THRESHOLD,
+    eta: float = DEFAULT_ETA,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One priority level of iCAT: returns the updated ``(Q, rho)``.
+
+    ``A``: activation (m entries in [0, 1], or m x m diagonal); ``J``: m x n; ``Q``: n x n
+    projector of the levels above; ``rho``: n, the command so far; ``xdot``: m reference.
+    """
+    J = np.atleast_2d(np.asarray(J, dtype=float))
+    m, n = J.shape
+    a = _activation_vector(A, m)
+    xdot = np.asarray(xdot, dtype=float).reshape(m)
+    X = J @ Q
+    R = np.eye(n) - Q
+    P1 = _weighted_pinv(X, a, R, lam, threshold, eta)
+    P2 = _weighted_pinv(X, a, None, lam, threshold, eta)
+    W = X @ P1
+    QP2W = Q @ P2 @ W
+    rho_new = rho - QP2W @ (J @ rho) + QP2W @ xdot
+    Q_new = Q @ (np.eye(n) - P2 @ X)
+    return Q_new, rho_new
+
+
+def solve(
+    levels: Iterable[tuple[np.ndarray, np.ndarray, np.ndarray]],
+    n: int,
+    lam: float = DEFAULT_LAMBDA,
+    threshold: float = DEFAULT_THRESHOLD,
+    eta: float = DEFAULT_ETA,
+) -> np.ndarray:
+    """Solve a whole hierarchy: ``levels`` is a sequence of ``(A, J, xdot)`` in priority order.
+
+    A last residual-damping level (``A = I``, ``J = I``, ``xdot = 0``) makes zero whatever no
+    level asked for. Returns the command ``ydot`` (n), in the columns' units of the ``J``s.
+    """
+    Q = np.eye(n)
+    rho = np.zeros(n)
+    for A, J, xdot in levels:
+        Q, rho = icat_level(A, J, Q, rho, xdot, lam, threshold, eta)
+    _, rho = icat_level(np.ones(n), np.eye(n), Q, rho, np.zeros(n), lam, threshold, eta)
+    return rho
+
+
+def stack_levels(parts: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Stack several tasks sharing one priority level into one ``(a, J, xdot)``."""
+    a = np.concatenate([np.asarray(p[0], dtype=float).reshape(-1) for p in parts])
+    J = np.vstack([np.atleast_2d(p[1]) for p in parts])
+    xdot = np.concatenate([np.asarray(p[2], dtype=float).reshape(-1) for p in parts])
+    return a, J, xdot
