@@ -1,0 +1,84 @@
+"""Rigid-body helpers in numpy: skew matrices, rotation log, pose errors, Jacobian point shifts.
+
+Twists and Jacobian rows are ``[omega; v]`` (angular first), expressed in the world frame W.
+Poses are 4 x 4 homogeneous matrices ``X_AB`` (pose of B in A).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def skew(w: np.ndarray) -> np.ndarray:
+    """The 3 x 3 matrix ``[w]x`` with ``[w]x u = w x u``."""
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def rotation_log(R: np.ndarray) -> np.ndarray:
+    """Rotation vector ``theta * axis`` [rad] of a rotation matrix, robust near 0 and pi."""
+    cos_theta = np.clip((np.trace(R) - 1.0) * 0.5, -1.0, 1.0)
+    theta = float(np.arccos(cos_theta))
+    axial = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    if theta < 1e-6:
+        return 0.5 * axial
+    if np.pi - theta < 1e-4:
+        # Near pi the axial part vanishes: read the axis from the symmetric part instead.
+        B = 0.5 * (R + np.eye(3))
+        k = int(np.argmax(np.diagonal(B)))
+        axis = B[:, k] / np.sqrt(max(B[k, k], 1e-300))
+        if axial @ axis < 0.0:
+            axis = -axis
+        return theta * axis / np.linalg.norm(axis)
+    return theta / (2.0 * np.sin(theta)) * axial
+
+
+def rotation_exp(w: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a rotation vector ``w`` [rad] (Rodrigues)."""
+    theta = float(np.linalg.norm(w))
+    K = skew(w)
+    if theta < 1e-9:
+        return np.eye(3) + K
+    return np.eye(3) + np.sin(theta) / theta * K + (1.0 - np.cos(theta)) / theta**2 * (K @ K)
+
+
+def pose(R: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """The 4 x 4 pose of rotation ``R`` and translation ``p`` [m]."""
+    X = np.eye(4)
+    X[:3, :3] = R
+    X[:3, 3] = p
+    return X
+
+
+def inverse(X: np.ndarray) -> np.ndarray:
+    """Inverse of a 4 x 4 rigid transform."""
+    R = X[:3, :3]
+    return pose(R.T, -R.T @ X[:3, 3])
+
+
+def pose_error(X_WA: np.ndarray, X_WG: np.ndarray) -> np.ndarray:
+    """Error ``[rotation log of R_WG R_WA^T [rad]; p_WG - p_WA [m]]`` from A to goal G, in W.
+
+    A twist of frame A equal to ``k * pose_error`` (with gain ``k`` [1/s]) drives A to G.
+    """
+    e = np.empty(6)
+    e[:3] = rotation_log(X_WG[:3, :3] @ X_WA[:3, :3].T)
+    e[3:] = X_WG[:3, 3] - X_WA[:3, 3]
+    return e
+
+
+def shift_jacobian(J_WA: np.ndarray, p_AB_W: np.ndarray) -> np.ndarray:
+    """Jacobian of frame B fixed to frame A, from A's (rows ``[omega; v]``, both in W).
+
+    ``v_WB = v_WA + omega x p_AB``, so the linear rows gain ``-[p_AB]x J_omega``.
+    """
+    J = J_WA.copy()
+    J[3:] -= skew(p_AB_W) @ J_WA[:3]
+    return J
+
+
+def saturate(x: np.ndarray, limit: float) -> np.ndarray:
+    """Scale ``x`` down uniformly so that its norm is at most ``limit`` (direction kept)."""
+    norm = float(np.linalg.norm(x))
+    if norm > limit > 0.0:
+        return x * (limit / norm)
+    return x

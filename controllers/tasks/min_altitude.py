@@ -1,0 +1,52 @@
+"""Minimum altitude of a frame's origin above a horizontal floor (inequality)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controllers.activation import decreasing_bell
+from controllers.snapshot import Snapshot
+from controllers.task import Task, TaskKind, TaskValue
+
+_VZ = 5  # the linear z row of a [omega; v] Jacobian
+
+
+class MinAltitudeTask(Task):
+    """Keep ``h = z_WF - floor_z >= h_min`` [m] for frame F.
+
+    ``J`` = the linear z row of ``J_WF`` (row 5 of ``[omega; v]``, not an angular row).
+    Activation: decreasing bell over ``[h_min, h_min + buffer]``. Reference [m/s]:
+    ``gain (h_min + buffer - h)``, saturated at ``max_speed``: it points above the buffer.
+    """
+
+    kind = TaskKind.INEQUALITY
+
+    def __init__(
+        self,
+        name: str,
+        frame: str,
+        h_min_m: float = 0.15,
+        buffer_m: float = 0.05,
+        floor_z_m: float = 0.0,
+        gain_1_s: float = 1.0,
+        max_speed_m_s: float = 0.2,
+    ):
+        super().__init__(name, 1, ("h",))
+        if buffer_m <= 0.0:
+            raise ValueError(f"task {name!r}: buffer_m must be > 0, got {buffer_m}")
+        self.frame = frame
+        self.h_min = float(h_min_m)
+        self.buffer = float(buffer_m)
+        self.floor_z = float(floor_z_m)
+        self.gain = float(gain_1_s)
+        self.max_speed = float(max_speed_m_s)
+
+    def height_m(self, s: Snapshot) -> float:
+        return float(s.frame(self.frame).X_WF[2, 3] - self.floor_z)
+
+    def evaluate(self, s: Snapshot) -> TaskValue:
+        f = s.frame(self.frame)
+        h = f.X_WF[2, 3] - self.floor_z
+        a = np.atleast_1d(decreasing_bell(h, self.h_min, self.h_min + self.buffer))
+        xdot = np.array([np.clip(self.gain * (self.h_min + self.buffer - h), -self.max_speed, self.max_speed)])
+        return TaskValue(f.J_WF[_VZ : _VZ + 1], xdot, a)
