@@ -1,0 +1,1 @@
+"""Drake side of tpik-lab: plants, systems and diagrams of the missions."""
