@@ -1,0 +1,132 @@
+"""Mission 2: two Pandas as one 14-DOF robot grasp a bar, carry it rigidly, and stop.
+
+The command is ``ydot = [qdot_L; qdot_R]`` [rad/s]. Snapshot frames: ``tool_left``,
+``tool_right`` and, once grasped, ``object_left``/``object_right`` (the object frame as
+carried by each tool, from the grasp offsets in the mission memory ``X_TO_left``/``X_TO_right``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from controllers.hierarchy import Action, UnifiedHierarchy
+from controllers.mission import MissionPlan, Switch
+from controllers.missions.cell import GraspGeometry, grasp_offsets
+from controllers.se3 import pose_error
+from controllers.snapshot import Snapshot
+from controllers.tasks import FramePoseTask, JointLimitsTask, JointVelocityZeroTask, MinAltitudeTask, RigidGraspTask
+
+ARMS = ("left", "right")
+ACTIONS = ("go_to", "carry", "end")
+
+
+@dataclass(frozen=True)
+class BimanualParams:
+    """Numbers of mission 2 (units in the names); see ``diagrams.scenario.CellConfig``."""
+
+    q_min_rad: np.ndarray
+    q_max_rad: np.ndarray
+    joint_buffer_rad: float
+    joint_gain_1_s: float
+    joint_max_rate_rad_s: float
+    h_min_m: float
+    h_buffer_m: float
+    h_gain_1_s: float
+    h_max_speed_m_s: float
+    tool_gain_1_s: float
+    tool_max_linear_m_s: float
+    tool_max_angular_rad_s: float
+    object_gain_1_s: float
+    object_max_linear_m_s: float
+    object_max_angular_rad_s: float
+    rigid_grasp_gain_1_s: float
+    grasp_tolerance_m: float
+    grasp_tolerance_rad: float
+    goal_tolerance_m: float
+    goal_tolerance_rad: float
+    transition_time_s: float
+
+
+def within(e: np.ndarray, tol_m: float, tol_rad: float) -> bool:
+    """A ``[rotation; position]`` error below both tolerances."""
+    return bool(np.linalg.norm(e[3:]) <= tol_m and np.linalg.norm(e[:3]) <= tol_rad)
+
+
+def safety_task_names() -> list[str]:
+    return [f"{kind}_{arm}" for kind in ("joint_limits", "min_altitude") for arm in ARMS]
+
+
+def build_bimanual(
+    p: BimanualParams, grasp: GraspGeometry, X_WT0: dict[str, np.ndarray], X_WO_goal: np.ndarray
+) -> tuple[UnifiedHierarchy, MissionPlan]:
+    """The unified hierarchy and the plan of mission 2.
+
+    ``X_WT0``: initial tool poses (the goal orientations derive from them); ``X_WO_goal``:
+    where the object must end.
+    """
+    n = 14
+    joint_limits = [
+        JointLimitsTask(
+            f"joint_limits_{arm}",
+            np.arange(7) + 7 * i,
+            p.q_min_rad,
+            p.q_max_rad,
+            n,
+            p.joint_buffer_rad,
+            p.joint_gain_1_s,
+            p.joint_max_rate_rad_s,
+            tuple(f"{arm}_q{j + 1}" for j in range(7)),
+        )
+        for i, arm in enumerate(ARMS)
+    ]
+    min_altitude = [
+        MinAltitudeTask(f"min_altitude_{arm}", f"tool_{arm}", p.h_min_m, p.h_buffer_m, 0.0, p.h_gain_1_s, p.h_max_speed_m_s)
+        for arm in ARMS
+    ]
+    tool_goals = {arm: grasp.tool_goal(arm, X_WT0[arm]) for arm in ARMS}
+    tool_pose = [
+        FramePoseTask(
+            f"tool_pose_{arm}", f"tool_{arm}", tool_goals[arm], p.tool_gain_1_s, p.tool_max_linear_m_s, p.tool_max_angular_rad_s
+        )
+        for arm in ARMS
+    ]
+    rigid = RigidGraspTask("rigid_grasp", "object_left", "object_right", p.rigid_grasp_gain_1_s)
+    object_pose = FramePoseTask(
+        "object_pose", "object_left", X_WO_goal, p.object_gain_1_s, p.object_max_linear_m_s, p.object_max_angular_rad_s
+    )
+    stop = JointVelocityZeroTask("stop", n, labels=tuple(f"{arm}_q{j + 1}" for arm in ARMS for j in range(7)))
+
+    def names(tasks):
+        return tuple(t.name for t in tasks)
+
+    levels = [[rigid], joint_limits, min_altitude, tool_pose, [object_pose], [stop]]
+    actions = [
+        Action("go_to", names(joint_limits) + names(min_altitude) + names(tool_pose)),
+        Action("carry", ("rigid_grasp",) + names(joint_limits) + names(min_altitude) + ("object_pose",)),
+        Action("end", names(min_altitude) + ("stop",)),
+    ]
+    hierarchy = UnifiedHierarchy(levels, actions, p.transition_time_s)
+
+    def tools_at_grasp(s: Snapshot, memory) -> bool:
+        return all(
+            within(pose_error(s.frame(f"tool_{arm}").X_WF, tool_goals[arm]), p.grasp_tolerance_m, p.grasp_tolerance_rad)
+            for arm in ARMS
+        )
+
+    def capture_grasp(s: Snapshot, memory) -> dict[str, np.ndarray]:
+        offsets = grasp_offsets(grasp.X_WO, {arm: s.frame(f"tool_{arm}").X_WF for arm in ARMS})
+        return {f"X_TO_{arm}": X for arm, X in offsets.items()}
+
+    def object_at_goal(s: Snapshot, memory) -> bool:
+        return within(pose_error(s.frame("object_left").X_WF, X_WO_goal), p.goal_tolerance_m, p.goal_tolerance_rad)
+
+    plan = MissionPlan(
+        ACTIONS,
+        [
+            Switch("go_to", "carry", tools_at_grasp, "both tools at their grasp poses", capture_grasp),
+            Switch("carry", "end", object_at_goal, "object at its goal"),
+        ],
+    )
+    return hierarchy, plan

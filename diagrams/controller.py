@@ -1,0 +1,110 @@
+"""The TPIK controller system: a unified hierarchy evaluated on a snapshot, velocity-limited."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, Context, LeafSystem
+
+from controllers.hierarchy import ActionState, Solution, SolverParams, UnifiedHierarchy
+from controllers.limits import scale_to_limits
+from controllers.mission import MissionState
+from controllers.snapshot import Snapshot
+
+
+class NonFiniteCommandError(RuntimeError):
+    """The hierarchy produced a NaN or infinite command: the cause is named, nothing is sent."""
+
+
+@dataclass(frozen=True)
+class ControllerOutput:
+    """One step's result: the sent command, the scale applied for velocity limits, the solution."""
+
+    ydot: np.ndarray
+    scale: float
+    solution: Solution
+
+
+def monitor_layout(hierarchy: UnifiedHierarchy) -> list[tuple[str, int]]:
+    """``(task, dim)`` in hierarchy order: the priority monitor's blocks."""
+    return [(t.name, t.dim) for level in hierarchy.levels for t in level]
+
+
+def compute_command(
+    hierarchy: UnifiedHierarchy,
+    s: Snapshot,
+    action: ActionState,
+    ydot_max: np.ndarray,
+    params: SolverParams = SolverParams(),
+) -> ControllerOutput:
+    """Solve the hierarchy and scale the command into the velocity limits (direction kept)."""
+    solution = hierarchy.solve(s, action, params)
+    if not np.all(np.isfinite(solution.ydot)):
+        bad = [name for name, r in solution.records.items() if not (np.all(np.isfinite(r.J)) and np.all(np.isfinite(r.xdot)))]
+        cause = f"non-finite Jacobian or reference in tasks {bad}" if bad else "singular hierarchy"
+        raise NonFiniteCommandError(f"at t = {s.t:.3f} s in action {action.current!r}: {cause}")
+    ydot, scale = scale_to_limits(solution.ydot, ydot_max)
+    return ControllerOutput(ydot, scale, solution)
+
+
+class TpikController(LeafSystem):
+    """Inputs ``snapshot`` (abstract) and ``mission_state`` (abstract, from the supervisor);
+    outputs ``ydot`` (n, the velocity-limited command), ``velocity_scale`` (1), and
+    ``monitor``: for every task in hierarchy order, its total activation, reference and
+    achieved ``J ydot`` (3 blocks of the task's dim; activation 0 and NaN reference and
+    achieved where the task was not evaluated, i.e. outside its actions).
+    """
+
+    def __init__(
+        self,
+        hierarchy: UnifiedHierarchy,
+        n: int,
+        ydot_max: np.ndarray,
+        params: SolverParams = SolverParams(),
+    ):
+        super().__init__()
+        self.hierarchy = hierarchy
+        self._n = int(n)
+        self._ydot_max = np.asarray(ydot_max, dtype=float).reshape(self._n)
+        if np.any(self._ydot_max <= 0.0):
+            raise ValueError("every velocity limit must be > 0")
+        self._params = params
+        self.layout = monitor_layout(hierarchy)
+        self._snapshot = self.DeclareAbstractInputPort("snapshot", AbstractValue.Make(Snapshot(0.0, 0, np.zeros(0))))
+        self._mission = self.DeclareAbstractInputPort("mission_state", AbstractValue.Make(MissionState(None)))
+        self._result = self.DeclareAbstractOutputPort(
+            "result",
+            lambda: AbstractValue.Make(ControllerOutput(np.zeros(self._n), 1.0, Solution(np.zeros(self._n), {}))),
+            self.CalcResult,
+        )
+        self.DeclareVectorOutputPort("ydot", self._n, self.CalcCommand)
+        self.DeclareVectorOutputPort("velocity_scale", 1, self.CalcScale)
+        self.DeclareVectorOutputPort("monitor", 3 * sum(d for _, d in self.layout), self.CalcMonitor)
+
+    def CalcResult(self, context: Context, output) -> None:
+        s = self._snapshot.Eval(context)
+        action = self._mission.Eval(context).action
+        output.set_value(compute_command(self.hierarchy, s, action, self._ydot_max, self._params))
+
+    def CalcCommand(self, context: Context, output: BasicVector) -> None:
+        output.SetFromVector(self._result.Eval(context).ydot)
+
+    def CalcScale(self, context: Context, output: BasicVector) -> None:
+        output.SetFromVector([self._result.Eval(context).scale])
+
+    def CalcMonitor(self, context: Context, output: BasicVector) -> None:
+        result = self._result.Eval(context)
+        out = np.full(output.size(), np.nan)
+        i = 0
+        for name, dim in self.layout:
+            r = result.solution.records.get(name)
+            if r is None:
+                out[i : i + dim] = 0.0
+            else:
+                out[i : i + dim] = r.a
+                out[i + dim : i + 2 * dim] = r.xdot
+                out[i + 2 * dim : i + 3 * dim] = r.J @ result.ydot
+            i += 3 * dim
+        output.SetFromVector(out)

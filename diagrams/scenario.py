@@ -1,0 +1,247 @@
+"""Scenario files: the dataclass schema of a run, its YAML loading and its validation.
+
+Errors name the file, the field (as a dotted path) and what was expected: Drake's
+``yaml_load_typed`` omits the field for some mistakes, so the raw YAML is checked against the
+schema first, then loaded with ``yaml_load_typed``, then checked for physical sanity.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+from pydrake.common.yaml import yaml_load_typed
+
+MISSIONS = ("bimanual", "cooperative", "uvms")
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot run: the message names the file and the field."""
+
+
+@dataclass
+class SolverConfig:
+    """iCAT numerical parameters (course defaults)."""
+
+    lam: float = 1e-4
+    """Peak damping of vanishing singular values."""
+    threshold: float = 0.01
+    """Singular values below this are damped."""
+    eta: float = 10.0
+    """Weight keeping higher levels' space untouched."""
+
+
+@dataclass
+class JointLimitsConfig:
+    buffer_rad: float = 0.1
+    """Width of the activation buffer inside each limit [rad]."""
+    gain_1_s: float = 1.0
+    max_rate_rad_s: float = 0.5
+
+
+@dataclass
+class MinAltitudeConfig:
+    h_min_m: float = 0.15
+    """Minimum height of each tool origin above the table top (z = 0) [m]."""
+    buffer_m: float = 0.05
+    """The task activates over [h_min, h_min + buffer] [m]."""
+    gain_1_s: float = 1.0
+    max_speed_m_s: float = 0.2
+
+
+@dataclass
+class PoseTaskConfig:
+    gain_1_s: float = 1.0
+    max_linear_m_s: float = 0.2
+    max_angular_rad_s: float = 0.5
+
+
+@dataclass
+class ToleranceConfig:
+    position_m: float = 0.002
+    orientation_rad: float = 0.01
+
+
+@dataclass
+class CellConfig:
+    """The two-Panda cell of missions 2 and 3."""
+
+    q0_left_rad: list[float] = field(
+        default_factory=lambda: [0.0167305, -0.762614, -0.0207622, -2.34352, -0.0305686, 1.53975, 0.753872]
+    )
+    q0_right_rad: list[float] = field(
+        default_factory=lambda: [0.0167305, -0.762614, -0.0207622, -2.34352, -0.0305686, 1.53975, 0.753872]
+    )
+    object_origin_m: list[float] = field(default_factory=lambda: [0.5, 0.0, 0.59])
+    """Origin of the bar's frame O in world; O is world-aligned, its x axis along the bar."""
+    object_length_m: float = 0.10
+    grasp_tilt_deg: float = 30.0
+    """Tool goal orientation: initial orientation rotated this much about the tool's y axis."""
+    object_goal_m: list[float] = field(default_factory=lambda: [0.65, -0.35, 0.28])
+    joint_limits: JointLimitsConfig = field(default_factory=JointLimitsConfig)
+    min_altitude: MinAltitudeConfig = field(default_factory=MinAltitudeConfig)
+    tool_pose: PoseTaskConfig = field(default_factory=PoseTaskConfig)
+    object_pose: PoseTaskConfig = field(default_factory=PoseTaskConfig)
+    rigid_grasp_gain_1_s: float = 20.0
+    """Feedback of the two object frames' relative pose error in the rigid grasp (0 = the lab's)."""
+    grasp_tolerance: ToleranceConfig = field(default_factory=ToleranceConfig)
+    """go_to -> carry when both tools are this close to their grasp poses."""
+    goal_tolerance: ToleranceConfig = field(default_factory=ToleranceConfig)
+    """carry -> end when the object is this close to its goal."""
+
+
+@dataclass
+class RecordingConfig:
+    meshcat_recording: bool = True
+    """Write a self-contained Meshcat recording (recording.html)."""
+    frames_per_second: float = 32.0
+
+
+@dataclass
+class Scenario:
+    """One run: the mission, its world and controller parameters, integration and duration."""
+
+    mission: str = "bimanual"
+    """One of ``bimanual`` (mission 2), ``cooperative`` (mission 3), ``uvms`` (mission 1)."""
+    name: str = ""
+    """Defaults to the file's stem; names the results folder."""
+    description: str = ""
+    dt_s: float = 0.005
+    """Control and integration period [s] (the lab's 5 ms)."""
+    duration_s: float = 30.0
+    """Simulated time [s]; the run ends earlier once the final action has held for ``hold_s``."""
+    hold_s: float = 2.0
+    transition_time_s: float = 1.0
+    """Duration of the smooth action transitions [s]."""
+    seed: int = 0
+    solver: SolverConfig = field(default_factory=SolverConfig)
+    cell: CellConfig = field(default_factory=CellConfig)
+    recording: RecordingConfig = field(default_factory=RecordingConfig)
+
+
+# --- checking the raw YAML against the schema ---------------------------------------------------
+
+
+def _type_name(tp) -> str:
+    origin = typing.get_origin(tp)
+    if origin is list:
+        return f"a list of {_type_name(typing.get_args(tp)[0])}"
+    if dataclasses.is_dataclass(tp):
+        return f"a mapping ({tp.__name__})"
+    return {float: "a number", int: "an integer", str: "a string", bool: "true or false"}.get(tp, str(tp))
+
+
+def _check(value, tp, path: str) -> None:
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        if value is None:
+            return
+        return _check(value, args[0], path)
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            raise ScenarioError(f"{path or 'the file'}: expected {_type_name(tp)}, got {value!r}")
+        hints = typing.get_type_hints(tp)
+        names = {f.name for f in dataclasses.fields(tp)}
+        for key, sub in value.items():
+            sub_path = f"{path}.{key}" if path else str(key)
+            if key not in names:
+                raise ScenarioError(f"{sub_path}: unknown field; {path or 'the top level'} has {sorted(names)}")
+            _check(sub, hints[key], sub_path)
+        return
+    if origin is list:
+        if not isinstance(value, list):
+            raise ScenarioError(f"{path}: expected {_type_name(tp)}, got {value!r}")
+        for i, item in enumerate(value):
+            _check(item, typing.get_args(tp)[0], f"{path}[{i}]")
+        return
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ScenarioError(f"{path}: expected a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ScenarioError(f"{path}: expected a finite number, got {value!r}")
+        return
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ScenarioError(f"{path}: expected an integer, got {value!r}")
+        return
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ScenarioError(f"{path}: expected true or false, got {value!r}")
+        return
+    if tp is str:
+        if not isinstance(value, str):
+            raise ScenarioError(f"{path}: expected a string, got {value!r}")
+        return
+
+
+def _sanity(s: Scenario) -> None:
+    def need(cond: bool, where: str, what: str) -> None:
+        if not cond:
+            raise ScenarioError(f"{where}: {what}")
+
+    need(s.mission in MISSIONS, "mission", f"expected one of {list(MISSIONS)}, got {s.mission!r}")
+    need(s.dt_s > 0.0, "dt_s", f"must be > 0, got {s.dt_s}")
+    need(s.dt_s <= 0.1, "dt_s", f"must be <= 0.1 s for a stable forward-Euler loop, got {s.dt_s}")
+    need(s.duration_s > 0.0, "duration_s", f"must be > 0, got {s.duration_s}")
+    need(s.duration_s / s.dt_s <= 2e6, "duration_s", "more than 2e6 steps: shorten it or raise dt_s")
+    need(s.hold_s >= 0.0, "hold_s", f"must be >= 0, got {s.hold_s}")
+    need(s.transition_time_s > 0.0, "transition_time_s", f"must be > 0, got {s.transition_time_s}")
+    need(s.solver.lam >= 0.0, "solver.lam", f"must be >= 0, got {s.solver.lam}")
+    need(s.solver.threshold > 0.0, "solver.threshold", f"must be > 0, got {s.solver.threshold}")
+    need(s.solver.eta >= 0.0, "solver.eta", f"must be >= 0, got {s.solver.eta}")
+    need(s.recording.frames_per_second > 0.0, "recording.frames_per_second", "must be > 0")
+    if s.mission in ("bimanual", "cooperative"):
+        c = s.cell
+        for name in ("q0_left_rad", "q0_right_rad"):
+            need(len(getattr(c, name)) == 7, f"cell.{name}", f"expected 7 joint positions, got {len(getattr(c, name))}")
+        for name in ("object_origin_m", "object_goal_m"):
+            need(len(getattr(c, name)) == 3, f"cell.{name}", f"expected 3 coordinates, got {len(getattr(c, name))}")
+        need(c.object_length_m > 0.0, "cell.object_length_m", f"must be > 0, got {c.object_length_m}")
+        need(c.object_length_m < 1.0, "cell.object_length_m", f"a bar the arms can hold is < 1 m, got {c.object_length_m}")
+        need(c.joint_limits.buffer_rad > 0.0, "cell.joint_limits.buffer_rad", "must be > 0")
+        need(c.min_altitude.buffer_m > 0.0, "cell.min_altitude.buffer_m", "must be > 0")
+        need(c.rigid_grasp_gain_1_s >= 0.0, "cell.rigid_grasp_gain_1_s", "must be >= 0")
+        for task in ("tool_pose", "object_pose"):
+            cfg = getattr(c, task)
+            need(cfg.gain_1_s > 0.0, f"cell.{task}.gain_1_s", "must be > 0")
+            need(cfg.max_linear_m_s > 0.0, f"cell.{task}.max_linear_m_s", "must be > 0")
+            need(cfg.max_angular_rad_s > 0.0, f"cell.{task}.max_angular_rad_s", "must be > 0")
+        for tol in ("grasp_tolerance", "goal_tolerance"):
+            cfg = getattr(c, tol)
+            need(cfg.position_m > 0.0, f"cell.{tol}.position_m", "must be > 0")
+            need(cfg.orientation_rad > 0.0, f"cell.{tol}.orientation_rad", "must be > 0")
+        need(c.object_goal_m[2] > 0.0, "cell.object_goal_m", "the goal must be above the table (z > 0)")
+        for name in ("object_origin_m", "object_goal_m"):
+            p = getattr(c, name)
+            reach = min(math.dist(p, [0.0, 0.0, 0.333]), math.dist(p, [1.06, -0.01, 0.333]))
+            need(reach < 0.855 + 0.2104, f"cell.{name}", f"{p} is out of both arms' reach")
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Load and validate a scenario file; raises :class:`ScenarioError` naming file and field."""
+    path = Path(path)
+    if not path.is_file():
+        raise ScenarioError(f"{path}: no such scenario file")
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise ScenarioError(f"{path}: not valid YAML: {e}".replace("\n", " ")) from None
+    if raw is None:
+        raw = {}
+    try:
+        _check(raw, Scenario, "")
+        scenario = yaml_load_typed(schema=Scenario, filename=str(path))
+        if not scenario.name:
+            scenario.name = path.stem
+        _sanity(scenario)
+    except ScenarioError as e:
+        raise ScenarioError(f"{path}: {e}") from None
+    except Exception as e:  # Drake's loader: keep its message, name the file
+        raise ScenarioError(f"{path}: {type(e).__name__}: {e}".replace("\n", " ")) from None
+    return scenario

@@ -1,0 +1,110 @@
+"""Running a built mission: Meshcat visualization, the simulator loop with progress, raw logs."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder, OutputPort
+from pydrake.systems.rendering import MultibodyPositionToGeometryPose
+
+from controllers.hierarchy import UnifiedHierarchy
+from controllers.mission import MissionPlan
+
+
+@dataclass
+class Simulation:
+    """A built mission: the diagram, its loggers (name -> VectorLogSink), the controllers'
+    hierarchies and monitor layouts, the plan, and mission-specific extras for the results."""
+
+    scenario: object
+    diagram: object
+    loggers: dict
+    hierarchies: dict[str, UnifiedHierarchy]
+    monitors: dict[str, list[tuple[str, int]]]
+    plan: MissionPlan
+    visualizer: MeshcatVisualizer | None = None
+    meshcat: Meshcat | None = None
+    extra: dict = field(default_factory=dict)
+
+
+def add_visualization(
+    builder: DiagramBuilder,
+    plant: MultibodyPlant,
+    scene_graph,
+    positions: OutputPort,
+    meshcat: Meshcat | None,
+    scenario,
+) -> MeshcatVisualizer | None:
+    """Plant positions -> geometry poses -> SceneGraph, and a Meshcat visualizer if given."""
+    to_pose = builder.AddNamedSystem("to_geometry_pose", MultibodyPositionToGeometryPose(plant))
+    builder.Connect(positions, to_pose.get_input_port())
+    builder.Connect(to_pose.get_output_port(), scene_graph.get_source_pose_port(plant.get_source_id()))
+    if meshcat is None:
+        return None
+    params = MeshcatVisualizerParams()
+    params.role = Role.kIllustration
+    params.publish_period = 1.0 / scenario.recording.frames_per_second
+    return MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, params)
+
+
+@dataclass
+class RunStats:
+    """What the simulator loop measured: simulated and wall time [s], and the end condition."""
+
+    sim_time_s: float
+    wall_time_s: float
+    steps: int
+    ended_by: str
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.sim_time_s / self.wall_time_s if self.wall_time_s > 0 else float("inf")
+
+
+def run_simulation(
+    sim: Simulation,
+    progress: Callable[[float, float], None] | None = None,
+    chunk_s: float = 0.25,
+) -> tuple[RunStats, dict[str, tuple[np.ndarray, np.ndarray]], object]:
+    """Simulate until ``duration_s``, or until the plan's last action has held ``hold_s``.
+
+    Returns the stats, the raw logs (name -> (times, data N x size)) and the final context.
+    """
+    scenario = sim.scenario
+    simulator = Simulator(sim.diagram)
+    context = simulator.get_mutable_context()
+    supervisor = sim.diagram.GetSubsystemByName("supervisor")
+    sup_context = supervisor.GetMyContextFromRoot(context)
+    if sim.visualizer is not None and scenario.recording.meshcat_recording:
+        sim.visualizer.StartRecording(False)
+    simulator.Initialize()
+    final_action = sim.plan.actions[-1]
+    t_end = scenario.duration_s
+    start = time.perf_counter()
+    ended_by = "duration"
+    t = 0.0
+    while t < t_end - 1e-12:
+        t = min(t + chunk_s, t_end)
+        simulator.AdvanceTo(t)
+        if progress is not None:
+            progress(t, time.perf_counter() - start)
+        action = supervisor.GetOutputPort("mission_state").Eval(sup_context).action
+        if action.current == final_action and t - action.t_switch_s >= scenario.hold_s + scenario.transition_time_s:
+            ended_by = f"{final_action} held"
+            break
+    wall = time.perf_counter() - start
+    if sim.visualizer is not None and scenario.recording.meshcat_recording:
+        sim.visualizer.StopRecording()
+        sim.visualizer.PublishRecording()
+    logs = {}
+    for name, logger in sim.loggers.items():
+        log = logger.FindLog(context)
+        logs[name] = (log.sample_times().copy(), log.data().T.copy())
+    steps = int(round(context.get_time() / scenario.dt_s))
+    return RunStats(context.get_time(), wall, steps, ended_by), logs, context
