@@ -38,6 +38,17 @@ def reg_pinv(M: np.ndarray, lam: float = DEFAULT_LAMBDA, threshold: float = DEFA
     return (Vt.T * s_plus) @ U.T
 
 
+def _reg_pinv_psd(M: np.ndarray, lam: float, threshold: float) -> np.ndarray:
+    """``reg_pinv`` of a symmetric positive semi-definite ``M``: its SVD is its eigen-
+    decomposition, which ``eigh`` computes several times faster than ``svd``."""
+    w, V = np.linalg.eigh(M)
+    s = np.maximum(w, 0.0)
+    p = np.where(s < threshold, lam * 0.5 * (1.0 + np.cos(np.pi * s / threshold)), 0.0)
+    denom = s * s + p
+    s_plus = np.divide(s, denom, out=np.zeros_like(s), where=denom > 0.0)
+    return (V * s_plus) @ V.T
+
+
 def _activation_vector(A: np.ndarray, m: int) -> np.ndarray:
     a = np.asarray(A, dtype=float)
     if a.ndim == 2:
@@ -53,7 +64,7 @@ def _weighted_pinv(X: np.ndarray, a: np.ndarray, R: np.ndarray | None, lam: floa
     M = XtA @ X
     if R is not None:
         M = M + eta * (R.T @ R)
-    return reg_pinv(M, lam, threshold) @ (XtA * a)
+    return _reg_pinv_psd(M, lam, threshold) @ (XtA * a)
 
 
 def icat_level(
@@ -77,8 +88,9 @@ def icat_level(
     xdot = np.asarray(xdot, dtype=float).reshape(m)
     X = J @ Q
     R = np.eye(n) - Q
-    P1 = _weighted_pinv(X, a, R, lam, threshold, eta)
     P2 = _weighted_pinv(X, a, None, lam, threshold, eta)
+    # With nothing above (Q = I) the regularisation term vanishes and P1 is P2.
+    P1 = P2 if not R.any() else _weighted_pinv(X, a, R, lam, threshold, eta)
     W = X @ P1
     QP2W = Q @ P2 @ W
     rho_new = rho - QP2W @ (J @ rho) + QP2W @ xdot

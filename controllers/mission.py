@@ -4,7 +4,7 @@ memory a switch captures (for example the grasp transforms at the grasp instant)
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -31,8 +31,14 @@ class Switch:
 class MissionState:
     """What the supervisor holds: the action state and the memory captured at switches."""
 
+    def __deepcopy__(self, memo):
+        # Never mutated once built: Drake's copies of abstract values can share it.
+        return self
+
     action: ActionState
     memory: Mapping[str, np.ndarray] = field(default_factory=dict)
+    version: int = 0
+    """Incremented at every switch: equal versions mean equal states (cheap cache keys)."""
 
 
 @dataclass(frozen=True)
@@ -60,7 +66,7 @@ class MissionPlan:
                 memory = dict(state.memory)
                 if sw.capture is not None:
                     memory.update(sw.capture(s, state.memory))
-                return replace(state, action=ActionState(sw.target, current, s.t), memory=memory)
+                return MissionState(ActionState(sw.target, current, s.t), memory, state.version + 1)
         return state
 
     def phase_index(self, action: str) -> int:

@@ -38,6 +38,10 @@ class Snapshot:
     named measurements and inputs (``altitude_m``, an externally given twist, ...).
     """
 
+    def __deepcopy__(self, memo):
+        # Never mutated once built: Drake's copies of abstract values can share it.
+        return self
+
     t: float
     n: int
     q: np.ndarray

@@ -23,6 +23,9 @@ from diagrams.supervisor import MissionSupervisor
 
 __all__ = ["build_bimanual_diagram", "bimanual_params"]
 
+TWIST_FRAMES = ("tool_left", "tool_right", "object_left", "object_right")
+"""Frames whose achieved twist ``J ydot`` is logged (``V_WT_left``, ..., ``V_WO``)."""
+
 
 def bimanual_params(scenario: Scenario, cell: PandaCell) -> BimanualParams:
     c = scenario.cell
@@ -90,7 +93,7 @@ def build_bimanual_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -
 
     solver = SolverParams(scenario.solver.lam, scenario.solver.threshold, scenario.solver.eta)
     ydot_max = np.concatenate([PANDA_QDOT_MAX_RAD_S, PANDA_QDOT_MAX_RAD_S])
-    controller = builder.AddNamedSystem("tpik", TpikController(hierarchy, 14, ydot_max, solver))
+    controller = builder.AddNamedSystem("tpik", TpikController(hierarchy, 14, ydot_max, solver, TWIST_FRAMES))
     supervisor = builder.AddNamedSystem("supervisor", MissionSupervisor(plan, scenario.dt_s))
     integrator = builder.AddNamedSystem("integrator", KinematicIntegrator(plant, command_map, q0, scenario.dt_s))
 
@@ -110,6 +113,7 @@ def build_bimanual_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -
         "monitor": LogVectorOutput(controller.GetOutputPort("monitor"), builder, dt),
         "phase": LogVectorOutput(supervisor.GetOutputPort("phase"), builder, dt),
         "frame_poses": LogVectorOutput(kinematics.GetOutputPort("frame_poses"), builder, dt),
+        "frame_twists": LogVectorOutput(controller.GetOutputPort("frame_twists"), builder, dt),
     }
     diagram = builder.Build()
     diagram.set_name(f"mission_{scenario.mission}")

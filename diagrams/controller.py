@@ -22,6 +22,10 @@ class NonFiniteCommandError(RuntimeError):
 class ControllerOutput:
     """One step's result: the sent command, the scale applied for velocity limits, the solution."""
 
+    def __deepcopy__(self, memo):
+        # Never mutated once built: Drake's copies of abstract values can share it.
+        return self
+
     ydot: np.ndarray
     scale: float
     solution: Solution
@@ -52,7 +56,8 @@ def compute_command(
 class TpikController(LeafSystem):
     """Inputs ``snapshot`` (abstract) and ``mission_state`` (abstract, from the supervisor);
     outputs ``ydot`` (n, the velocity-limited command), ``velocity_scale`` (1), and
-    ``monitor``: for every task in hierarchy order, its total activation, reference and
+    ``frame_twists``: ``V_WF = J_WF ydot`` [rad/s; m/s] of ``twist_frames`` (NaN while a frame
+    is absent from the snapshot); ``monitor``: for every task in hierarchy order, its total activation, reference and
     achieved ``J ydot`` (3 blocks of the task's dim; activation 0 and NaN reference and
     achieved where the task was not evaluated, i.e. outside its actions).
     """
@@ -63,15 +68,19 @@ class TpikController(LeafSystem):
         n: int,
         ydot_max: np.ndarray,
         params: SolverParams = SolverParams(),
+        twist_frames: tuple[str, ...] = (),
     ):
         super().__init__()
         self.hierarchy = hierarchy
+        self.twist_frames = tuple(twist_frames)
         self._n = int(n)
         self._ydot_max = np.asarray(ydot_max, dtype=float).reshape(self._n)
         if np.any(self._ydot_max <= 0.0):
             raise ValueError("every velocity limit must be > 0")
         self._params = params
         self.layout = monitor_layout(hierarchy)
+        self._last_inputs = None
+        self._last = None
         self._snapshot = self.DeclareAbstractInputPort("snapshot", AbstractValue.Make(Snapshot(0.0, 0, np.zeros(0))))
         self._mission = self.DeclareAbstractInputPort("mission_state", AbstractValue.Make(MissionState(None)))
         self._result = self.DeclareAbstractOutputPort(
@@ -82,11 +91,17 @@ class TpikController(LeafSystem):
         self.DeclareVectorOutputPort("ydot", self._n, self.CalcCommand)
         self.DeclareVectorOutputPort("velocity_scale", 1, self.CalcScale)
         self.DeclareVectorOutputPort("monitor", 3 * sum(d for _, d in self.layout), self.CalcMonitor)
+        self.DeclareVectorOutputPort("frame_twists", 6 * len(self.twist_frames), self.CalcFrameTwists)
 
     def CalcResult(self, context: Context, output) -> None:
         s = self._snapshot.Eval(context)
-        action = self._mission.Eval(context).action
-        output.set_value(compute_command(self.hierarchy, s, action, self._ydot_max, self._params))
+        mission = self._mission.Eval(context)
+        # Drake re-evaluates after every state update (the supervisor's included) even when
+        # nothing changed; the command is a pure function of these inputs, so reuse it.
+        if self._last_inputs is None or self._last_inputs[0] is not s or self._last_inputs[1] != mission.version:
+            self._last = compute_command(self.hierarchy, s, mission.action, self._ydot_max, self._params)
+            self._last_inputs = (s, mission.version)
+        output.set_value(self._last)
 
     def CalcCommand(self, context: Context, output: BasicVector) -> None:
         output.SetFromVector(self._result.Eval(context).ydot)
@@ -107,4 +122,14 @@ class TpikController(LeafSystem):
                 out[i + dim : i + 2 * dim] = r.xdot
                 out[i + 2 * dim : i + 3 * dim] = r.J @ result.ydot
             i += 3 * dim
+        output.SetFromVector(out)
+
+    def CalcFrameTwists(self, context: Context, output: BasicVector) -> None:
+        s = self._snapshot.Eval(context)
+        ydot = self._result.Eval(context).ydot
+        out = np.full(output.size(), np.nan)
+        for i, name in enumerate(self.twist_frames):
+            f = s.frames.get(name)
+            if f is not None:
+                out[6 * i : 6 * i + 6] = f.J_WF @ ydot
         output.SetFromVector(out)

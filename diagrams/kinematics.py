@@ -72,6 +72,7 @@ class KinematicsSystem(LeafSystem):
         self._ctx = plant.CreateDefaultContext()
         self._world = plant.world_frame()
         self._agents = {a.name: a for a in agents}
+        self._last: dict[str, tuple] = {}
         self._q = self.DeclareVectorInputPort("q", plant.num_positions())
         self._mission = self.DeclareAbstractInputPort("mission_state", AbstractValue.Make(MissionState(None)))
         self._inputs = {name: self.DeclareVectorInputPort(name, size) for name, size in (vector_inputs or {}).items()}
@@ -89,21 +90,25 @@ class KinematicsSystem(LeafSystem):
         self.logged_frames = list(logged_frames or [])
         self.DeclareVectorOutputPort("frame_poses", 16 * len(self.logged_frames), self.CalcFramePoses)
 
-    def _set_positions(self, context: Context) -> np.ndarray:
-        q = self._q.Eval(context)
-        self._plant.SetPositions(self._ctx, q)
-        return q
-
     def snapshot(self, q: np.ndarray, t: float, agent: str, memory: Mapping[str, np.ndarray], values=None) -> Snapshot:
         """The snapshot of ``agent`` at plant positions ``q`` (usable outside a diagram)."""
         self._plant.SetPositions(self._ctx, q)
         return self._build(self._agents[agent], q, t, memory, values or {})
 
     def CalcSnapshot(self, context: Context, agent: AgentView) -> Snapshot:
-        q = self._set_positions(context)
-        memory = self._mission.Eval(context).memory
+        q = self._q.Eval(context)
+        mission = self._mission.Eval(context)
         values = {name: self._inputs[port].Eval(context) for name, port in agent.values.items()}
-        return self._build(agent, q, context.get_time(), memory, values)
+        # Drake invalidates this after every state update, the supervisor's included, even
+        # when nothing changed: rebuild only when an input did (same inputs, same object).
+        key = (context.get_time(), q.tobytes(), mission.version, tuple(v.tobytes() for v in values.values()))
+        last = self._last.get(agent.name)
+        if last is not None and last[0] == key:
+            return last[1]
+        self._plant.SetPositions(self._ctx, q)
+        s = self._build(agent, q, context.get_time(), mission.memory, values)
+        self._last[agent.name] = (key, s)
+        return s
 
     def _build(self, agent: AgentView, q, t, memory, values) -> Snapshot:
         plant, ctx, world = self._plant, self._ctx, self._world

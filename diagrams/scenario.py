@@ -3,9 +3,9 @@
 Errors name the file, the field (as a dotted path) and what was expected: Drake's
 ``yaml_load_typed`` omits the field for some mistakes, so the raw YAML is checked against the
 schema first, then loaded with ``yaml_load_typed``, then checked for physical sanity.
+(No ``from __future__ import annotations`` here: ``yaml_load_typed`` reads real field types.)
 """
 
-from __future__ import annotations
 
 import dataclasses
 import math

@@ -71,6 +71,7 @@ def run_simulation(
     sim: Simulation,
     progress: Callable[[float, float], None] | None = None,
     chunk_s: float = 0.25,
+    realtime_rate: float = 0.0,
 ) -> tuple[RunStats, dict[str, tuple[np.ndarray, np.ndarray]], object]:
     """Simulate until ``duration_s``, or until the plan's last action has held ``hold_s``.
 
@@ -78,6 +79,7 @@ def run_simulation(
     """
     scenario = sim.scenario
     simulator = Simulator(sim.diagram)
+    simulator.set_target_realtime_rate(realtime_rate)
     context = simulator.get_mutable_context()
     supervisor = sim.diagram.GetSubsystemByName("supervisor")
     sup_context = supervisor.GetMyContextFromRoot(context)

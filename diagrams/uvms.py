@@ -74,7 +74,7 @@ HULL_SIZE_M = _frozen([2.0, 1.2, 0.84])
 
 NODULE_P_W = _frozen([12.2025, 37.3748, -39.8860])
 """Nodule centre in W [m] (the tool goal); the nodule is a sphere of ``NODULE_RADIUS_M`` on the seabed."""
-TOOL_GOAL_R_W = _frozen([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+TOOL_GOAL_R_W = _frozen([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 """Tool goal orientation in W: Rz(pi/2) Ry(pi) (tool z axis straight down)."""
 ETA0 = _frozen([8.5, 38.5, -36.0, 0.0, -0.06, 0.5])
 """Mission 1 start pose of the vehicle, ``[x, y, z] [m]`` and ``[roll, pitch, yaw] [rad]``."""

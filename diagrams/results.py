@@ -1,0 +1,106 @@
+"""A run's results folder: ``log.npz``, ``summary.json`` and ``recording.html``, written atomically.
+
+The folder is built in a temporary sibling and renamed into place at the end, so a run that
+fails never replaces a good result.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from diagrams.simulation import RunStats, Simulation
+
+
+def monitor_arrays(layout: list[tuple[str, int]], data: np.ndarray, prefix: str = "") -> dict[str, np.ndarray]:
+    """Split a controller's ``monitor`` log (N x 3 sum(dim)) into ``A/<task>``, ``xdot/<task>``
+    and ``achieved/<task>`` (N x dim each)."""
+    out = {}
+    i = 0
+    for name, dim in layout:
+        out[f"{prefix}A/{name}"] = data[:, i : i + dim]
+        out[f"{prefix}xdot/{name}"] = data[:, i + dim : i + 2 * dim]
+        out[f"{prefix}achieved/{name}"] = data[:, i + 2 * dim : i + 3 * dim]
+        i += 3 * dim
+    return out
+
+
+def phase_switches(t: np.ndarray, phase: np.ndarray, names: list[str]) -> list[dict]:
+    """The instants at which the logged phase changes: ``[{t_s, from, to}]``."""
+    k = np.flatnonzero(np.diff(phase) != 0) + 1
+    return [{"t_s": float(t[i]), "from": names[int(phase[i - 1])], "to": names[int(phase[i])]} for i in k]
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, np.floating | float):
+        return float(x) if np.isfinite(x) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def hierarchy_tables(sim: Simulation) -> dict[str, list[dict]]:
+    return {
+        name: [dataclasses.asdict(row) for row in h.table()]
+        for name, h in sim.hierarchies.items()
+    }
+
+
+def write_results(
+    out_dir: Path,
+    sim: Simulation,
+    stats: RunStats,
+    log: dict[str, np.ndarray],
+    metrics: dict,
+    recording_html: str | None,
+) -> Path:
+    """Write the three files into ``out_dir`` atomically (replacing a previous result only
+    once everything is written). Returns ``out_dir``."""
+    out_dir = Path(out_dir)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".tmp", dir=out_dir.parent))
+    try:
+        np.savez_compressed(tmp / "log.npz", **log)
+        summary = {
+            "scenario": dataclasses.asdict(sim.scenario),
+            "run": {
+                "sim_time_s": stats.sim_time_s,
+                "wall_time_s": stats.wall_time_s,
+                "real_time_factor": stats.real_time_factor,
+                "steps": stats.steps,
+                "ended_by": stats.ended_by,
+            },
+            "phase_names": list(sim.plan.actions),
+            "switches": phase_switches(log["t"], log["phase"], list(sim.plan.actions)),
+            "hierarchy": hierarchy_tables(sim),
+            "metrics": metrics,
+            "log_keys": sorted(log),
+        }
+        (tmp / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2, allow_nan=False) + "\n")
+        if recording_html is not None:
+            (tmp / "recording.html").write_text(recording_html)
+        old = None
+        if out_dir.exists():
+            old = out_dir.parent / f".{out_dir.name}.old-{os.getpid()}"
+            out_dir.rename(old)
+        tmp.rename(out_dir)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out_dir
