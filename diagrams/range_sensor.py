@@ -105,7 +105,9 @@ class AltitudeSensor(LeafSystem):
     def reading(self, plant_q, k: int, last_altitude_m: float) -> tuple[float, float]:
         """``(altitude_m, valid)`` of sample k at ``plant_q``, given the held value ``last_altitude_m``."""
         # Skipping the draw when it cannot matter keeps this a pure function of (seed, k) and saves ~13 us.
-        dropout, n = self.draw(k) if (self.noise_std_m > 0.0 or self.dropout_probability > 0.0) else (False, 0.0)
+        dropout, n = (
+            self.draw(k) if (self.noise_std_m > 0.0 or self.dropout_probability > 0.0) else (False, 0.0)
+        )
         if dropout:
             return float(last_altitude_m), 0.0
         range_m, cos_tilt = self.ray(plant_q)

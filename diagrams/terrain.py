@@ -89,7 +89,10 @@ class Terrain:
 
     # ----- the analytic height function and its derivatives -----------------------------------
     def _offsets(self, x, y) -> tuple[np.ndarray, np.ndarray]:
-        return (np.asarray(x, dtype=float) - self.reference_xy_m[0], np.asarray(y, dtype=float) - self.reference_xy_m[1])
+        return (
+            np.asarray(x, dtype=float) - self.reference_xy_m[0],
+            np.asarray(y, dtype=float) - self.reference_xy_m[1],
+        )
 
     def height_m(self, x, y) -> np.ndarray | float:
         """Seabed height ``h(x, y)`` [m] (vectorised: x and y broadcast; a float for scalars)."""
@@ -209,7 +212,7 @@ class Terrain:
 
     @staticmethod
     def _solve_bracket(f_and_df, a: float, b: float, tolerance_m: float) -> float:
-        """Root of f in ``[a, b]`` with ``f(a) > 0 >= f(b)``: Newton while it stays inside and shrinks, else bisection.
+        """Root of f in ``[a, b]``, ``f(a) > 0 >= f(b)``: Newton while inside and shrinking, else bisection.
 
         Starts from the end with the smaller ``|f|``; stops when a step is shorter than ``tolerance_m``.
         """
@@ -240,7 +243,7 @@ class Terrain:
 
     # ----- mesh ---------------------------------------------------------------------------------
     def grid(self, x_range, y_range, resolution_m: float) -> tuple[np.ndarray, np.ndarray]:
-        """Vertex coordinates ``(xs, ys)`` [m] of the regular grid ``write_obj`` uses (spacing <= resolution)."""
+        """Vertex coordinates ``(xs, ys)`` [m] of the grid of ``write_obj`` (spacing <= resolution)."""
         (x0, x1), (y0, y1) = x_range, y_range
         if not (x1 > x0 and y1 > y0 and resolution_m > 0.0):
             raise ValueError("need x_range[1] > x_range[0], y_range[1] > y_range[0], resolution_m > 0")
@@ -249,7 +252,7 @@ class Terrain:
         return np.linspace(x0, x1, nx + 1), np.linspace(y0, y1, ny + 1)
 
     def mesh(self, x_range, y_range, resolution_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(vertices (N, 3) [m], normals (N, 3), triangles (T, 3) zero-based, counter-clockwise from above)``."""
+        """``(vertices (N, 3) [m], normals (N, 3), triangles (T, 3))``; anticlockwise seen from above."""
         xs, ys = self.grid(x_range, y_range, resolution_m)
         X, Y = np.meshgrid(xs, ys, indexing="xy")  # row j: y = ys[j]
         V = np.stack([X.ravel(), Y.ravel(), np.asarray(self.height_m(X, Y)).ravel()], axis=1)

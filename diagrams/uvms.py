@@ -1,4 +1,4 @@
-"""The UVMS of mission 1 on Drake: scene constants, the model-only plant (vehicle + ROBUST arm + seabed + nodule).
+"""The UVMS of mission 1 on Drake: scene constants and the model-only plant (vehicle, arm, seabed, nodule).
 
 Frames (monogram notation): W world (z up), V vehicle (x forward, y left, z up), B arm base,
 E = T the tool (end-effector) frame. ``eta = [x, y, z, roll, pitch, yaw]`` [m, rad] with
@@ -114,7 +114,7 @@ _NODULE_COLOUR = "0.10 0.08 0.07 1.0"
 
 
 def seabed_sdf_text(nodule_p_W, mesh_uri: str | None = "seabed.obj") -> str:
-    """SDFormat of the static model ``seabed``: link ``seabed`` (visual mesh ``mesh_uri`` if given) and ``nodule``."""
+    """SDFormat of the static model ``seabed``: links ``seabed`` (mesh ``mesh_uri`` if any), ``nodule``."""
     x, y, z = (float(c) for c in nodule_p_W)
     mesh_visual = (
         f"""
@@ -146,7 +146,7 @@ def seabed_sdf_text(nodule_p_W, mesh_uri: str | None = "seabed.obj") -> str:
 
 
 def write_seabed_model(directory=MODEL_DIR, terrain: Terrain | None = None) -> tuple[Path, Path]:
-    """(Re)generate ``seabed.obj`` and ``seabed.sdf`` of ``terrain`` (default: ``Terrain()``) in ``directory``."""
+    """Regenerate ``seabed.obj``, ``seabed.sdf`` of ``terrain`` (default ``Terrain()``) in ``directory``."""
     terrain = Terrain() if terrain is None else terrain
     directory = Path(directory)
     obj = terrain.write_obj(directory / "seabed.obj", SEABED_X_RANGE_M, SEABED_Y_RANGE_M, SEABED_RESOLUTION_M)
@@ -201,7 +201,7 @@ class Uvms:
         return q
 
     def eta_from_positions(self, plant_q) -> np.ndarray:
-        """``eta = [x, y, z, roll, pitch, yaw]`` from plant q (quaternion normalised first; pitch in [-pi/2, pi/2])."""
+        """``eta = [x, y, z, roll, pitch, yaw]`` of plant q (quaternion normalised first; |pitch| <= pi/2)."""
         qv = np.asarray(plant_q, dtype=float)[self.vehicle_position_indices]
         wxyz = qv[:4] / np.linalg.norm(qv[:4])
         rpy = RollPitchYaw(RotationMatrix(Quaternion(wxyz))).vector()
@@ -212,7 +212,7 @@ class Uvms:
         return np.asarray(plant_q, dtype=float)[self.arm_position_indices].copy()
 
     def velocities(self, qdot_arm, w_WV, v_WV) -> np.ndarray:
-        """Plant v from arm rates [rad/s] and the vehicle's world-frame twist ``w_WV`` [rad/s], ``v_WV`` [m/s]."""
+        """Plant v of arm rates [rad/s] and the vehicle twist (world) ``w_WV`` [rad/s], ``v_WV`` [m/s]."""
         v = np.zeros(self.plant.num_velocities())
         v[self.vehicle_velocity_indices] = np.concatenate([np.reshape(w_WV, 3), np.reshape(v_WV, 3)])
         v[self.arm_velocity_indices] = np.reshape(qdot_arm, 7)
@@ -240,7 +240,15 @@ def make_uvms(scene_graph: SceneGraph | None = None, terrain: Terrain | None = N
     else:
         (seabed_instance,) = parser.AddModelsFromString(seabed_sdf_text(nodule_p_W, mesh_uri=None), "sdf")
         if scene_graph is not None:
-            mesh = Mesh(InMemoryMesh(mesh_file=MemoryFile(terrain.obj_text(SEABED_X_RANGE_M, SEABED_Y_RANGE_M, SEABED_RESOLUTION_M), ".obj", "seabed.obj")))
+            mesh = Mesh(
+                InMemoryMesh(
+                    mesh_file=MemoryFile(
+                        terrain.obj_text(SEABED_X_RANGE_M, SEABED_Y_RANGE_M, SEABED_RESOLUTION_M),
+                        ".obj",
+                        "seabed.obj",
+                    )
+                )
+            )
             plant.RegisterVisualGeometry(
                 plant.GetBodyByName("seabed", seabed_instance),
                 RigidTransform(),
@@ -255,7 +263,11 @@ def make_uvms(scene_graph: SceneGraph | None = None, terrain: Terrain | None = N
     arm_q = np.array([j.position_start() for j in joints], dtype=int)
     arm_v = np.array([j.velocity_start() for j in joints], dtype=int)
     floating = plant.GetJointByName("vehicle", instance) if plant.HasJointNamed("vehicle", instance) else None
-    if not vehicle.is_floating_base_body() or floating is None or floating.type_name() != "quaternion_floating":
+    if (
+        not vehicle.is_floating_base_body()
+        or floating is None
+        or floating.type_name() != "quaternion_floating"
+    ):
         raise RuntimeError("expected Drake to give the vehicle a quaternion floating joint named 'vehicle'")
     q0, v0 = vehicle.floating_positions_start(), vehicle.floating_velocities_start_in_v()
     q_lo, q_hi = plant.GetPositionLowerLimits()[arm_q], plant.GetPositionUpperLimits()[arm_q]
