@@ -73,6 +73,7 @@ def write_results(
     out_dir = Path(out_dir)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".tmp", dir=out_dir.parent))
+    tmp.chmod(0o755)  # mkdtemp makes it private; a results folder is for everyone to read
     try:
         np.savez_compressed(tmp / "log.npz", **log)
         summary = {

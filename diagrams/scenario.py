@@ -96,6 +96,36 @@ class CellConfig:
 
 
 @dataclass
+class AltimeterConfig:
+    rate_hz: float = 10.0
+    noise_std_m: float = 0.0
+    dropout_probability: float = 0.0
+
+
+@dataclass
+class UvmsConfig:
+    """The vehicle-manipulator system of mission 1."""
+
+    eta0: list[float] = field(default_factory=lambda: [8.5, 38.5, -36.0, 0.0, -0.06, 0.5])
+    """Initial vehicle pose [x, y, z (m), roll, pitch, yaw (rad)]."""
+    q0_rad: list[float] = field(
+        default_factory=lambda: [-0.0031, 0.0, 0.0128, -1.2460, 0.0137, 0.0853 - math.pi / 2, 0.0137]
+    )
+    navigation_goal: list[float] = field(default_factory=lambda: [10.5, 37.5, -38.0, 0.0, -0.06, 0.5])
+    """Safe-navigation waypoint [x, y, z (m), roll, pitch, yaw (rad)]."""
+    navigation_tolerance: ToleranceConfig = field(default_factory=lambda: ToleranceConfig(0.05, 0.02))
+    vehicle_pose: PoseTaskConfig = field(default_factory=lambda: PoseTaskConfig(0.5, 0.5, 0.3))
+    min_altitude: MinAltitudeConfig = field(default_factory=lambda: MinAltitudeConfig(0.8, 0.3, 0.5, 0.5))
+    """Minimum altitude of the hull bottom above the seabed, from the altimeter [m]."""
+    joint_limits: JointLimitsConfig = field(default_factory=JointLimitsConfig)
+    altimeter: AltimeterConfig = field(default_factory=AltimeterConfig)
+    current_m_s: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    """Sea current, a constant world-frame velocity added to the vehicle's while not landed [m/s]."""
+    landed_altitude_m: float = 0.05
+    """Below this true altitude of the hull bottom the vehicle rests on the seabed [m]."""
+
+
+@dataclass
 class RecordingConfig:
     meshcat_recording: bool = True
     """Write a self-contained Meshcat recording (recording.html)."""
@@ -121,6 +151,7 @@ class Scenario:
     seed: int = 0
     solver: SolverConfig = field(default_factory=SolverConfig)
     cell: CellConfig = field(default_factory=CellConfig)
+    uvms: UvmsConfig = field(default_factory=UvmsConfig)
     recording: RecordingConfig = field(default_factory=RecordingConfig)
 
 
@@ -221,6 +252,25 @@ def _sanity(s: Scenario) -> None:
             p = getattr(c, name)
             reach = min(math.dist(p, [0.0, 0.0, 0.333]), math.dist(p, [1.06, -0.01, 0.333]))
             need(reach < 0.855 + 0.2104, f"cell.{name}", f"{p} is out of both arms' reach")
+    if s.mission == "uvms":
+        _sanity_uvms(s.uvms, need)
+
+
+def _sanity_uvms(u: UvmsConfig, need) -> None:
+    need(len(u.eta0) == 6, "uvms.eta0", f"expected 6 values [x, y, z, roll, pitch, yaw], got {len(u.eta0)}")
+    need(len(u.navigation_goal) == 6, "uvms.navigation_goal", f"expected 6 values, got {len(u.navigation_goal)}")
+    need(len(u.q0_rad) == 7, "uvms.q0_rad", f"expected 7 joint positions, got {len(u.q0_rad)}")
+    need(len(u.current_m_s) == 3, "uvms.current_m_s", f"expected 3 components, got {len(u.current_m_s)}")
+    need(u.altimeter.rate_hz > 0.0, "uvms.altimeter.rate_hz", "must be > 0")
+    need(u.altimeter.noise_std_m >= 0.0, "uvms.altimeter.noise_std_m", "must be >= 0")
+    need(0.0 <= u.altimeter.dropout_probability < 1.0, "uvms.altimeter.dropout_probability", "must be in [0, 1)")
+    need(u.min_altitude.buffer_m > 0.0, "uvms.min_altitude.buffer_m", "must be > 0")
+    need(u.joint_limits.buffer_rad > 0.0, "uvms.joint_limits.buffer_rad", "must be > 0")
+    need(u.vehicle_pose.gain_1_s > 0.0, "uvms.vehicle_pose.gain_1_s", "must be > 0")
+    need(u.landed_altitude_m >= 0.0, "uvms.landed_altitude_m", "must be >= 0")
+    for name in ("eta0", "navigation_goal"):
+        eta = getattr(u, name)
+        need(abs(eta[4]) < math.pi / 2 - 0.1, f"uvms.{name}", "pitch must stay away from +-pi/2 (roll-pitch-yaw singularity)")
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -1,4 +1,4 @@
-"""Minimum altitude of a frame's origin above a horizontal floor (inequality)."""
+"""Minimum altitude of a frame above the floor or seabed (inequality)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,8 @@ _VZ = 5  # the linear z row of a [omega; v] Jacobian
 
 
 class MinAltitudeTask(Task):
-    """Keep ``h = z_WF - floor_z >= h_min`` [m] for frame F.
+    """Keep ``h >= h_min`` [m] for frame F: ``h = z_WF - floor_z`` (a table), or, when
+    ``altitude_value`` names a snapshot value, that measured altitude (a range sensor).
 
     ``J`` = the linear z row of ``J_WF`` (row 5 of ``[omega; v]``, not an angular row).
     Activation: decreasing bell over ``[h_min, h_min + buffer]``. Reference [m/s]:
@@ -30,6 +31,7 @@ class MinAltitudeTask(Task):
         floor_z_m: float = 0.0,
         gain_1_s: float = 1.0,
         max_speed_m_s: float = 0.2,
+        altitude_value: str | None = None,
     ):
         super().__init__(name, 1, ("h",))
         if buffer_m <= 0.0:
@@ -40,13 +42,16 @@ class MinAltitudeTask(Task):
         self.floor_z = float(floor_z_m)
         self.gain = float(gain_1_s)
         self.max_speed = float(max_speed_m_s)
+        self.altitude_value = altitude_value
 
     def height_m(self, s: Snapshot) -> float:
+        if self.altitude_value is not None:
+            return float(s.value(self.altitude_value)[0])
         return float(s.frame(self.frame).X_WF[2, 3] - self.floor_z)
 
     def evaluate(self, s: Snapshot) -> TaskValue:
         f = s.frame(self.frame)
-        h = f.X_WF[2, 3] - self.floor_z
+        h = self.height_m(s)
         a = np.atleast_1d(decreasing_bell(h, self.h_min, self.h_min + self.buffer))
         xdot = np.array([np.clip(self.gain * (self.h_min + self.buffer - h), -self.max_speed, self.max_speed)])
         return TaskValue(f.J_WF[_VZ : _VZ + 1], xdot, a)
