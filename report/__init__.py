@@ -1,0 +1,1 @@
+"""The lab report: tables and figures built from results/ and the controllers' own objects."""

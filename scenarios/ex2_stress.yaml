@@ -1,0 +1,15 @@
+# Mission 2 under stress: the object goal sits at the edge of the right arm's workspace, so
+# during the carry the right arm runs into several joint limits while the rigid grasp holds.
+mission: bimanual
+description: Carry to [1.065, 0.225, 0.348], beside the right base; the right arm's shoulder and elbow limits activate.
+dt_s: 0.005
+duration_s: 25.0
+cell:
+  object_origin_m: [0.5, 0.0, 0.59]
+  object_length_m: 0.10
+  grasp_tilt_deg: 30.0
+  object_goal_m: [1.065, 0.225, 0.348]
+  joint_limits:
+    gain_1_s: 0.25
+  min_altitude:
+    gain_1_s: 0.5

@@ -1,0 +1,156 @@
+"""Mission 2 end to end: what the nominal and the stress runs must hold (issue's "must hold")."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from controllers.se3 import rotation_log
+from diagrams.run import simulate
+from diagrams.scenario import load_scenario
+from report.tables import readme_tables, scenario_table
+
+ROOT = Path(__file__).resolve().parents[1]
+RIGID_TOL_M = 1e-4
+RIGID_TOL_RAD = 1e-3
+
+
+def _run(name: str):
+    scenario = load_scenario(ROOT / "scenarios" / f"{name}.yaml")
+    scenario.recording.meshcat_recording = False
+    return simulate(scenario)
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    return _run("ex2")
+
+
+@pytest.fixture(scope="module")
+def stress():
+    return _run("ex2_stress")
+
+
+def _mask(log, action):
+    return log["phase"] == list(log["phase_names"]).index(action)
+
+
+def test_nominal_visits_every_action_in_order(nominal):
+    phases = nominal.log["phase"]
+    assert phases[0] == 0
+    assert np.all(np.diff(phases) >= 0), "actions only move forward"
+    assert set(phases) == {0, 1, 2}
+
+
+def test_grasp_goals_come_from_the_object_geometry(nominal):
+    c = nominal.sim.scenario.cell
+    goals = nominal.sim.extra["tool_goals"]
+    p_O = np.array(c.object_origin_m)
+    np.testing.assert_allclose(goals["left"][:3, 3], p_O - [c.object_length_m / 2, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(goals["right"][:3, 3], p_O + [c.object_length_m / 2, 0, 0], atol=1e-12)
+    # Goal orientation: the initial tool orientation rotated 30 deg about the tool's own y axis.
+    for arm in ("left", "right"):
+        R0 = nominal.log[f"X_WT_{arm}"][0][:3, :3]
+        R_rel = R0.T @ goals[arm][:3, :3]
+        np.testing.assert_allclose(rotation_log(R_rel), [0, np.deg2rad(c.grasp_tilt_deg), 0], atol=1e-12)
+
+
+def test_tools_reach_the_grasp_poses_before_carrying(nominal):
+    log = nominal.log
+    k = np.flatnonzero(_mask(log, "carry"))[0]
+    tol = nominal.sim.scenario.cell.grasp_tolerance
+    for arm in ("left", "right"):
+        X, G = log[f"X_WT_{arm}"][k], nominal.sim.extra["tool_goals"][arm]
+        assert np.linalg.norm(X[:3, 3] - G[:3, 3]) <= tol.position_m + 1e-3
+        assert np.linalg.norm(rotation_log(G[:3, :3] @ X[:3, :3].T)) <= tol.orientation_rad + 1e-2
+
+
+def test_nominal_object_ends_at_its_goal(nominal):
+    m = nominal.metrics
+    assert m["object_final_error_m"] <= 5e-3
+    assert m["object_final_error_rad"] <= 0.02
+
+
+def test_end_phase_holds_the_arms_still(nominal):
+    log = nominal.log
+    scenario = nominal.sim.scenario
+    end = _mask(log, "end")
+    t_end = log["t"][end][0]
+    settled = end & (log["t"] >= t_end + scenario.transition_time_s)
+    assert settled.sum() > 100
+    ydot = np.hstack([log["qdot_left"], log["qdot_right"]])
+    altitude_active = (log["A/min_altitude_left"][:, 0] > 0) | (log["A/min_altitude_right"][:, 0] > 0)
+    still = settled & ~altitude_active
+    assert still.any()
+    assert np.all(ydot[still] == 0.0), "joint velocities must be exactly zero where minimum altitude is inactive"
+
+
+@pytest.mark.parametrize("run", ["nominal", "stress"])
+def test_rigid_grasp_holds_during_carry(run, request):
+    outcome = request.getfixturevalue(run)
+    log = outcome.log
+    carry = _mask(log, "carry")
+    assert carry.sum() > 200
+    assert np.nanmax(log["rigid_error_m"][carry]) <= RIGID_TOL_M
+    assert np.nanmax(log["rigid_error_rad"][carry]) <= RIGID_TOL_RAD
+    # The constraint sits on top: what the command achieves is what it asks, to solver precision.
+    np.testing.assert_allclose(log["achieved/rigid_grasp"][carry], log["xdot/rigid_grasp"][carry], atol=1e-6)
+    # The tool-to-tool distance is constant while carrying.
+    d = log["tool_distance_m"][carry]
+    assert np.ptp(d) <= RIGID_TOL_M
+
+
+def test_zero_reference_variant_drifts_more_than_feedback():
+    scenario = load_scenario(ROOT / "scenarios" / "ex2.yaml")
+    scenario.recording.meshcat_recording = False
+    scenario.duration_s = 9.0  # the grasp happens near 4.8 s: a few seconds of carry suffice
+    scenario.cell.rigid_grasp_gain_1_s = 0.0
+    lab = simulate(scenario).log
+    carry = _mask(lab, "carry")
+    assert carry.sum() > 100
+    # The lab's zero reference lets forward Euler pull the tools apart; the feedback does not.
+    assert np.nanmax(lab["rigid_error_m"][carry]) > 3 * RIGID_TOL_M
+
+
+@pytest.mark.parametrize("run", ["nominal", "stress"])
+def test_joint_limits_are_never_crossed(run, request):
+    outcome = request.getfixturevalue(run)
+    cell = outcome.sim.extra["cell"]
+    for arm in ("left", "right"):
+        q = outcome.log[f"q_{arm}"]
+        assert np.all(q >= cell.q_min_rad(arm)) and np.all(q <= cell.q_max_rad(arm))
+        speed = np.abs(outcome.log[f"qdot_{arm}"])
+        assert np.all(speed <= cell.qdot_max_rad_s(arm) + 1e-12)
+
+
+@pytest.mark.parametrize("run", ["nominal", "stress"])
+def test_tool_height_never_below_minimum(run, request):
+    outcome = request.getfixturevalue(run)
+    log = outcome.log
+    scenario = outcome.sim.scenario
+    h_min = scenario.cell.min_altitude.h_min_m
+    for arm in ("left", "right"):
+        reach = scenario.dt_s * np.nanmax(np.abs(log[f"V_WT_{arm}"][:, 5]))
+        assert np.min(log[f"tool_height_{arm}_m"]) >= h_min - reach
+
+
+def test_stress_drives_one_arm_into_several_safety_tasks(stress):
+    rows = [r for r in stress.metrics["safety_during_carry"] if r["max_activation"] > 0.5]
+    per_arm = {arm: [r for r in rows if r["task"].endswith(arm)] for arm in ("left", "right")}
+    assert max(len(v) for v in per_arm.values()) >= 2, stress.metrics["safety_during_carry"]
+    for r in rows:
+        assert r["time_above_half_s"] > 0.0
+
+
+def test_stress_object_velocity_differs_from_desired(stress):
+    # Safety above the object task: what the object does departs from what it was asked.
+    log = stress.log
+    carry = _mask(log, "carry")
+    gap = np.linalg.norm(log["V_WO"][carry] - log["V_WO_desired"][carry], axis=1)
+    assert np.nanmax(gap) > 0.01
+
+
+def test_readme_table_is_the_controllers_table():
+    assert readme_tables(ROOT / "README.md")["ex2"] == scenario_table(ROOT / "scenarios" / "ex2.yaml")
