@@ -16,20 +16,21 @@ def skew(w: np.ndarray) -> np.ndarray:
 
 def rotation_log(R: np.ndarray) -> np.ndarray:
     """Rotation vector ``theta * axis`` [rad] of a rotation matrix, robust near 0 and pi."""
-    cos_theta = np.clip((np.trace(R) - 1.0) * 0.5, -1.0, 1.0)
-    theta = float(np.arccos(cos_theta))
     axial = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    cos_theta = float(np.clip((np.trace(R) - 1.0) * 0.5, -1.0, 1.0))
+    sin_theta = 0.5 * float(np.linalg.norm(axial))
+    theta = float(np.arctan2(sin_theta, cos_theta))
     if theta < 1e-6:
         return 0.5 * axial
-    if np.pi - theta < 1e-4:
-        # Near pi the axial part vanishes: read the axis from the symmetric part instead.
-        B = 0.5 * (R + np.eye(3))
-        k = int(np.argmax(np.diagonal(B)))
-        axis = B[:, k] / np.sqrt(max(B[k, k], 1e-300))
-        if axial @ axis < 0.0:
-            axis = -axis
-        return theta * axis / np.linalg.norm(axis)
-    return theta / (2.0 * np.sin(theta)) * axial
+    if cos_theta > -0.9:
+        return theta / (2.0 * sin_theta) * axial
+    # Near pi the axial part vanishes: the symmetric part is a a^T scaled, read the axis there.
+    B = (0.5 * (R + R.T) - cos_theta * np.eye(3)) / (1.0 - cos_theta)
+    k = int(np.argmax(np.diagonal(B)))
+    axis = B[:, k] / np.sqrt(B[k, k])
+    if axial @ axis < 0.0:
+        axis = -axis
+    return theta * axis / np.linalg.norm(axis)
 
 
 def rotation_exp(w: np.ndarray) -> np.ndarray:

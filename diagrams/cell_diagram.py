@@ -6,7 +6,6 @@ import numpy as np
 from pydrake.geometry import Meshcat, SceneGraph
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput
 
 from controllers.hierarchy import SolverParams
 from controllers.missions.bimanual import ARMS, BimanualParams, build_bimanual
@@ -18,7 +17,7 @@ from diagrams.integrator import KinematicIntegrator
 from diagrams.kinematics import AgentView, Attachment, KinematicsSystem
 from diagrams.panda_cell import PANDA_QDOT_MAX_RAD_S, PandaCell, make_panda_cell
 from diagrams.scenario import Scenario, ScenarioError
-from diagrams.simulation import Simulation, add_visualization
+from diagrams.simulation import Simulation, add_visualization, connect_tpik_loop, log_loop_signals
 from diagrams.supervisor import MissionSupervisor
 
 __all__ = ["build_bimanual_diagram", "bimanual_params"]
@@ -97,26 +96,13 @@ def build_bimanual_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -
     supervisor = builder.AddNamedSystem("supervisor", MissionSupervisor(plan, scenario.dt_s))
     integrator = builder.AddNamedSystem("integrator", KinematicIntegrator(plant, command_map, q0, scenario.dt_s))
 
-    builder.Connect(integrator.GetOutputPort("q"), kinematics.GetInputPort("q"))
-    builder.Connect(supervisor.GetOutputPort("mission_state"), kinematics.GetInputPort("mission_state"))
-    builder.Connect(kinematics.GetOutputPort("snapshot_bimanual"), controller.GetInputPort("snapshot"))
-    builder.Connect(kinematics.GetOutputPort("snapshot_bimanual"), supervisor.GetInputPort("snapshot"))
-    builder.Connect(supervisor.GetOutputPort("mission_state"), controller.GetInputPort("mission_state"))
-    builder.Connect(controller.GetOutputPort("ydot"), integrator.GetInputPort("ydot"))
+    connect_tpik_loop(builder, integrator, kinematics, controller, supervisor, "bimanual")
     visualizer = add_visualization(builder, plant, scene_graph, kinematics.GetOutputPort("scene_q"), meshcat, scenario)
-
-    dt = scenario.dt_s
-    loggers = {
-        "q": LogVectorOutput(integrator.GetOutputPort("q"), builder, dt),
-        "ydot": LogVectorOutput(controller.GetOutputPort("ydot"), builder, dt),
-        "velocity_scale": LogVectorOutput(controller.GetOutputPort("velocity_scale"), builder, dt),
-        "monitor": LogVectorOutput(controller.GetOutputPort("monitor"), builder, dt),
-        "phase": LogVectorOutput(supervisor.GetOutputPort("phase"), builder, dt),
-        "frame_poses": LogVectorOutput(kinematics.GetOutputPort("frame_poses"), builder, dt),
-        "frame_twists": LogVectorOutput(controller.GetOutputPort("frame_twists"), builder, dt),
-    }
+    loggers = log_loop_signals(builder, scenario.dt_s, integrator, kinematics, controller, supervisor)
     diagram = builder.Build()
     diagram.set_name(f"mission_{scenario.mission}")
+    if meshcat is not None:
+        meshcat.SetCameraPose([1.9, -1.7, 1.3], [0.55, 0.0, 0.35])
     return Simulation(
         scenario=scenario,
         diagram=diagram,

@@ -6,7 +6,7 @@ import numpy as np
 
 from controllers.se3 import inverse, rotation_log
 from diagrams.results import monitor_arrays
-from diagrams.simulation import Simulation
+from diagrams.simulation import Simulation, check_sampling
 
 SAFETY_PREFIXES = ("joint_limits", "min_altitude")
 
@@ -14,11 +14,9 @@ SAFETY_PREFIXES = ("joint_limits", "min_altitude")
 def assemble_cell_log(sim: Simulation, logs: dict[str, tuple[np.ndarray, np.ndarray]]) -> dict[str, np.ndarray]:
     """Named time series of a cell run (keys documented in the README)."""
     cell = sim.extra["cell"]
-    t, q = logs["q"]
+    t = check_sampling(logs)
+    q = logs["q"][1]
     n = len(t)
-    for name, (tt, _) in logs.items():
-        if len(tt) != n or not np.allclose(tt, t):
-            raise RuntimeError(f"logger {name!r} is not sampled like q ({len(tt)} vs {n} samples)")
     log: dict[str, np.ndarray] = {"t": t}
     for arm in ("left", "right"):
         log[f"q_{arm}"] = q[:, cell.arm_position_indices(arm)]

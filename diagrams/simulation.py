@@ -11,6 +11,7 @@ from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, OutputPort
+from pydrake.systems.primitives import LogVectorOutput
 from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 
 from controllers.hierarchy import UnifiedHierarchy
@@ -51,6 +52,41 @@ def add_visualization(
     params.role = Role.kIllustration
     params.publish_period = 1.0 / scenario.recording.frames_per_second
     return MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, params)
+
+
+def connect_tpik_loop(builder: DiagramBuilder, integrator, kinematics, controller, supervisor, agent: str) -> None:
+    """The kinematic loop of one agent: integrator -> kinematics -> controller -> integrator,
+    with the supervisor reading the agent's snapshot and feeding its mission state back."""
+    snapshot = kinematics.GetOutputPort(f"snapshot_{agent}")
+    builder.Connect(integrator.GetOutputPort("q"), kinematics.GetInputPort("q"))
+    builder.Connect(supervisor.GetOutputPort("mission_state"), kinematics.GetInputPort("mission_state"))
+    builder.Connect(snapshot, controller.GetInputPort("snapshot"))
+    builder.Connect(snapshot, supervisor.GetInputPort("snapshot"))
+    builder.Connect(supervisor.GetOutputPort("mission_state"), controller.GetInputPort("mission_state"))
+    builder.Connect(controller.GetOutputPort("ydot"), integrator.GetInputPort("ydot"))
+
+
+def log_loop_signals(builder: DiagramBuilder, dt: float, integrator, kinematics, controller, supervisor) -> dict:
+    """Loggers, sampled every control step, of what every mission records."""
+    ports = {
+        "q": integrator.GetOutputPort("q"),
+        "ydot": controller.GetOutputPort("ydot"),
+        "velocity_scale": controller.GetOutputPort("velocity_scale"),
+        "monitor": controller.GetOutputPort("monitor"),
+        "phase": supervisor.GetOutputPort("phase"),
+        "frame_poses": kinematics.GetOutputPort("frame_poses"),
+        "frame_twists": controller.GetOutputPort("frame_twists"),
+    }
+    return {name: LogVectorOutput(port, builder, dt) for name, port in ports.items()}
+
+
+def check_sampling(logs: dict[str, tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    """The common sample times of all loggers (raises if a logger was sampled differently)."""
+    t = logs["q"][0]
+    for name, (tt, _) in logs.items():
+        if len(tt) != len(t) or not np.allclose(tt, t):
+            raise RuntimeError(f"logger {name!r} is not sampled like q ({len(tt)} vs {len(t)} samples)")
+    return t
 
 
 @dataclass

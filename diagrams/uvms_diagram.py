@@ -23,7 +23,7 @@ from diagrams.integrator import KinematicIntegrator
 from diagrams.kinematics import AgentView, KinematicsSystem
 from diagrams.range_sensor import AltitudeSensor
 from diagrams.scenario import Scenario, ScenarioError
-from diagrams.simulation import Simulation, add_visualization
+from diagrams.simulation import Simulation, add_visualization, connect_tpik_loop, log_loop_signals
 from diagrams.supervisor import MissionSupervisor
 from diagrams.uvms import (
     ROBUST_ARM_QDOT_MAX_RAD_S,
@@ -128,27 +128,13 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
     integrator = builder.AddNamedSystem(
         "integrator", KinematicIntegrator(plant, command_map, q0, scenario.dt_s, disturbance)
     )
-    builder.Connect(integrator.GetOutputPort("q"), kinematics.GetInputPort("q"))
+    connect_tpik_loop(builder, integrator, kinematics, controller, supervisor, "uvms")
     builder.Connect(integrator.GetOutputPort("q"), sensor.GetInputPort("q"))
     builder.Connect(sensor.GetOutputPort("altitude"), kinematics.GetInputPort("altitude"))
-    builder.Connect(supervisor.GetOutputPort("mission_state"), kinematics.GetInputPort("mission_state"))
-    builder.Connect(kinematics.GetOutputPort("snapshot_uvms"), controller.GetInputPort("snapshot"))
-    builder.Connect(kinematics.GetOutputPort("snapshot_uvms"), supervisor.GetInputPort("snapshot"))
-    builder.Connect(supervisor.GetOutputPort("mission_state"), controller.GetInputPort("mission_state"))
-    builder.Connect(controller.GetOutputPort("ydot"), integrator.GetInputPort("ydot"))
     visualizer = add_visualization(builder, plant, scene_graph, integrator.GetOutputPort("q"), meshcat, scenario)
-    dt = scenario.dt_s
-    loggers = {
-        "q": LogVectorOutput(integrator.GetOutputPort("q"), builder, dt),
-        "ydot": LogVectorOutput(controller.GetOutputPort("ydot"), builder, dt),
-        "velocity_scale": LogVectorOutput(controller.GetOutputPort("velocity_scale"), builder, dt),
-        "monitor": LogVectorOutput(controller.GetOutputPort("monitor"), builder, dt),
-        "phase": LogVectorOutput(supervisor.GetOutputPort("phase"), builder, dt),
-        "frame_poses": LogVectorOutput(kinematics.GetOutputPort("frame_poses"), builder, dt),
-        "frame_twists": LogVectorOutput(controller.GetOutputPort("frame_twists"), builder, dt),
-        "altitude": LogVectorOutput(sensor.GetOutputPort("altitude"), builder, dt),
-        "altitude_valid": LogVectorOutput(sensor.GetOutputPort("valid"), builder, dt),
-    }
+    loggers = log_loop_signals(builder, scenario.dt_s, integrator, kinematics, controller, supervisor)
+    loggers["altitude"] = LogVectorOutput(sensor.GetOutputPort("altitude"), builder, scenario.dt_s)
+    loggers["altitude_valid"] = LogVectorOutput(sensor.GetOutputPort("valid"), builder, scenario.dt_s)
     diagram = builder.Build()
     diagram.set_name(f"mission_{scenario.mission}")
     if meshcat is not None:

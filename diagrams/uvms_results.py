@@ -6,17 +6,15 @@ import numpy as np
 
 from controllers.se3 import rotation_log
 from diagrams.results import monitor_arrays
-from diagrams.simulation import Simulation
+from diagrams.simulation import Simulation, check_sampling
 
 
 def assemble_uvms_log(sim: Simulation, logs: dict[str, tuple[np.ndarray, np.ndarray]]) -> dict[str, np.ndarray]:
     """Named time series of a UVMS run (keys documented in the README)."""
     uvms = sim.extra["uvms"]
-    t, q = logs["q"]
+    t = check_sampling(logs)
+    q = logs["q"][1]
     n = len(t)
-    for name, (tt, _) in logs.items():
-        if len(tt) != n or not np.allclose(tt, t):
-            raise RuntimeError(f"logger {name!r} is not sampled like q ({len(tt)} vs {n} samples)")
     log: dict[str, np.ndarray] = {"t": t}
     log["eta"] = np.array([uvms.eta_from_positions(qk) for qk in q])
     log["q"] = q[:, uvms.arm_position_indices]
