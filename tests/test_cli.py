@@ -1,0 +1,249 @@
+"""The ``tpik-lab run`` command: exit codes, one-line errors, and a good result folder that no failed
+run can damage (invalid scenario, failure mid-simulation, failure while writing).
+
+Exit codes: 0 ran, 1 the run failed, 2 invalid input. Cases marked ``BUG`` are strict xfails.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import diagrams.results
+from diagrams.cli import EXIT_FAILED, EXIT_INVALID, EXIT_OK, main
+from diagrams.integrator import KinematicIntegrator
+
+REPO = Path(__file__).resolve().parents[1]
+QUIET = "recording:\n  meshcat_recording: false\n"
+GOOD_UVMS = "mission: uvms\nduration_s: 0.5\n" + QUIET
+
+
+def write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+def cli(*args, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "diagrams.cli", *map(str, args)],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "PYTHONPATH": str(REPO)},
+    )
+
+
+def error_lines(stderr: str) -> list[str]:
+    return [line for line in stderr.splitlines() if line.strip()]
+
+
+def assert_one_line_error(stderr: str, *fragments: str) -> str:
+    lines = error_lines(stderr)
+    assert len(lines) == 1, stderr
+    assert "Traceback" not in stderr
+    for f in fragments:
+        assert f in lines[0], (f, lines[0])
+    return lines[0]
+
+
+# ----- invalid input, as a user runs it (subprocess) ---------------------------------------------
+@pytest.mark.parametrize(
+    ("text", "field"),
+    [
+        ("cell:\n  joint_limits:\n    bufer_rad: 0.1\n", "cell.joint_limits.bufer_rad"),
+        ("dt_s: .nan\n", "dt_s"),
+        ("mission: uvms\nuvms:\n  eta0: [1.0, 2.0]\n", "uvms.eta0"),
+    ],
+    ids=["unknown_nested_key", "nan", "short_list"],
+)
+def test_invalid_scenario_exits_2_with_one_line(tmp_path, text, field):
+    path = write(tmp_path / "bad.yaml", text)
+    out = tmp_path / "out"
+    result = cli("run", path, "--out", out, cwd=tmp_path)
+    assert result.returncode == EXIT_INVALID, result.stderr
+    line = assert_one_line_error(result.stderr, "invalid scenario", field, "bad.yaml")
+    assert line.startswith("tpik-lab:")
+    assert result.stdout == ""
+    assert not out.exists()
+    assert not (tmp_path / "results").exists()
+
+
+def test_missing_scenario_file_exits_2(tmp_path):
+    result = cli("run", tmp_path / "absent.yaml", "--out", tmp_path / "out", cwd=tmp_path)
+    assert result.returncode == EXIT_INVALID
+    assert_one_line_error(result.stderr, "absent.yaml")
+
+
+def test_build_time_error_exits_2_with_one_line(tmp_path):
+    """Joint positions outside the limits are found when the diagram is built."""
+    path = write(
+        tmp_path / "limits.yaml", "cell:\n  q0_left_rad: [0.0, -0.76, 0.0, 0.0, 0.0, 1.54, 0.75]\n" + QUIET
+    )
+    result = cli("run", path, "--out", tmp_path / "out", cwd=tmp_path)
+    assert result.returncode == EXIT_INVALID, result.stderr
+    assert_one_line_error(result.stderr, "invalid scenario", "cell.q0_left_rad")
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="BUG diagrams/cli.py cmd_run: build-time ScenarioErrors (raised by diagrams.run.build, which has "
+    "no path) are printed without the scenario file; load-time ones name it",
+)
+def test_build_time_error_names_the_file(tmp_path):
+    path = write(
+        tmp_path / "limits.yaml", "cell:\n  q0_left_rad: [0.0, -0.76, 0.0, 0.0, 0.0, 1.54, 0.75]\n" + QUIET
+    )
+    result = cli("run", path, "--out", tmp_path / "out", cwd=tmp_path)
+    assert result.returncode == EXIT_INVALID
+    assert_one_line_error(result.stderr, "cell.q0_left_rad", "limits.yaml")
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="BUG diagrams/run.py run_scenario: with recording on (the default) a Meshcat is created before "
+    "the diagram is built, so a build-time ScenarioError comes after Drake's 'INFO:drake:Meshcat listening "
+    "...' line: two lines on stderr for an invalid scenario",
+)
+def test_build_time_error_with_recording_is_one_line(tmp_path):
+    path = write(tmp_path / "limits.yaml", "cell:\n  q0_left_rad: [0.0, -0.76, 0.0, 0.0, 0.0, 1.54, 0.75]\n")
+    result = cli("run", path, "--out", tmp_path / "out", cwd=tmp_path)
+    assert result.returncode == EXIT_INVALID
+    assert_one_line_error(result.stderr, "invalid scenario", "cell.q0_left_rad")
+
+
+def test_mission_without_diagram_exits_2(tmp_path, capsys):
+    path = write(tmp_path / "coop.yaml", "mission: cooperative\n" + QUIET)
+    assert main(["run", str(path), "--out", str(tmp_path / "out")]) == EXIT_INVALID
+    assert_one_line_error(capsys.readouterr().err, "mission")
+
+
+@pytest.mark.parametrize(
+    "argv", [[], ["run"], ["fly", "x.yaml"]], ids=["nothing", "no_scenario", "bad_command"]
+)
+def test_bad_command_line_exits_2(argv, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == EXIT_INVALID
+    assert "usage" in capsys.readouterr().err
+
+
+# ----- a good result survives failed runs (in-process) ---------------------------------------------
+def folder_state(out: Path) -> dict:
+    return {p.name: p.read_bytes() for p in sorted(out.iterdir())}
+
+
+@pytest.fixture
+def good_result(tmp_path, capsys):
+    """A results folder written by a successful run, and its bytes."""
+    scenario = write(tmp_path / "good.yaml", GOOD_UVMS)
+    out = tmp_path / "results" / "good"
+    assert main(["run", str(scenario), "--out", str(out)]) == EXIT_OK
+    captured = capsys.readouterr()
+    assert str(out) in captured.out
+    state = folder_state(out)
+    assert set(state) == {"log.npz", "summary.json"}
+    return out, state, os.stat(out).st_ino
+
+
+def assert_untouched(out: Path, state: dict, inode: int) -> None:
+    assert folder_state(out) == state  # byte-identical summary.json and log.npz
+    assert os.stat(out).st_ino == inode  # the very same folder, not a copy
+    assert sorted(os.listdir(out.parent)) == [out.name]  # no temporary or backup folders left
+
+
+def test_invalid_scenario_leaves_the_good_result(tmp_path, good_result, capsys):
+    out, state, inode = good_result
+    bad = write(tmp_path / "bad.yaml", "mission: uvms\nduration_s: 0\n")
+    assert main(["run", str(bad), "--out", str(out)]) == EXIT_INVALID
+    assert_one_line_error(capsys.readouterr().err, "duration_s")
+    assert_untouched(out, state, inode)
+
+
+def test_failure_mid_run_exits_1_and_leaves_the_good_result(tmp_path, good_result, capsys, monkeypatch):
+    out, state, inode = good_result
+    calls = {"n": 0}
+    step = KinematicIntegrator.step
+
+    def failing_step(self, q, ydot, t):
+        calls["n"] += 1
+        if calls["n"] > 50:
+            raise RuntimeError("integrator exploded")
+        return step(self, q, ydot, t)
+
+    monkeypatch.setattr(KinematicIntegrator, "step", failing_step)
+    assert main(["run", str(tmp_path / "good.yaml"), "--out", str(out)]) == EXIT_FAILED
+    assert calls["n"] == 51  # it did fail mid-way, after 50 steps
+    captured = capsys.readouterr()
+    assert_one_line_error(captured.err, "run failed", "integrator exploded")
+    assert "results:" not in captured.out
+    assert_untouched(out, state, inode)
+
+
+def test_failure_while_writing_exits_1_and_leaves_the_good_result(tmp_path, good_result, capsys, monkeypatch):
+    """A failure after the temporary folder holds log.npz: it is removed, the old folder kept."""
+    out, state, inode = good_result
+
+    def broken_summary(x):
+        assert any(p.name.endswith(".tmp") for p in out.parent.iterdir())  # mid-write indeed
+        raise OSError("disk full")
+
+    monkeypatch.setattr(diagrams.results, "_jsonable", broken_summary)
+    assert main(["run", str(tmp_path / "good.yaml"), "--out", str(out)]) == EXIT_FAILED
+    assert_one_line_error(capsys.readouterr().err, "run failed", "disk full")
+    assert_untouched(out, state, inode)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=FileNotFoundError,
+    reason="BUG diagrams/results.py write_results: the old folder is renamed to .<name>.old-<pid> before "
+    "tmp.rename(out_dir); when that second rename fails, the except branch removes tmp but never "
+    "renames the old folder back, so the good result vanishes from out_dir",
+)
+def test_failure_at_the_final_rename_leaves_the_good_result(tmp_path, good_result, capsys, monkeypatch):
+    out, state, inode = good_result
+    rename = Path.rename
+
+    def failing_rename(self, target):
+        if self.name.endswith(".tmp"):
+            raise OSError("rename failed")
+        return rename(self, target)
+
+    monkeypatch.setattr(Path, "rename", failing_rename)
+    assert main(["run", str(tmp_path / "good.yaml"), "--out", str(out)]) == EXIT_FAILED
+    capsys.readouterr()
+    assert_untouched(out, state, inode)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="BUG diagrams/cli.py cmd_run: a run failure is printed as f'{type(e).__name__}: {e}' without "
+    "removing newlines (load_scenario does replace them), so a multi-line exception gives several lines",
+)
+def test_multiline_failure_is_one_line(tmp_path, good_result, capsys, monkeypatch):
+    out, state, inode = good_result
+
+    def failing_step(self, q, ydot, t):
+        raise RuntimeError("first line\nsecond line")
+
+    monkeypatch.setattr(KinematicIntegrator, "step", failing_step)
+    assert main(["run", str(tmp_path / "good.yaml"), "--out", str(out)]) == EXIT_FAILED
+    assert_one_line_error(capsys.readouterr().err, "run failed")
+
+
+def test_successful_rerun_replaces_the_result_cleanly(tmp_path, good_result, capsys):
+    out, state, _ = good_result
+    longer = write(tmp_path / "longer.yaml", GOOD_UVMS.replace("duration_s: 0.5", "duration_s: 0.25"))
+    assert main(["run", str(longer), "--out", str(out)]) == EXIT_OK
+    capsys.readouterr()
+    assert folder_state(out)["summary.json"] != state["summary.json"]
+    assert sorted(os.listdir(out.parent)) == [out.name]

@@ -1,0 +1,324 @@
+"""Scenario files: every committed one loads (and builds); malformed ones raise ``ScenarioError``
+naming the file and the field (a dotted path), in one line.
+
+Cases marked ``BUG`` are known defects (see each reason): strict xfails, so fixing the defect
+turns them into failures that ask for the mark to be removed.
+"""
+
+from __future__ import annotations
+
+import re
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from diagrams.run import build
+from diagrams.scenario import MISSIONS, Scenario, ScenarioError, load_scenario
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+SCENARIO_FILES = sorted(SCENARIOS.glob("*.yaml"))
+
+
+def write(tmp_path: Path, text: str, name: str = "case.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+def assert_names(message: str, path: Path, field: str | None) -> None:
+    assert "\n" not in message, message
+    assert str(path) in message, message
+    if field is not None:
+        # The field as a whole dotted path followed by its explanation ("a.b.c: ...").
+        assert re.search(rf"(^|[\s'\"]){re.escape(field)}:", message), (field, message)
+
+
+# ----- the committed scenarios -------------------------------------------------------------------
+def test_there_are_scenarios():
+    assert len(SCENARIO_FILES) >= 2
+
+
+@pytest.mark.parametrize("path", SCENARIO_FILES, ids=lambda p: p.name)
+def test_committed_scenario_loads_and_builds(path):
+    s = load_scenario(path)
+    assert isinstance(s, Scenario)
+    assert s.mission in MISSIONS
+    assert s.name == path.stem
+    assert s.dt_s > 0 and s.duration_s > 0
+    s.recording.meshcat_recording = False
+    sim = build(s)
+    assert sim.diagram.GetSubsystemByName("integrator") is not None
+
+
+def test_ex2_values_come_from_the_file():
+    s = load_scenario(SCENARIOS / "ex2.yaml")
+    assert s.mission == "bimanual"
+    assert s.cell.object_origin_m == [0.5, 0.0, 0.59]
+    assert s.cell.object_goal_m == [0.65, -0.35, 0.28]
+    assert s.cell.object_length_m == 0.10
+    assert s.dt_s == 0.005
+
+
+def test_ex1_values_come_from_the_file():
+    s = load_scenario(SCENARIOS / "ex1_navigation.yaml")
+    assert s.mission == "uvms"
+    assert s.uvms.eta0 == [8.5, 38.5, -36.0, 0.0, -0.06, 0.5]
+    assert s.uvms.navigation_goal == [10.5, 37.5, -38.0, 0.0, -0.06, 0.5]
+
+
+def test_nested_values_override_only_what_they_name(tmp_path):
+    s = load_scenario(write(tmp_path, "cell:\n  joint_limits:\n    buffer_rad: 0.2\n"))
+    assert s.cell.joint_limits.buffer_rad == 0.2
+    assert s.cell.joint_limits.gain_1_s == 1.0
+    assert s.cell.q0_left_rad == Scenario().cell.q0_left_rad
+
+
+# ----- malformed files: (id, YAML, field named in the message, what the message says) -------------
+MALFORMED = [
+    ("unknown_top_key", "durration_s: 1.0\n", "durration_s", "unknown field"),
+    (
+        "unknown_nested_key",
+        "cell:\n  joint_limits:\n    bufer_rad: 0.1\n",
+        "cell.joint_limits.bufer_rad",
+        "unknown field",
+    ),
+    (
+        "unknown_uvms_key",
+        "mission: uvms\nuvms:\n  altimeter:\n    rate: 5.0\n",
+        "uvms.altimeter.rate",
+        "unknown field",
+    ),
+    ("string_for_float", "dt_s: fast\n", "dt_s", "expected a number"),
+    (
+        "nested_string_for_float",
+        "cell:\n  min_altitude:\n    h_min_m: low\n",
+        "cell.min_altitude.h_min_m",
+        "expected a number",
+    ),
+    ("bool_for_float", "duration_s: true\n", "duration_s", "expected a number"),
+    ("null_for_float", "dt_s:\n", "dt_s", "expected a number"),
+    ("mapping_for_float", "dt_s: {value: 0.005}\n", "dt_s", "expected a number"),
+    ("scalar_for_list", "cell:\n  q0_left_rad: 0.5\n", "cell.q0_left_rad", "expected a list"),
+    (
+        "string_in_list",
+        "cell:\n  object_goal_m: [0.6, x, 0.3]\n",
+        "cell.object_goal_m[1]",
+        "expected a number",
+    ),
+    ("list_for_mapping", "cell:\n  joint_limits: [0.1, 1.0]\n", "cell.joint_limits", "expected a mapping"),
+    ("scalar_for_mapping", "solver: 3\n", "solver", "expected a mapping"),
+    ("string_for_int", "seed: abc\n", "seed", "expected an integer"),
+    ("float_for_int", "seed: 1.5\n", "seed", "expected an integer"),
+    (
+        "string_for_bool",
+        "recording:\n  meshcat_recording: maybe\n",
+        "recording.meshcat_recording",
+        "expected true or false",
+    ),
+    ("nan", "duration_s: .nan\n", "duration_s", "finite"),
+    ("nan_nested", "solver:\n  lam: .NaN\n", "solver.lam", "finite"),
+    ("inf", "cell:\n  object_length_m: .inf\n", "cell.object_length_m", "finite"),
+    (
+        "minus_inf_in_list",
+        "cell:\n  object_origin_m: [0.5, -.inf, 0.59]\n",
+        "cell.object_origin_m[1]",
+        "finite",
+    ),
+    ("negative_dt", "dt_s: -0.005\n", "dt_s", "> 0"),
+    ("zero_dt", "dt_s: 0\n", "dt_s", "> 0"),
+    ("zero_duration", "duration_s: 0\n", "duration_s", "> 0"),
+    ("negative_duration", "duration_s: -1.0\n", "duration_s", "> 0"),
+    ("negative_hold", "hold_s: -1.0\n", "hold_s", ">= 0"),
+    ("zero_transition", "transition_time_s: 0.0\n", "transition_time_s", "> 0"),
+    (
+        "q0_six_entries",
+        "cell:\n  q0_left_rad: [0.0, -0.76, 0.0, -2.34, 0.0, 1.54]\n",
+        "cell.q0_left_rad",
+        "7 joint",
+    ),
+    ("goal_two_entries", "cell:\n  object_goal_m: [0.6, 0.4]\n", "cell.object_goal_m", "3 coordinates"),
+    (
+        "eta0_five_entries",
+        "mission: uvms\nuvms:\n  eta0: [8.5, 38.5, -36.0, 0.0, -0.06]\n",
+        "uvms.eta0",
+        "6 values",
+    ),
+    ("unknown_mission", "mission: swim\n", "mission", "expected one of"),
+    ("object_goal_out_of_reach", "cell:\n  object_goal_m: [3.0, 0.0, 0.5]\n", "cell.object_goal_m", "reach"),
+    (
+        "object_origin_out_of_reach",
+        "cell:\n  object_origin_m: [0.5, 2.5, 0.59]\n",
+        "cell.object_origin_m",
+        "reach",
+    ),
+    (
+        "object_goal_under_table",
+        "cell:\n  object_goal_m: [0.6, 0.0, -0.1]\n",
+        "cell.object_goal_m",
+        "above the table",
+    ),
+    ("zero_object_length", "cell:\n  object_length_m: 0.0\n", "cell.object_length_m", "> 0"),
+    (
+        "dropout_one",
+        "mission: uvms\nuvms:\n  altimeter:\n    dropout_probability: 1.0\n",
+        "uvms.altimeter.dropout_probability",
+        "[0, 1)",
+    ),
+    (
+        "zero_altimeter_rate",
+        "mission: uvms\nuvms:\n  altimeter:\n    rate_hz: 0.0\n",
+        "uvms.altimeter.rate_hz",
+        "> 0",
+    ),
+    (
+        "pitch_singular",
+        "mission: uvms\nuvms:\n  eta0: [8.5, 38.5, -36.0, 0.0, 1.57, 0.5]\n",
+        "uvms.eta0",
+        "pitch",
+    ),
+    ("top_level_list", "- mission: bimanual\n", None, "mapping"),
+]
+
+
+@pytest.mark.parametrize(("text", "field", "why"), [c[1:] for c in MALFORMED], ids=[c[0] for c in MALFORMED])
+def test_malformed_scenario_names_file_and_field(tmp_path, text, field, why):
+    path = write(tmp_path, text)
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    assert_names(str(info.value), path, field)
+    assert why in str(info.value)
+
+
+def test_there_are_enough_malformed_cases():
+    assert len(MALFORMED) >= 15
+
+
+def test_top_level_list_says_a_mapping_is_expected(tmp_path):
+    path = write(tmp_path, "- 1\n- 2\n")
+    with pytest.raises(ScenarioError, match="mapping"):
+        load_scenario(path)
+
+
+def test_bad_yaml_syntax(tmp_path):
+    path = write(tmp_path, "cell:\n  q0_left_rad: [0.0, 1.0\n  object_length_m: 0.1\n")
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    assert_names(str(info.value), path, None)
+    assert "YAML" in str(info.value)
+    assert "line" in str(info.value)  # where the syntax breaks
+
+
+def test_tab_indentation_is_a_yaml_error(tmp_path):
+    path = write(tmp_path, "cell:\n\tobject_length_m: 0.1\n")
+    with pytest.raises(ScenarioError, match="YAML"):
+        load_scenario(path)
+
+
+def test_missing_file(tmp_path):
+    path = tmp_path / "nowhere" / "absent.yaml"
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    assert_names(str(info.value), path, None)
+
+
+def test_a_directory_is_not_a_scenario(tmp_path):
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(tmp_path)
+    assert str(tmp_path) in str(info.value)
+
+
+def test_wrong_mission_sections_are_not_checked_against_the_other_robot(tmp_path):
+    """A UVMS scenario does not validate the (unused) cell section's physical sanity."""
+    s = load_scenario(write(tmp_path, "mission: uvms\ncell:\n  object_goal_m: [5.0, 0.0, 0.5]\n"))
+    assert s.mission == "uvms"
+
+
+# ----- errors found when the diagram is built -------------------------------------------------------
+BUILD_ERRORS = [
+    (
+        "left_joint4_zero",
+        "cell:\n  q0_left_rad: [0.0, -0.76, 0.0, 0.0, 0.0, 1.54, 0.75]\n",
+        "cell.q0_left_rad",
+    ),
+    (
+        "right_joint1_beyond",
+        "cell:\n  q0_right_rad: [3.0, -0.76, 0.0, -2.34, 0.0, 1.54, 0.75]\n",
+        "cell.q0_right_rad",
+    ),
+    (
+        "uvms_joint4_beyond",
+        "mission: uvms\nuvms:\n  q0_rad: [0.0, 0.0, 0.0, 0.5, 0.0, -1.48, 0.0]\n",
+        "uvms.q0_rad",
+    ),
+    ("no_cooperative_diagram_yet", "mission: cooperative\n", "mission"),
+]
+
+
+@pytest.mark.parametrize(("text", "field"), [c[1:] for c in BUILD_ERRORS], ids=[c[0] for c in BUILD_ERRORS])
+def test_build_rejects_what_loading_cannot_see(tmp_path, text, field):
+    path = write(tmp_path, text + "recording:\n  meshcat_recording: false\n")
+    scenario = load_scenario(path)  # loads: the limits are the plant's, checked at build time
+    with pytest.raises(ScenarioError) as info:
+        build(scenario)
+    message = str(info.value)
+    assert "\n" not in message
+    assert re.search(rf"(^|\s){re.escape(field)}:", message), message
+
+
+def test_joint_limit_error_lists_the_joints(tmp_path):
+    path = write(tmp_path, "cell:\n  q0_left_rad: [3.0, -0.76, 0.0, 0.0, 0.0, 1.54, 0.75]\n")
+    with pytest.raises(ScenarioError, match=r"joints \[1, 4\]"):
+        build(load_scenario(path))
+
+
+# ----- known defects ----------------------------------------------------------------------------
+@pytest.mark.xfail(
+    strict=True,
+    raises=ScenarioError,
+    reason="BUG diagrams/scenario.py load_scenario: PyYAML (YAML 1.1) reads 1e-4 as the string '1e-4', "
+    "so _check rejects 'solver.lam: 1e-4' (the course default) while Drake's yaml_load_typed accepts it",
+)
+def test_exponent_without_a_dot_is_a_number(tmp_path):
+    s = load_scenario(write(tmp_path, "solver:\n  lam: 1e-4\ndt_s: 5e-3\n"))
+    assert s.solver.lam == 1e-4
+    assert s.dt_s == 0.005
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=pytest.fail.Exception,
+    reason="BUG diagrams/scenario.py _sanity: seed is not checked; a UVMS scenario with seed: -1 loads, then "
+    "AltitudeSensor raises a bare ValueError at build time (the CLI reports 'run failed', exit 1)",
+)
+def test_negative_seed_is_rejected_when_loading(tmp_path):
+    path = write(tmp_path, "mission: uvms\nseed: -1\n")
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    assert_names(str(info.value), path, "seed")
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=ScenarioError,
+    reason="BUG diagrams/scenario.py load_scenario: an empty (or comments-only) file is meant to be the "
+    "defaults (raw None -> {}), but yaml_load_typed(filename=...) re-reads the file and raises "
+    "'YAML root was a NoneType'",
+)
+@pytest.mark.parametrize("text", ["", "# a scenario with every default\n"], ids=["empty", "comments_only"])
+def test_empty_file_is_the_defaults(tmp_path, text):
+    s = load_scenario(write(tmp_path, text, "defaults.yaml"))
+    assert s == Scenario(name="defaults")
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=pytest.fail.Exception,
+    reason="BUG diagrams/scenario.py _sanity_uvms: uvms.navigation_tolerance is not checked (the cell's "
+    "grasp/goal tolerances are checked > 0); a negative tolerance loads and the waypoint is never reached",
+)
+def test_uvms_navigation_tolerance_must_be_positive(tmp_path):
+    path = write(tmp_path, "mission: uvms\nuvms:\n  navigation_tolerance:\n    position_m: -1.0\n")
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    assert_names(str(info.value), path, "uvms.navigation_tolerance.position_m")
