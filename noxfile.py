@@ -15,7 +15,9 @@ def tests(session: nox.Session) -> None:
 
 def _run_scenarios(session: nox.Session, *names: str) -> None:
     for name in names:
-        session.run("tpik-lab", "run", f"scenarios/{name}.yaml", "--out", f"results/{name}", "--print-summary")
+        session.run(
+            "tpik-lab", "run", f"scenarios/{name}.yaml", "--out", f"results/{name}", "--print-summary"
+        )
 
 
 @nox.session(python="3.11")
@@ -30,4 +32,6 @@ def lint(session: nox.Session) -> None:
     """Check style and common mistakes with ruff."""
     session.install("ruff")
     session.run("ruff", "check", ".")
-    session.run("ruff", "format", "--check", "--diff", "controllers", "diagrams", "report", "tests", "noxfile.py")
+    session.run(
+        "ruff", "format", "--check", "--diff", "controllers", "diagrams", "report", "tests", "noxfile.py"
+    )

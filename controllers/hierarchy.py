@@ -81,7 +81,9 @@ class UnifiedHierarchy:
     if only in ``a``, 0 if in neither; constraint tasks switch in one step (1 in ``b``, else 0).
     """
 
-    def __init__(self, levels: Sequence[Sequence[Task]], actions: Iterable[Action], transition_time_s: float = 1.0):
+    def __init__(
+        self, levels: Sequence[Sequence[Task]], actions: Iterable[Action], transition_time_s: float = 1.0
+    ):
         self.levels: tuple[tuple[Task, ...], ...] = tuple(tuple(level) for level in levels)
         self.tasks: dict[str, Task] = {}
         for level in self.levels:
@@ -125,8 +127,9 @@ class UnifiedHierarchy:
             return float(decreasing_bell(t, state.t_switch_s, t1))
         return 0.0
 
-    def solve(self, s: Snapshot, state: ActionState, params: SolverParams = SolverParams()) -> Solution:
+    def solve(self, s: Snapshot, state: ActionState, params: SolverParams | None = None) -> Solution:
         """Evaluate the tasks with a non-zero transition factor and run iCAT over the levels."""
+        params = params or SolverParams()
         n = s.n
         Q = np.eye(n)
         rho = np.zeros(n)
@@ -148,7 +151,9 @@ class UnifiedHierarchy:
             else:
                 a, J, xdot = icat.stack_levels([(p.a, p.J, p.xdot) for p in parts])
             Q, rho = icat.icat_level(a, J, Q, rho, xdot, params.lam, params.threshold, params.eta)
-        _, rho = icat.icat_level(np.ones(n), np.eye(n), Q, rho, np.zeros(n), params.lam, params.threshold, params.eta)
+        _, rho = icat.icat_level(
+            np.ones(n), np.eye(n), Q, rho, np.zeros(n), params.lam, params.threshold, params.eta
+        )
         return Solution(rho, records)
 
     def table(self, actions: Sequence[str] | None = None) -> list[HierarchyRow]:

@@ -58,7 +58,9 @@ def _activation_vector(A: np.ndarray, m: int) -> np.ndarray:
     return a
 
 
-def _weighted_pinv(X: np.ndarray, a: np.ndarray, R: np.ndarray | None, lam: float, threshold: float, eta: float) -> np.ndarray:
+def _weighted_pinv(
+    X: np.ndarray, a: np.ndarray, R: np.ndarray | None, lam: float, threshold: float, eta: float
+) -> np.ndarray:
     """``X^{#,A,Q} = RegPinv(X^T A X + eta R^T R) X^T A A`` with ``R = I - Q`` (None: Q = I)."""
     XtA = X.T * a
     M = XtA @ X
@@ -118,7 +120,9 @@ def solve(
     return rho
 
 
-def stack_levels(parts: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def stack_levels(
+    parts: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Stack several tasks sharing one priority level into one ``(a, J, xdot)``."""
     a = np.concatenate([np.asarray(p[0], dtype=float).reshape(-1) for p in parts])
     J = np.vstack([np.atleast_2d(p[1]) for p in parts])

@@ -81,7 +81,12 @@ def build_bimanual_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -
     logged = [("bimanual", "tool_left"), ("bimanual", "tool_right"), ("bimanual", "object_left")]
     kinematics = builder.AddNamedSystem(
         "kinematics",
-        KinematicsSystem(plant, [agent], logged_frames=logged, attachment=Attachment("object", "bimanual", "object_left", "X_TO_left")),
+        KinematicsSystem(
+            plant,
+            [agent],
+            logged_frames=logged,
+            attachment=Attachment("object", "bimanual", "object_left", "X_TO_left"),
+        ),
     )
     snap0 = kinematics.snapshot(q0, 0.0, "bimanual", {})
     X_WT0 = {arm: snap0.frame(f"tool_{arm}").X_WF for arm in ARMS}
@@ -94,10 +99,14 @@ def build_bimanual_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -
     ydot_max = np.concatenate([PANDA_QDOT_MAX_RAD_S, PANDA_QDOT_MAX_RAD_S])
     controller = builder.AddNamedSystem("tpik", TpikController(hierarchy, 14, ydot_max, solver, TWIST_FRAMES))
     supervisor = builder.AddNamedSystem("supervisor", MissionSupervisor(plan, scenario.dt_s))
-    integrator = builder.AddNamedSystem("integrator", KinematicIntegrator(plant, command_map, q0, scenario.dt_s))
+    integrator = builder.AddNamedSystem(
+        "integrator", KinematicIntegrator(plant, command_map, q0, scenario.dt_s)
+    )
 
     connect_tpik_loop(builder, integrator, kinematics, controller, supervisor, "bimanual")
-    visualizer = add_visualization(builder, plant, scene_graph, kinematics.GetOutputPort("scene_q"), meshcat, scenario)
+    visualizer = add_visualization(
+        builder, plant, scene_graph, kinematics.GetOutputPort("scene_q"), meshcat, scenario
+    )
     loggers = log_loop_signals(builder, scenario.dt_s, integrator, kinematics, controller, supervisor)
     diagram = builder.Build()
     diagram.set_name(f"mission_{scenario.mission}")

@@ -11,7 +11,9 @@ from diagrams.simulation import Simulation, check_sampling
 SAFETY_PREFIXES = ("joint_limits", "min_altitude")
 
 
-def assemble_cell_log(sim: Simulation, logs: dict[str, tuple[np.ndarray, np.ndarray]]) -> dict[str, np.ndarray]:
+def assemble_cell_log(
+    sim: Simulation, logs: dict[str, tuple[np.ndarray, np.ndarray]]
+) -> dict[str, np.ndarray]:
     """Named time series of a cell run (keys documented in the README)."""
     cell = sim.extra["cell"]
     t = check_sampling(logs)
@@ -40,7 +42,7 @@ def assemble_cell_log(sim: Simulation, logs: dict[str, tuple[np.ndarray, np.ndar
     twist_names = ("V_WT_left", "V_WT_right", "V_WO", "V_WO_right")
     for i, key in enumerate(twist_names):
         log[key] = twists[:, i]
-    for prefix, layout in sim.monitors.items():
+    for layout in sim.monitors.values():
         log.update(monitor_arrays(layout, logs["monitor"][1]))
     log["V_WO_desired"] = log["xdot/object_pose"]
 
@@ -66,7 +68,9 @@ def _phase_mask(log, name: str) -> np.ndarray:
     return log["phase"] == list(log["phase_names"]).index(name)
 
 
-def safety_report(log: dict[str, np.ndarray], mask: np.ndarray, dt: float, row_labels: dict[str, tuple]) -> list[dict]:
+def safety_report(
+    log: dict[str, np.ndarray], mask: np.ndarray, dt: float, row_labels: dict[str, tuple]
+) -> list[dict]:
     """Per safety-task row: peak activation and time spent above 0.5 [s] within ``mask``."""
     rows = []
     for key in sorted(k for k in log if k.startswith("A/") and k[2:].startswith(SAFETY_PREFIXES)):

@@ -13,7 +13,14 @@ EXIT_OK, EXIT_FAILED, EXIT_INVALID = 0, 1, 2
 def _progress_bar(duration_s: float):
     from tqdm import tqdm
 
-    bar = tqdm(total=duration_s, unit="s sim", file=sys.stderr, disable=None, mininterval=0.5, bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s {postfix}")
+    bar = tqdm(
+        total=duration_s,
+        unit="s sim",
+        file=sys.stderr,
+        disable=None,
+        mininterval=0.5,
+        bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s {postfix}",
+    )
 
     def update(t: float, wall: float) -> None:
         bar.n = t
@@ -41,21 +48,29 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"Meshcat: {meshcat.web_url()}", flush=True)
     bar, update = _progress_bar(scenario.duration_s)
     try:
-        outcome = run_scenario(scenario, args.out, meshcat, update, realtime_rate=1.0 if args.meshcat else 0.0)
+        outcome = run_scenario(
+            scenario, args.out, meshcat, update, realtime_rate=1.0 if args.meshcat else 0.0
+        )
     except ScenarioError as e:
         bar.close()
-        print(f"tpik-lab: invalid scenario: {e}", file=sys.stderr)
+        where = "" if str(e).startswith(str(args.scenario)) else f"{args.scenario}: "
+        print(f"tpik-lab: invalid scenario: {where}{e}".replace("\n", " "), file=sys.stderr)
         return EXIT_INVALID
     except Exception as e:  # a failure during the run: one line, the result folder untouched
         bar.close()
-        print(f"tpik-lab: run failed: {type(e).__name__}: {e}", file=sys.stderr)
+        print(f"tpik-lab: run failed: {type(e).__name__}: {e}".replace("\n", " "), file=sys.stderr)
         return EXIT_FAILED
     bar.close()
     s = outcome.stats
-    print(f"{scenario.name}: {s.sim_time_s:.2f} s simulated in {s.wall_time_s:.2f} s (x{s.real_time_factor:.1f}), ended by {s.ended_by}")
+    print(
+        f"{scenario.name}: {s.sim_time_s:.2f} s simulated in {s.wall_time_s:.2f} s "
+        f"(x{s.real_time_factor:.1f}), ended by {s.ended_by}"
+    )
     print(f"results: {outcome.out_dir}")
     if args.print_summary:
-        print(json.dumps(json.loads((Path(outcome.out_dir) / "summary.json").read_text())["metrics"], indent=2))
+        print(
+            json.dumps(json.loads((Path(outcome.out_dir) / "summary.json").read_text())["metrics"], indent=2)
+        )
     return EXIT_OK
 
 
@@ -65,7 +80,9 @@ def main(argv: list[str] | None = None) -> int:
     run = sub.add_parser("run", help="simulate a scenario file and write its results folder")
     run.add_argument("scenario", help="scenario YAML file")
     run.add_argument("--out", help="results folder (default results/<scenario name>)")
-    run.add_argument("--meshcat", action="store_true", help="serve live Meshcat on localhost (real time) and print its URL")
+    run.add_argument(
+        "--meshcat", action="store_true", help="serve live Meshcat on localhost (real time) and print its URL"
+    )
     run.add_argument("--print-summary", action="store_true", help="print the run's metrics")
     args = parser.parse_args(argv)
     if args.command == "run":

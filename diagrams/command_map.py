@@ -48,7 +48,14 @@ class VehicleArmCommandMap:
         self.v = vehicle[3:]
         self.n_arm = len(self.arm)
         self.n = self.n_arm + 6
-        self.labels = tuple(f"qdot{i + 1}" for i in range(self.n_arm)) + ("wx_V", "wy_V", "wz_V", "vx_V", "vy_V", "vz_V")
+        self.labels = tuple(f"qdot{i + 1}" for i in range(self.n_arm)) + (
+            "wx_V",
+            "wy_V",
+            "wz_V",
+            "vx_V",
+            "vy_V",
+            "vz_V",
+        )
 
     def R_WV(self, plant_context: Context) -> np.ndarray:
         return self.plant.EvalBodyPoseInWorld(plant_context, self.vehicle_body).rotation().matrix()

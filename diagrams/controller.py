@@ -13,6 +13,8 @@ from controllers.limits import scale_to_limits
 from controllers.mission import MissionState
 from controllers.snapshot import Snapshot
 
+DEFAULT_SOLVER = SolverParams()
+
 
 class NonFiniteCommandError(RuntimeError):
     """The hierarchy produced a NaN or infinite command: the cause is named, nothing is sent."""
@@ -41,12 +43,16 @@ def compute_command(
     s: Snapshot,
     action: ActionState,
     ydot_max: np.ndarray,
-    params: SolverParams = SolverParams(),
+    params: SolverParams = DEFAULT_SOLVER,
 ) -> ControllerOutput:
     """Solve the hierarchy and scale the command into the velocity limits (direction kept)."""
     solution = hierarchy.solve(s, action, params)
     if not np.all(np.isfinite(solution.ydot)):
-        bad = [name for name, r in solution.records.items() if not (np.all(np.isfinite(r.J)) and np.all(np.isfinite(r.xdot)))]
+        bad = [
+            name
+            for name, r in solution.records.items()
+            if not (np.all(np.isfinite(r.J)) and np.all(np.isfinite(r.xdot)))
+        ]
         cause = f"non-finite Jacobian or reference in tasks {bad}" if bad else "singular hierarchy"
         raise NonFiniteCommandError(f"at t = {s.t:.3f} s in action {action.current!r}: {cause}")
     ydot, scale = scale_to_limits(solution.ydot, ydot_max)
@@ -55,11 +61,11 @@ def compute_command(
 
 class TpikController(LeafSystem):
     """Inputs ``snapshot`` (abstract) and ``mission_state`` (abstract, from the supervisor);
-    outputs ``ydot`` (n, the velocity-limited command), ``velocity_scale`` (1), and
+    outputs ``ydot`` (n, the velocity-limited command), ``velocity_scale`` (1),
     ``frame_twists``: ``V_WF = J_WF ydot`` [rad/s; m/s] of ``twist_frames`` (NaN while a frame
-    is absent from the snapshot); ``monitor``: for every task in hierarchy order, its total activation, reference and
-    achieved ``J ydot`` (3 blocks of the task's dim; activation 0 and NaN reference and
-    achieved where the task was not evaluated, i.e. outside its actions).
+    is absent from the snapshot), and ``monitor``: for every task in hierarchy order, its total
+    activation, reference and achieved ``J ydot`` (3 blocks of the task's dim; activation 0 and
+    NaN reference and achieved where the task was not evaluated, i.e. outside its actions).
     """
 
     def __init__(
@@ -67,7 +73,7 @@ class TpikController(LeafSystem):
         hierarchy: UnifiedHierarchy,
         n: int,
         ydot_max: np.ndarray,
-        params: SolverParams = SolverParams(),
+        params: SolverParams = DEFAULT_SOLVER,
         twist_frames: tuple[str, ...] = (),
     ):
         super().__init__()
@@ -81,11 +87,15 @@ class TpikController(LeafSystem):
         self.layout = monitor_layout(hierarchy)
         self._last_inputs = None
         self._last = None
-        self._snapshot = self.DeclareAbstractInputPort("snapshot", AbstractValue.Make(Snapshot(0.0, 0, np.zeros(0))))
+        self._snapshot = self.DeclareAbstractInputPort(
+            "snapshot", AbstractValue.Make(Snapshot(0.0, 0, np.zeros(0)))
+        )
         self._mission = self.DeclareAbstractInputPort("mission_state", AbstractValue.Make(MissionState(None)))
         self._result = self.DeclareAbstractOutputPort(
             "result",
-            lambda: AbstractValue.Make(ControllerOutput(np.zeros(self._n), 1.0, Solution(np.zeros(self._n), {}))),
+            lambda: AbstractValue.Make(
+                ControllerOutput(np.zeros(self._n), 1.0, Solution(np.zeros(self._n), {}))
+            ),
             self.CalcResult,
         )
         self.DeclareVectorOutputPort("ydot", self._n, self.CalcCommand)
@@ -98,7 +108,11 @@ class TpikController(LeafSystem):
         mission = self._mission.Eval(context)
         # Drake re-evaluates after every state update (the supervisor's included) even when
         # nothing changed; the command is a pure function of these inputs, so reuse it.
-        if self._last_inputs is None or self._last_inputs[0] is not s or self._last_inputs[1] != mission.version:
+        if (
+            self._last_inputs is None
+            or self._last_inputs[0] is not s
+            or self._last_inputs[1] != mission.version
+        ):
             self._last = compute_command(self.hierarchy, s, mission.action, self._ydot_max, self._params)
             self._last_inputs = (s, mission.version)
         output.set_value(self._last)

@@ -6,7 +6,7 @@ from collections.abc import Callable
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
 # A disturbance adds a generalized velocity (plant v) given the plant positions and time,
 # e.g. the sea current on the floating vehicle while it is not landed.

@@ -75,7 +75,9 @@ class KinematicsSystem(LeafSystem):
         self._last: dict[str, tuple] = {}
         self._q = self.DeclareVectorInputPort("q", plant.num_positions())
         self._mission = self.DeclareAbstractInputPort("mission_state", AbstractValue.Make(MissionState(None)))
-        self._inputs = {name: self.DeclareVectorInputPort(name, size) for name, size in (vector_inputs or {}).items()}
+        self._inputs = {
+            name: self.DeclareVectorInputPort(name, size) for name, size in (vector_inputs or {}).items()
+        }
         for agent in agents:
             self.DeclareAbstractOutputPort(
                 f"snapshot_{agent.name}",
@@ -90,7 +92,9 @@ class KinematicsSystem(LeafSystem):
         self.logged_frames = list(logged_frames or [])
         self.DeclareVectorOutputPort("frame_poses", 16 * len(self.logged_frames), self.CalcFramePoses)
 
-    def snapshot(self, q: np.ndarray, t: float, agent: str, memory: Mapping[str, np.ndarray], values=None) -> Snapshot:
+    def snapshot(
+        self, q: np.ndarray, t: float, agent: str, memory: Mapping[str, np.ndarray], values=None
+    ) -> Snapshot:
         """The snapshot of ``agent`` at plant positions ``q`` (usable outside a diagram)."""
         self._plant.SetPositions(self._ctx, q)
         return self._build(self._agents[agent], q, t, memory, values or {})

@@ -42,6 +42,7 @@ class AltitudeSensor(LeafSystem):
         dropout_probability: float = 0.0,
         seed: int = 0,
         max_range_m: float = 50.0,
+        tick_period_s: float | None = None,
     ) -> None:
         super().__init__()
         if not rate_hz > 0.0:
@@ -65,11 +66,20 @@ class AltitudeSensor(LeafSystem):
         self.DeclareVectorInputPort("q", uvms.plant.num_positions())
         self._altitude_state = self.DeclareDiscreteState(BasicVector([self.max_range_m]))
         self._valid_state = self.DeclareDiscreteState(BasicVector([0.0]))
+        self._index_state = self.DeclareDiscreteState(BasicVector([-1.0]))
         self.DeclareStateOutputPort("altitude", self._altitude_state)
         self.DeclareStateOutputPort("valid", self._valid_state)
         self.DeclareInitializationDiscreteUpdateEvent(self._update)
         # The initialization event takes the sample at the start; the periodic ones the rest.
-        self.DeclarePeriodicDiscreteUpdateEvent(self.period_s, self.period_s, self._update)
+        # With ``tick_period_s`` (the control period) the sensor ticks with the loop and samples
+        # when a new multiple of 1/rate is reached: its own period accumulates round-off
+        # (0.1 + 2 * 0.1 != 0.3) and would land one control step late.
+        if tick_period_s is None:
+            self.DeclarePeriodicDiscreteUpdateEvent(self.period_s, self.period_s, self._update)
+        else:
+            if not tick_period_s > 0.0:
+                raise ValueError(f"tick_period_s must be > 0, got {tick_period_s}")
+            self.DeclarePeriodicDiscreteUpdateEvent(float(tick_period_s), 0.0, self._update)
 
     # ----- pure functions of the pose and of (seed, k) --------------------------------------------
     def ray(self, plant_q) -> tuple[float, float]:
@@ -118,8 +128,12 @@ class AltitudeSensor(LeafSystem):
 
     # ----- the event --------------------------------------------------------------------------------
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
+        t = context.get_time()
+        k = max(0, math.floor(t * self.rate_hz + 1e-6))
+        if k == context.get_discrete_state(self._index_state).GetAtIndex(0):
+            return
+        discrete_state.get_mutable_vector(self._index_state).SetAtIndex(0, k)
         q = self.get_input_port(0).Eval(context)
-        k = self.sample_index(context.get_time())
         last = context.get_discrete_state(self._altitude_state).GetAtIndex(0)
         altitude_m, valid = self.reading(q, k, last)
         discrete_state.get_mutable_vector(self._altitude_state).SetAtIndex(0, altitude_m)

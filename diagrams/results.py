@@ -18,7 +18,9 @@ import numpy as np
 from diagrams.simulation import RunStats, Simulation
 
 
-def monitor_arrays(layout: list[tuple[str, int]], data: np.ndarray, prefix: str = "") -> dict[str, np.ndarray]:
+def monitor_arrays(
+    layout: list[tuple[str, int]], data: np.ndarray, prefix: str = ""
+) -> dict[str, np.ndarray]:
     """Split a controller's ``monitor`` log (N x 3 sum(dim)) into ``A/<task>``, ``xdot/<task>``
     and ``achieved/<task>`` (N x dim each)."""
     out = {}
@@ -54,10 +56,7 @@ def _jsonable(x):
 
 
 def hierarchy_tables(sim: Simulation) -> dict[str, list[dict]]:
-    return {
-        name: [dataclasses.asdict(row) for row in h.table()]
-        for name, h in sim.hierarchies.items()
-    }
+    return {name: [dataclasses.asdict(row) for row in h.table()] for name, h in sim.hierarchies.items()}
 
 
 def write_results(
@@ -74,6 +73,7 @@ def write_results(
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".tmp", dir=out_dir.parent))
     tmp.chmod(0o755)  # mkdtemp makes it private; a results folder is for everyone to read
+    old = None
     try:
         np.savez_compressed(tmp / "log.npz", **log)
         summary = {
@@ -94,7 +94,6 @@ def write_results(
         (tmp / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2, allow_nan=False) + "\n")
         if recording_html is not None:
             (tmp / "recording.html").write_text(recording_html)
-        old = None
         if out_dir.exists():
             old = out_dir.parent / f".{out_dir.name}.old-{os.getpid()}"
             out_dir.rename(old)
@@ -103,5 +102,7 @@ def write_results(
             shutil.rmtree(old, ignore_errors=True)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
+        if old is not None and old.exists() and not out_dir.exists():
+            old.rename(out_dir)  # the new result failed to land: put the good one back
         raise
     return out_dir

@@ -35,7 +35,9 @@ def build(scenario: Scenario, meshcat: Meshcat | None = None) -> Simulation:
         from diagrams.uvms_diagram import build_uvms_diagram
 
         return build_uvms_diagram(scenario, meshcat)
-    raise ScenarioError(f"mission: {scenario.mission!r} has no diagram in this version (available: bimanual, uvms)")
+    raise ScenarioError(
+        f"mission: {scenario.mission!r} has no diagram in this version (available: bimanual, uvms)"
+    )
 
 
 def _assemble(sim: Simulation, logs) -> tuple[dict, dict]:

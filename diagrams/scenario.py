@@ -6,9 +6,9 @@ schema first, then loaded with ``yaml_load_typed``, then checked for physical sa
 (No ``from __future__ import annotations`` here: ``yaml_load_typed`` reads real field types.)
 """
 
-
 import dataclasses
 import math
+import re
 import types
 import typing
 from dataclasses import dataclass, field
@@ -18,6 +18,47 @@ import yaml
 from pydrake.common.yaml import yaml_load_typed
 
 MISSIONS = ("bimanual", "cooperative", "uvms")
+AVAILABLE_MISSIONS = ("bimanual", "uvms")
+"""Missions whose diagram exists in this version (mission 3, cooperative, comes next)."""
+
+# Datasheet / robust-arm.md joint ranges [rad], to reject initial configurations before any
+# plant is built (the plants' own limits are tested to equal these).
+_PANDA_RANGE_RAD = (
+    [-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973],
+    [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973],
+)
+_ROBUST_ARM_RANGE_RAD = ([-2.9, -1.6, -2.9, -2.95, -2.9, -1.65, -2.8], [2.9, 1.65, 2.9, 0.01, 2.9, 1.25, 2.8])
+
+
+class _Yaml12Loader(yaml.SafeLoader):
+    """PyYAML follows YAML 1.1, where ``1e-4`` is a string; Drake's loader (YAML 1.2) reads a
+    float. Resolve floats as YAML 1.2 does, so both readings agree. A key given twice in one
+    mapping is an error (PyYAML would keep the last silently)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen and key != "<<":
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"field {key!r} is given twice", key_node.start_mark
+                )
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+_Yaml12Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(
+        r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+        |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+        |\.[0-9_]+(?:[eE][-+][0-9]+)?
+        |[-+]?\.(?:inf|Inf|INF)
+        |\.(?:nan|NaN|NAN))$""",
+        re.X,
+    ),
+    list("-+0123456789."),
+)
 
 
 class ScenarioError(ValueError):
@@ -182,7 +223,9 @@ def _check(value, tp, path: str) -> None:
         for key, sub in value.items():
             sub_path = f"{path}.{key}" if path else str(key)
             if key not in names:
-                raise ScenarioError(f"{sub_path}: unknown field; {path or 'the top level'} has {sorted(names)}")
+                raise ScenarioError(
+                    f"{sub_path}: unknown field; {path or 'the top level'} has {sorted(names)}"
+                )
             _check(sub, hints[key], sub_path)
         return
     if origin is list:
@@ -217,6 +260,12 @@ def _sanity(s: Scenario) -> None:
             raise ScenarioError(f"{where}: {what}")
 
     need(s.mission in MISSIONS, "mission", f"expected one of {list(MISSIONS)}, got {s.mission!r}")
+    need(
+        s.mission in AVAILABLE_MISSIONS,
+        "mission",
+        f"{s.mission!r} has no diagram in this version (available: {list(AVAILABLE_MISSIONS)})",
+    )
+    need(s.seed >= 0, "seed", f"must be >= 0, got {s.seed}")
     need(s.dt_s > 0.0, "dt_s", f"must be > 0, got {s.dt_s}")
     need(s.dt_s <= 0.1, "dt_s", f"must be <= 0.1 s for a stable forward-Euler loop, got {s.dt_s}")
     need(s.duration_s > 0.0, "duration_s", f"must be > 0, got {s.duration_s}")
@@ -230,11 +279,22 @@ def _sanity(s: Scenario) -> None:
     if s.mission in ("bimanual", "cooperative"):
         c = s.cell
         for name in ("q0_left_rad", "q0_right_rad"):
-            need(len(getattr(c, name)) == 7, f"cell.{name}", f"expected 7 joint positions, got {len(getattr(c, name))}")
+            q = getattr(c, name)
+            need(len(q) == 7, f"cell.{name}", f"expected 7 joint positions, got {len(q)}")
+            bad = [j + 1 for j in range(7) if not _PANDA_RANGE_RAD[0][j] <= q[j] <= _PANDA_RANGE_RAD[1][j]]
+            need(not bad, f"cell.{name}", f"joints {bad} are outside the Panda's limits")
         for name in ("object_origin_m", "object_goal_m"):
-            need(len(getattr(c, name)) == 3, f"cell.{name}", f"expected 3 coordinates, got {len(getattr(c, name))}")
+            need(
+                len(getattr(c, name)) == 3,
+                f"cell.{name}",
+                f"expected 3 coordinates, got {len(getattr(c, name))}",
+            )
         need(c.object_length_m > 0.0, "cell.object_length_m", f"must be > 0, got {c.object_length_m}")
-        need(c.object_length_m < 1.0, "cell.object_length_m", f"a bar the arms can hold is < 1 m, got {c.object_length_m}")
+        need(
+            c.object_length_m < 1.0,
+            "cell.object_length_m",
+            f"a bar the arms can hold is < 1 m, got {c.object_length_m}",
+        )
         need(c.joint_limits.buffer_rad > 0.0, "cell.joint_limits.buffer_rad", "must be > 0")
         need(c.min_altitude.buffer_m > 0.0, "cell.min_altitude.buffer_m", "must be > 0")
         need(c.rigid_grasp_gain_1_s >= 0.0, "cell.rigid_grasp_gain_1_s", "must be >= 0")
@@ -258,19 +318,40 @@ def _sanity(s: Scenario) -> None:
 
 def _sanity_uvms(u: UvmsConfig, need) -> None:
     need(len(u.eta0) == 6, "uvms.eta0", f"expected 6 values [x, y, z, roll, pitch, yaw], got {len(u.eta0)}")
-    need(len(u.navigation_goal) == 6, "uvms.navigation_goal", f"expected 6 values, got {len(u.navigation_goal)}")
+    need(
+        len(u.navigation_goal) == 6,
+        "uvms.navigation_goal",
+        f"expected 6 values, got {len(u.navigation_goal)}",
+    )
     need(len(u.q0_rad) == 7, "uvms.q0_rad", f"expected 7 joint positions, got {len(u.q0_rad)}")
+    lo, hi = _ROBUST_ARM_RANGE_RAD
+    bad = [j + 1 for j in range(7) if not lo[j] <= u.q0_rad[j] <= hi[j]]
+    need(not bad, "uvms.q0_rad", f"joints {bad} are outside the arm's limits")
+    need(u.navigation_tolerance.position_m > 0.0, "uvms.navigation_tolerance.position_m", "must be > 0")
+    need(
+        u.navigation_tolerance.orientation_rad > 0.0,
+        "uvms.navigation_tolerance.orientation_rad",
+        "must be > 0",
+    )
     need(len(u.current_m_s) == 3, "uvms.current_m_s", f"expected 3 components, got {len(u.current_m_s)}")
     need(u.altimeter.rate_hz > 0.0, "uvms.altimeter.rate_hz", "must be > 0")
     need(u.altimeter.noise_std_m >= 0.0, "uvms.altimeter.noise_std_m", "must be >= 0")
-    need(0.0 <= u.altimeter.dropout_probability < 1.0, "uvms.altimeter.dropout_probability", "must be in [0, 1)")
+    need(
+        0.0 <= u.altimeter.dropout_probability < 1.0,
+        "uvms.altimeter.dropout_probability",
+        "must be in [0, 1)",
+    )
     need(u.min_altitude.buffer_m > 0.0, "uvms.min_altitude.buffer_m", "must be > 0")
     need(u.joint_limits.buffer_rad > 0.0, "uvms.joint_limits.buffer_rad", "must be > 0")
     need(u.vehicle_pose.gain_1_s > 0.0, "uvms.vehicle_pose.gain_1_s", "must be > 0")
     need(u.landed_altitude_m >= 0.0, "uvms.landed_altitude_m", "must be >= 0")
     for name in ("eta0", "navigation_goal"):
         eta = getattr(u, name)
-        need(abs(eta[4]) < math.pi / 2 - 0.1, f"uvms.{name}", "pitch must stay away from +-pi/2 (roll-pitch-yaw singularity)")
+        need(
+            abs(eta[4]) < math.pi / 2 - 0.1,
+            f"uvms.{name}",
+            "pitch must stay away from +-pi/2 (roll-pitch-yaw singularity)",
+        )
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -278,15 +359,16 @@ def load_scenario(path: str | Path) -> Scenario:
     path = Path(path)
     if not path.is_file():
         raise ScenarioError(f"{path}: no such scenario file")
+    text = path.read_text()
     try:
-        raw = yaml.safe_load(path.read_text())
+        raw = yaml.load(text, Loader=_Yaml12Loader)
     except yaml.YAMLError as e:
         raise ScenarioError(f"{path}: not valid YAML: {e}".replace("\n", " ")) from None
-    if raw is None:
-        raw = {}
+    if raw is None:  # an empty file: every default
+        raw, text = {}, "{}"
     try:
         _check(raw, Scenario, "")
-        scenario = yaml_load_typed(schema=Scenario, filename=str(path))
+        scenario = yaml_load_typed(schema=Scenario, data=text)
         if not scenario.name:
             scenario.name = path.stem
         _sanity(scenario)

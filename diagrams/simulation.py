@@ -54,7 +54,9 @@ def add_visualization(
     return MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, params)
 
 
-def connect_tpik_loop(builder: DiagramBuilder, integrator, kinematics, controller, supervisor, agent: str) -> None:
+def connect_tpik_loop(
+    builder: DiagramBuilder, integrator, kinematics, controller, supervisor, agent: str
+) -> None:
     """The kinematic loop of one agent: integrator -> kinematics -> controller -> integrator,
     with the supervisor reading the agent's snapshot and feeding its mission state back."""
     snapshot = kinematics.GetOutputPort(f"snapshot_{agent}")
@@ -66,7 +68,9 @@ def connect_tpik_loop(builder: DiagramBuilder, integrator, kinematics, controlle
     builder.Connect(controller.GetOutputPort("ydot"), integrator.GetInputPort("ydot"))
 
 
-def log_loop_signals(builder: DiagramBuilder, dt: float, integrator, kinematics, controller, supervisor) -> dict:
+def log_loop_signals(
+    builder: DiagramBuilder, dt: float, integrator, kinematics, controller, supervisor
+) -> dict:
     """Loggers, sampled every control step, of what every mission records."""
     ports = {
         "q": integrator.GetOutputPort("q"),
@@ -133,7 +137,10 @@ def run_simulation(
         if progress is not None:
             progress(t, time.perf_counter() - start)
         action = supervisor.GetOutputPort("mission_state").Eval(sup_context).action
-        if action.current == final_action and t - action.t_switch_s >= scenario.hold_s + scenario.transition_time_s:
+        if (
+            action.current == final_action
+            and t - action.t_switch_s >= scenario.hold_s + scenario.transition_time_s
+        ):
             ended_by = f"{final_action} held"
             break
     wall = time.perf_counter() - start

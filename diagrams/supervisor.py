@@ -21,7 +21,9 @@ class MissionSupervisor(LeafSystem):
     def __init__(self, plan: MissionPlan, dt: float):
         super().__init__()
         self.plan = plan
-        self._snapshot = self.DeclareAbstractInputPort("snapshot", AbstractValue.Make(Snapshot(0.0, 0, np.zeros(0))))
+        self._snapshot = self.DeclareAbstractInputPort(
+            "snapshot", AbstractValue.Make(Snapshot(0.0, 0, np.zeros(0)))
+        )
         index = self.DeclareAbstractState(AbstractValue.Make(plan.initial_state()))
         self.DeclarePeriodicUnrestrictedUpdateEvent(dt, 0.0, self.Update)
         self.DeclareStateOutputPort("mission_state", index)

@@ -64,14 +64,30 @@ def build_navigation(scenario: Scenario, uvms: Uvms) -> tuple[UnifiedHierarchy, 
     goal = X_WV_from_eta(u.navigation_goal).GetAsMatrix4()
     ma = u.min_altitude
     min_altitude = MinAltitudeTask(
-        "min_altitude", "vehicle", ma.h_min_m, ma.buffer_m, 0.0, ma.gain_1_s, ma.max_speed_m_s, altitude_value="altitude_m"
+        "min_altitude",
+        "vehicle",
+        ma.h_min_m,
+        ma.buffer_m,
+        0.0,
+        ma.gain_1_s,
+        ma.max_speed_m_s,
+        altitude_value="altitude_m",
     )
     jl = u.joint_limits
     joint_limits = JointLimitsTask(
-        "joint_limits", np.arange(7), uvms.q_min_rad, uvms.q_max_rad, n, jl.buffer_rad, jl.gain_1_s, jl.max_rate_rad_s
+        "joint_limits",
+        np.arange(7),
+        uvms.q_min_rad,
+        uvms.q_max_rad,
+        n,
+        jl.buffer_rad,
+        jl.gain_1_s,
+        jl.max_rate_rad_s,
     )
     vp = u.vehicle_pose
-    vehicle_pose = FramePoseTask("vehicle_pose", "vehicle", goal, vp.gain_1_s, vp.max_linear_m_s, vp.max_angular_rad_s)
+    vehicle_pose = FramePoseTask(
+        "vehicle_pose", "vehicle", goal, vp.gain_1_s, vp.max_linear_m_s, vp.max_angular_rad_s
+    )
     stop = JointVelocityZeroTask("stop", n)
     hierarchy = UnifiedHierarchy(
         [[min_altitude], [joint_limits], [vehicle_pose], [stop]],
@@ -87,7 +103,9 @@ def build_navigation(scenario: Scenario, uvms: Uvms) -> tuple[UnifiedHierarchy, 
         e = pose_error(s.frame("vehicle").X_WF, goal)
         return bool(np.linalg.norm(e[3:]) <= tol.position_m and np.linalg.norm(e[:3]) <= tol.orientation_rad)
 
-    plan = MissionPlan(("navigate", "end"), [Switch("navigate", "end", at_waypoint, "vehicle at the waypoint")])
+    plan = MissionPlan(
+        ("navigate", "end"), [Switch("navigate", "end", at_waypoint, "vehicle at the waypoint")]
+    )
     return hierarchy, plan
 
 
@@ -103,7 +121,9 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
     if bad:
         raise ScenarioError(f"uvms.q0_rad: joints {bad} are outside the arm's limits")
     q0 = uvms.positions(np.asarray(u.eta0, dtype=float), q_arm0)
-    command_map = VehicleArmCommandMap(plant, uvms.vehicle_body, uvms.arm_velocity_indices, uvms.vehicle_velocity_indices)
+    command_map = VehicleArmCommandMap(
+        plant, uvms.vehicle_body, uvms.arm_velocity_indices, uvms.vehicle_velocity_indices
+    )
     agent = AgentView(
         "uvms",
         command_map,
@@ -113,11 +133,21 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
     )
     kinematics = builder.AddNamedSystem(
         "kinematics",
-        KinematicsSystem(plant, [agent], {"altitude": 1}, logged_frames=[("uvms", "vehicle"), ("uvms", "tool")]),
+        KinematicsSystem(
+            plant, [agent], {"altitude": 1}, logged_frames=[("uvms", "vehicle"), ("uvms", "tool")]
+        ),
     )
     alt = u.altimeter
     sensor = builder.AddNamedSystem(
-        "altimeter", AltitudeSensor(uvms, alt.rate_hz, alt.noise_std_m, alt.dropout_probability, scenario.seed)
+        "altimeter",
+        AltitudeSensor(
+            uvms,
+            alt.rate_hz,
+            alt.noise_std_m,
+            alt.dropout_probability,
+            scenario.seed,
+            tick_period_s=scenario.dt_s,
+        ),
     )
     hierarchy, plan = build_navigation(scenario, uvms)
     solver = SolverParams(scenario.solver.lam, scenario.solver.threshold, scenario.solver.eta)
@@ -131,7 +161,9 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
     connect_tpik_loop(builder, integrator, kinematics, controller, supervisor, "uvms")
     builder.Connect(integrator.GetOutputPort("q"), sensor.GetInputPort("q"))
     builder.Connect(sensor.GetOutputPort("altitude"), kinematics.GetInputPort("altitude"))
-    visualizer = add_visualization(builder, plant, scene_graph, integrator.GetOutputPort("q"), meshcat, scenario)
+    visualizer = add_visualization(
+        builder, plant, scene_graph, integrator.GetOutputPort("q"), meshcat, scenario
+    )
     loggers = log_loop_signals(builder, scenario.dt_s, integrator, kinematics, controller, supervisor)
     loggers["altitude"] = LogVectorOutput(sensor.GetOutputPort("altitude"), builder, scenario.dt_s)
     loggers["altitude_valid"] = LogVectorOutput(sensor.GetOutputPort("valid"), builder, scenario.dt_s)
@@ -149,5 +181,9 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
         plan=plan,
         visualizer=visualizer,
         meshcat=meshcat,
-        extra={"uvms": uvms, "ydot_max": ydot_max, "X_WV_goal": RigidTransform(X_WV_from_eta(u.navigation_goal))},
+        extra={
+            "uvms": uvms,
+            "ydot_max": ydot_max,
+            "X_WV_goal": RigidTransform(X_WV_from_eta(u.navigation_goal)),
+        },
     )

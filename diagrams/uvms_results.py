@@ -9,7 +9,9 @@ from diagrams.results import monitor_arrays
 from diagrams.simulation import Simulation, check_sampling
 
 
-def assemble_uvms_log(sim: Simulation, logs: dict[str, tuple[np.ndarray, np.ndarray]]) -> dict[str, np.ndarray]:
+def assemble_uvms_log(
+    sim: Simulation, logs: dict[str, tuple[np.ndarray, np.ndarray]]
+) -> dict[str, np.ndarray]:
     """Named time series of a UVMS run (keys documented in the README)."""
     uvms = sim.extra["uvms"]
     t = check_sampling(logs)

@@ -1,7 +1,7 @@
 """The ``tpik-lab run`` command: exit codes, one-line errors, and a good result folder that no failed
 run can damage (invalid scenario, failure mid-simulation, failure while writing).
 
-Exit codes: 0 ran, 1 the run failed, 2 invalid input. Cases marked ``BUG`` are strict xfails.
+Exit codes: 0 ran, 1 the run failed, 2 invalid input.
 """
 
 from __future__ import annotations
@@ -90,12 +90,6 @@ def test_build_time_error_exits_2_with_one_line(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="BUG diagrams/cli.py cmd_run: build-time ScenarioErrors (raised by diagrams.run.build, which has "
-    "no path) are printed without the scenario file; load-time ones name it",
-)
 def test_build_time_error_names_the_file(tmp_path):
     path = write(
         tmp_path / "limits.yaml", "cell:\n  q0_left_rad: [0.0, -0.76, 0.0, 0.0, 0.0, 1.54, 0.75]\n" + QUIET
@@ -105,13 +99,6 @@ def test_build_time_error_names_the_file(tmp_path):
     assert_one_line_error(result.stderr, "cell.q0_left_rad", "limits.yaml")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="BUG diagrams/run.py run_scenario: with recording on (the default) a Meshcat is created before "
-    "the diagram is built, so a build-time ScenarioError comes after Drake's 'INFO:drake:Meshcat listening "
-    "...' line: two lines on stderr for an invalid scenario",
-)
 def test_build_time_error_with_recording_is_one_line(tmp_path):
     path = write(tmp_path / "limits.yaml", "cell:\n  q0_left_rad: [0.0, -0.76, 0.0, 0.0, 0.0, 1.54, 0.75]\n")
     result = cli("run", path, "--out", tmp_path / "out", cwd=tmp_path)
@@ -201,13 +188,6 @@ def test_failure_while_writing_exits_1_and_leaves_the_good_result(tmp_path, good
     assert_untouched(out, state, inode)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=FileNotFoundError,
-    reason="BUG diagrams/results.py write_results: the old folder is renamed to .<name>.old-<pid> before "
-    "tmp.rename(out_dir); when that second rename fails, the except branch removes tmp but never "
-    "renames the old folder back, so the good result vanishes from out_dir",
-)
 def test_failure_at_the_final_rename_leaves_the_good_result(tmp_path, good_result, capsys, monkeypatch):
     out, state, inode = good_result
     rename = Path.rename
@@ -223,12 +203,6 @@ def test_failure_at_the_final_rename_leaves_the_good_result(tmp_path, good_resul
     assert_untouched(out, state, inode)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="BUG diagrams/cli.py cmd_run: a run failure is printed as f'{type(e).__name__}: {e}' without "
-    "removing newlines (load_scenario does replace them), so a multi-line exception gives several lines",
-)
 def test_multiline_failure_is_one_line(tmp_path, good_result, capsys, monkeypatch):
     out, state, inode = good_result
 

@@ -84,7 +84,9 @@ def test_end_phase_holds_the_arms_still(nominal):
     altitude_active = (log["A/min_altitude_left"][:, 0] > 0) | (log["A/min_altitude_right"][:, 0] > 0)
     still = settled & ~altitude_active
     assert still.any()
-    assert np.all(ydot[still] == 0.0), "joint velocities must be exactly zero where minimum altitude is inactive"
+    assert np.all(ydot[still] == 0.0), (
+        "joint velocities must be exactly zero where minimum altitude is inactive"
+    )
 
 
 @pytest.mark.parametrize("run", ["nominal", "stress"])

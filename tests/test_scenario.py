@@ -1,8 +1,5 @@
 """Scenario files: every committed one loads (and builds); malformed ones raise ``ScenarioError``
 naming the file and the field (a dotted path), in one line.
-
-Cases marked ``BUG`` are known defects (see each reason): strict xfails, so fixing the defect
-turns them into failures that ask for the mark to be removed.
 """
 
 from __future__ import annotations
@@ -234,8 +231,8 @@ def test_wrong_mission_sections_are_not_checked_against_the_other_robot(tmp_path
     assert s.mission == "uvms"
 
 
-# ----- errors found when the diagram is built -------------------------------------------------------
-BUILD_ERRORS = [
+# ----- physical errors that need the robots' limits ------------------------------------------------
+LIMIT_ERRORS = [
     (
         "left_joint4_zero",
         "cell:\n  q0_left_rad: [0.0, -0.76, 0.0, 0.0, 0.0, 1.54, 0.75]\n",
@@ -255,42 +252,39 @@ BUILD_ERRORS = [
 ]
 
 
-@pytest.mark.parametrize(("text", "field"), [c[1:] for c in BUILD_ERRORS], ids=[c[0] for c in BUILD_ERRORS])
-def test_build_rejects_what_loading_cannot_see(tmp_path, text, field):
+@pytest.mark.parametrize(("text", "field"), [c[1:] for c in LIMIT_ERRORS], ids=[c[0] for c in LIMIT_ERRORS])
+def test_loading_rejects_configurations_outside_the_limits(tmp_path, text, field):
     path = write(tmp_path, text + "recording:\n  meshcat_recording: false\n")
-    scenario = load_scenario(path)  # loads: the limits are the plant's, checked at build time
     with pytest.raises(ScenarioError) as info:
-        build(scenario)
+        load_scenario(path)
     message = str(info.value)
     assert "\n" not in message
+    assert str(path) in message
     assert re.search(rf"(^|\s){re.escape(field)}:", message), message
 
 
 def test_joint_limit_error_lists_the_joints(tmp_path):
     path = write(tmp_path, "cell:\n  q0_left_rad: [3.0, -0.76, 0.0, 0.0, 0.0, 1.54, 0.75]\n")
     with pytest.raises(ScenarioError, match=r"joints \[1, 4\]"):
-        build(load_scenario(path))
+        load_scenario(path)
 
 
-# ----- known defects ----------------------------------------------------------------------------
-@pytest.mark.xfail(
-    strict=True,
-    raises=ScenarioError,
-    reason="BUG diagrams/scenario.py load_scenario: PyYAML (YAML 1.1) reads 1e-4 as the string '1e-4', "
-    "so _check rejects 'solver.lam: 1e-4' (the course default) while Drake's yaml_load_typed accepts it",
-)
+def test_build_rejects_a_scenario_made_in_code_outside_the_limits():
+    # Scenarios built in code skip load_scenario: the diagram checks against the plant's limits.
+    scenario = Scenario(name="code")
+    scenario.recording.meshcat_recording = False
+    scenario.cell.q0_left_rad = [0.0, -0.76, 0.0, 0.0, 0.0, 1.54, 0.75]
+    with pytest.raises(ScenarioError, match=r"cell\.q0_left_rad: joints \[4\]"):
+        build(scenario)
+
+
+# ----- regressions of defects found and fixed -------------------------------------------------
 def test_exponent_without_a_dot_is_a_number(tmp_path):
     s = load_scenario(write(tmp_path, "solver:\n  lam: 1e-4\ndt_s: 5e-3\n"))
     assert s.solver.lam == 1e-4
     assert s.dt_s == 0.005
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=pytest.fail.Exception,
-    reason="BUG diagrams/scenario.py _sanity: seed is not checked; a UVMS scenario with seed: -1 loads, then "
-    "AltitudeSensor raises a bare ValueError at build time (the CLI reports 'run failed', exit 1)",
-)
 def test_negative_seed_is_rejected_when_loading(tmp_path):
     path = write(tmp_path, "mission: uvms\nseed: -1\n")
     with pytest.raises(ScenarioError) as info:
@@ -298,25 +292,12 @@ def test_negative_seed_is_rejected_when_loading(tmp_path):
     assert_names(str(info.value), path, "seed")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=ScenarioError,
-    reason="BUG diagrams/scenario.py load_scenario: an empty (or comments-only) file is meant to be the "
-    "defaults (raw None -> {}), but yaml_load_typed(filename=...) re-reads the file and raises "
-    "'YAML root was a NoneType'",
-)
 @pytest.mark.parametrize("text", ["", "# a scenario with every default\n"], ids=["empty", "comments_only"])
 def test_empty_file_is_the_defaults(tmp_path, text):
     s = load_scenario(write(tmp_path, text, "defaults.yaml"))
     assert s == Scenario(name="defaults")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=pytest.fail.Exception,
-    reason="BUG diagrams/scenario.py _sanity_uvms: uvms.navigation_tolerance is not checked (the cell's "
-    "grasp/goal tolerances are checked > 0); a negative tolerance loads and the waypoint is never reached",
-)
 def test_uvms_navigation_tolerance_must_be_positive(tmp_path):
     path = write(tmp_path, "mission: uvms\nuvms:\n  navigation_tolerance:\n    position_m: -1.0\n")
     with pytest.raises(ScenarioError) as info:

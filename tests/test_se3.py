@@ -128,7 +128,7 @@ def test_log_at_exactly_pi_about_coordinate_axes():
         np.testing.assert_allclose(np.abs(w), math.pi * axis, atol=1e-7)
 
 
-# BUG found in controllers/se3.py at commit 9d01e4f (rotation_log, near-pi branch): for angles in
+# Regression (rotation_log, near-pi branch, fixed in 6fc4e9a): for angles in
 # (pi - 1e-4, pi) the axis was read from column k of B = (R + I)/2, which still holds the skew
 # part sin(theta)/2 [a]x, so the axis was wrong by O(pi - theta): the roundtrip error reached
 # ~1e-4 rad at theta = pi - 1e-4 (~1e-9 just outside the band). Fix: the symmetric part,

@@ -197,8 +197,7 @@ def test_uvms_altimeter_holds_between_samples(uvms_run):
     Drake's discrete update at t_j takes effect just after t_j: the log at t_j still shows the previous
     sample, the log at t_j + dt the new one, so a change happens between t_j and t_j + dt only.
     """
-    _, scenario, log, _, sim = uvms_run
-    uvms = sim.extra["uvms"]
+    _, scenario, log, _, _ = uvms_run
     rate = scenario.uvms.altimeter.rate_hz
     assert rate == 10.0
     t, a = log["t"], log["altitude_m"]
@@ -207,25 +206,13 @@ def test_uvms_altimeter_holds_between_samples(uvms_run):
     for i in changes:
         assert abs(t[i] * rate - round(t[i] * rate)) < 1e-9, f"altitude changed after t = {t[i]}"
     assert np.all(log["altitude_valid"] == 1.0)
-    # Each held value is a noise-free reading of the pose at its sample instant (or one step later:
-    # see the BUG test below).
-    sensor = AltitudeSensor(uvms, rate_hz=rate)
-    for j, (k, where) in altimeter_samples(log, scenario).items():
-        readings = [
-            sensor.ideal_range_and_altitude(uvms.positions(log["eta"][i], log["q"][i]))[1] for i in (k, k + 1)
-        ]
+    for j, (_, where) in altimeter_samples(log, scenario).items():
         assert np.all(a[where] == a[where[0]]), j
-        assert min(abs(a[where[0]] - r) for r in readings) < 1e-9, (j, a[where[0]], readings)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="BUG diagrams/range_sensor.py AltitudeSensor: its periodic event (period 1/rate, offset 1/rate) "
-    "is scheduled at 0.1 + 2 * 0.1 = 0.30000000000000004 s while the integrator's is at 60 * 0.005 = 0.3 s: "
-    "not simultaneous, so the sample of t = 0.3 s reads the pose after the integrator's step (q(0.305))",
-)
 def test_uvms_altimeter_samples_the_pose_at_its_instant(uvms_run):
+    """Each held value is the noise-free reading of the pose at its own sample instant (the sensor
+    ticks with the control loop, so round-off in its period cannot make it read a step late)."""
     _, scenario, log, _, sim = uvms_run
     uvms = sim.extra["uvms"]
     sensor = AltitudeSensor(uvms, rate_hz=scenario.uvms.altimeter.rate_hz)

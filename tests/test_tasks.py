@@ -313,25 +313,23 @@ def test_joint_limits_rejects_inverted_range():
         JointLimitsTask("inverted_jl", [0], [1.0], [-1.0], 1, buffer_rad=0.1)
 
 
-# BUG (controllers/tasks/joint_tasks.py, JointLimitsTask.__init__, the range check at line 44):
+# Regression (JointLimitsTask.__init__, fixed):
 # a buffer <= 0 is accepted (only q_max - q_min <= 2 buffer is checked). The task then fails on
 # its first evaluate() with the bell's "bell needs xmax > xmin", which does not name the task.
 # Suggested fix: `if buffer_rad <= 0.0: raise ValueError(f"task {name!r}: buffer_rad must be > 0 ...")`
 # before the range check.
-@pytest.mark.xfail(strict=True, reason="BUG: JointLimitsTask accepts buffer_rad <= 0")
 @pytest.mark.parametrize("buf", [0.0, -0.1])
 def test_joint_limits_rejects_non_positive_buffer(buf):
     with pytest.raises(ValueError, match="zero_buffer_jl"):
         JointLimitsTask("zero_buffer_jl", [0], [-1.0], [1.0], 1, buffer_rad=buf)
 
 
-# BUG (controllers/tasks/joint_tasks.py, JointLimitsTask.__init__, lines 42-43 and 51): limits of the
+# Regression (JointLimitsTask.__init__, fixed): limits of the
 # wrong length fail inside numpy's reshape ("cannot reshape array of size 6 into shape (7,)"),
 # a message that does not name the task; a `columns` of another length than `joint_indices`
 # fails later with a broadcasting IndexError. Suggested fix: check
 # `np.shape(q_min_rad) == np.shape(q_max_rad) == (m,)` and `len(columns) == m` and raise
 # ValueError(f"task {name!r}: ...").
-@pytest.mark.xfail(strict=True, reason="BUG: JointLimitsTask shape errors do not name the task")
 def test_joint_limits_rejects_bad_shapes_naming_the_task():
     with pytest.raises(ValueError, match="shape_jl"):
         JointLimitsTask("shape_jl", np.arange(7), PANDA_Q_MIN[:6], PANDA_Q_MAX, 7)

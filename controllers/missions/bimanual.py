@@ -16,7 +16,13 @@ from controllers.mission import MissionPlan, Switch
 from controllers.missions.cell import GraspGeometry, grasp_offsets
 from controllers.se3 import pose_error
 from controllers.snapshot import Snapshot
-from controllers.tasks import FramePoseTask, JointLimitsTask, JointVelocityZeroTask, MinAltitudeTask, RigidGraspTask
+from controllers.tasks import (
+    FramePoseTask,
+    JointLimitsTask,
+    JointVelocityZeroTask,
+    MinAltitudeTask,
+    RigidGraspTask,
+)
 
 ARMS = ("left", "right")
 ACTIONS = ("go_to", "carry", "end")
@@ -82,19 +88,37 @@ def build_bimanual(
         for i, arm in enumerate(ARMS)
     ]
     min_altitude = [
-        MinAltitudeTask(f"min_altitude_{arm}", f"tool_{arm}", p.h_min_m, p.h_buffer_m, 0.0, p.h_gain_1_s, p.h_max_speed_m_s)
+        MinAltitudeTask(
+            f"min_altitude_{arm}",
+            f"tool_{arm}",
+            p.h_min_m,
+            p.h_buffer_m,
+            0.0,
+            p.h_gain_1_s,
+            p.h_max_speed_m_s,
+        )
         for arm in ARMS
     ]
     tool_goals = {arm: grasp.tool_goal(arm, X_WT0[arm]) for arm in ARMS}
     tool_pose = [
         FramePoseTask(
-            f"tool_pose_{arm}", f"tool_{arm}", tool_goals[arm], p.tool_gain_1_s, p.tool_max_linear_m_s, p.tool_max_angular_rad_s
+            f"tool_pose_{arm}",
+            f"tool_{arm}",
+            tool_goals[arm],
+            p.tool_gain_1_s,
+            p.tool_max_linear_m_s,
+            p.tool_max_angular_rad_s,
         )
         for arm in ARMS
     ]
     rigid = RigidGraspTask("rigid_grasp", "object_left", "object_right", p.rigid_grasp_gain_1_s)
     object_pose = FramePoseTask(
-        "object_pose", "object_left", X_WO_goal, p.object_gain_1_s, p.object_max_linear_m_s, p.object_max_angular_rad_s
+        "object_pose",
+        "object_left",
+        X_WO_goal,
+        p.object_gain_1_s,
+        p.object_max_linear_m_s,
+        p.object_max_angular_rad_s,
     )
     stop = JointVelocityZeroTask("stop", n, labels=tuple(f"{arm}_q{j + 1}" for arm in ARMS for j in range(7)))
 
@@ -111,7 +135,11 @@ def build_bimanual(
 
     def tools_at_grasp(s: Snapshot, memory) -> bool:
         return all(
-            within(pose_error(s.frame(f"tool_{arm}").X_WF, tool_goals[arm]), p.grasp_tolerance_m, p.grasp_tolerance_rad)
+            within(
+                pose_error(s.frame(f"tool_{arm}").X_WF, tool_goals[arm]),
+                p.grasp_tolerance_m,
+                p.grasp_tolerance_rad,
+            )
             for arm in ARMS
         )
 
@@ -120,7 +148,9 @@ def build_bimanual(
         return {f"X_TO_{arm}": X for arm, X in offsets.items()}
 
     def object_at_goal(s: Snapshot, memory) -> bool:
-        return within(pose_error(s.frame("object_left").X_WF, X_WO_goal), p.goal_tolerance_m, p.goal_tolerance_rad)
+        return within(
+            pose_error(s.frame("object_left").X_WF, X_WO_goal), p.goal_tolerance_m, p.goal_tolerance_rad
+        )
 
     plan = MissionPlan(
         ACTIONS,

@@ -39,10 +39,19 @@ class JointLimitsTask(Task):
         self.columns = self.joint_indices if columns is None else np.asarray(columns, dtype=int)
         m = len(self.joint_indices)
         super().__init__(name, m, joint_labels or tuple(f"q{i + 1}" for i in range(m)))
-        self.q_min = np.asarray(q_min_rad, dtype=float).reshape(m)
-        self.q_max = np.asarray(q_max_rad, dtype=float).reshape(m)
+        self.q_min = np.asarray(q_min_rad, dtype=float)
+        self.q_max = np.asarray(q_max_rad, dtype=float)
+        for what, array in (("q_min_rad", self.q_min), ("q_max_rad", self.q_max), ("columns", self.columns)):
+            if array.shape != (m,):
+                raise ValueError(
+                    f"task {name!r}: {what} has shape {array.shape}, expected ({m},) like joint_indices"
+                )
+        if not buffer_rad > 0.0:
+            raise ValueError(f"task {name!r}: buffer_rad must be > 0, got {buffer_rad}")
         if np.any(self.q_max - self.q_min <= 2.0 * buffer_rad):
-            raise ValueError(f"task {name!r}: every joint range must exceed twice the buffer {buffer_rad} rad")
+            raise ValueError(
+                f"task {name!r}: every joint range must exceed twice the buffer {buffer_rad} rad"
+            )
         self.buffer = float(buffer_rad)
         self.gain = float(gain_1_s)
         self.max_rate = float(max_rate_rad_s)

@@ -53,5 +53,7 @@ class MinAltitudeTask(Task):
         f = s.frame(self.frame)
         h = self.height_m(s)
         a = np.atleast_1d(decreasing_bell(h, self.h_min, self.h_min + self.buffer))
-        xdot = np.array([np.clip(self.gain * (self.h_min + self.buffer - h), -self.max_speed, self.max_speed)])
+        xdot = np.array(
+            [np.clip(self.gain * (self.h_min + self.buffer - h), -self.max_speed, self.max_speed)]
+        )
         return TaskValue(f.J_WF[_VZ : _VZ + 1], xdot, a)
