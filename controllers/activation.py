@@ -5,20 +5,22 @@ from __future__ import annotations
 import numpy as np
 
 
-def _unit(x, xmin, xmax) -> np.ndarray:
+def _unit(x, xmin, xmax, check: bool) -> np.ndarray:
     x = np.asarray(x, dtype=float)
-    xmin = np.asarray(xmin, dtype=float)
-    xmax = np.asarray(xmax, dtype=float)
-    if np.any(xmax <= xmin):
+    if check and np.any(np.asarray(xmax) <= np.asarray(xmin)):
         raise ValueError(f"bell needs xmax > xmin, got xmin={xmin}, xmax={xmax}")
-    return np.clip((x - xmin) / (xmax - xmin), 0.0, 1.0)
+    return np.minimum(np.maximum((x - xmin) / (np.asarray(xmax, dtype=float) - xmin), 0.0), 1.0)
 
 
-def increasing_bell(x, xmin, xmax) -> np.ndarray:
-    """0 for ``x <= xmin``, 1 for ``x >= xmax``, ``(1 - cos(pi s)) / 2`` between (vectorised)."""
-    return 0.5 * (1.0 - np.cos(np.pi * _unit(x, xmin, xmax)))
+def increasing_bell(x, xmin, xmax, check: bool = True) -> np.ndarray:
+    """0 for ``x <= xmin``, 1 for ``x >= xmax``, ``(1 - cos(pi s)) / 2`` between (vectorised).
+
+    ``check=False`` skips the ``xmax > xmin`` validation, for callers that validated their
+    bounds once (the tasks, in their constructors) and call this every control step.
+    """
+    return 0.5 * (1.0 - np.cos(np.pi * _unit(x, xmin, xmax, check)))
 
 
-def decreasing_bell(x, xmin, xmax) -> np.ndarray:
+def decreasing_bell(x, xmin, xmax, check: bool = True) -> np.ndarray:
     """1 for ``x <= xmin``, 0 for ``x >= xmax``, ``(1 + cos(pi s)) / 2`` between (vectorised)."""
-    return 0.5 * (1.0 + np.cos(np.pi * _unit(x, xmin, xmax)))
+    return 0.5 * (1.0 + np.cos(np.pi * _unit(x, xmin, xmax, check)))

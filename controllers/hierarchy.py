@@ -122,9 +122,9 @@ class UnifiedHierarchy:
             return 1.0
         t1 = state.t_switch_s + self.transition_time_s
         if in_current:
-            return float(increasing_bell(t, state.t_switch_s, t1))
+            return float(increasing_bell(t, state.t_switch_s, t1, check=False))
         if in_previous:
-            return float(decreasing_bell(t, state.t_switch_s, t1))
+            return float(decreasing_bell(t, state.t_switch_s, t1, check=False))
         return 0.0
 
     def solve(self, s: Snapshot, state: ActionState, params: SolverParams | None = None) -> Solution:

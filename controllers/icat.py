@@ -38,15 +38,38 @@ def reg_pinv(M: np.ndarray, lam: float = DEFAULT_LAMBDA, threshold: float = DEFA
     return (Vt.T * s_plus) @ U.T
 
 
+try:  # numpy's eigh without its Python-side checks: ~10 us less per 14 x 14 call
+    from numpy.linalg._umath_linalg import eigh_lo as _eigh
+except ImportError:  # pragma: no cover - other numpy layouts
+    _eigh = np.linalg.eigh
+
+
 def _reg_pinv_psd(M: np.ndarray, lam: float, threshold: float) -> np.ndarray:
     """``reg_pinv`` of a symmetric positive semi-definite ``M``: its SVD is its eigen-
     decomposition, which ``eigh`` computes several times faster than ``svd``."""
-    w, V = np.linalg.eigh(M)
+    w, V = _eigh(M)
     s = np.maximum(w, 0.0)
-    p = np.where(s < threshold, lam * 0.5 * (1.0 + np.cos(np.pi * s / threshold)), 0.0)
+    # The bell vanishes at s = threshold: clamping s there gives p = 0 above it, no branch.
+    p = (0.5 * lam) * (1.0 + np.cos((np.pi / threshold) * np.minimum(s, threshold)))
     denom = s * s + p
-    s_plus = np.divide(s, denom, out=np.zeros_like(s), where=denom > 0.0)
+    if lam > 0.0:
+        s_plus = s / denom
+    else:
+        s_plus = np.divide(s, denom, out=np.zeros_like(s), where=denom > 0.0)
     return (V * s_plus) @ V.T
+
+
+_IDENTITIES: dict[int, np.ndarray] = {}
+
+
+def _identity(n: int) -> np.ndarray:
+    """A shared, read-only n x n identity (allocated once per size)."""
+    eye = _IDENTITIES.get(n)
+    if eye is None:
+        eye = np.eye(n)
+        eye.setflags(write=False)
+        _IDENTITIES[n] = eye
+    return eye
 
 
 def _activation_vector(A: np.ndarray, m: int) -> np.ndarray:
@@ -89,14 +112,14 @@ def icat_level(
     a = _activation_vector(A, m)
     xdot = np.asarray(xdot, dtype=float).reshape(m)
     X = J @ Q
-    R = np.eye(n) - Q
+    R = _identity(n) - Q
     P2 = _weighted_pinv(X, a, None, lam, threshold, eta)
     # With nothing above (Q = I) the regularisation term vanishes and P1 is P2.
     P1 = P2 if not R.any() else _weighted_pinv(X, a, R, lam, threshold, eta)
     W = X @ P1
     QP2W = Q @ P2 @ W
     rho_new = rho - QP2W @ (J @ rho) + QP2W @ xdot
-    Q_new = Q @ (np.eye(n) - P2 @ X)
+    Q_new = Q - Q @ (P2 @ X)
     return Q_new, rho_new
 
 

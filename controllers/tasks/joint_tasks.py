@@ -56,16 +56,18 @@ class JointLimitsTask(Task):
         self.gain = float(gain_1_s)
         self.max_rate = float(max_rate_rad_s)
         self.q_mid = 0.5 * (self.q_max + self.q_min)
+        self._upper_safe = self.q_max - self.buffer
+        self._lower_safe = self.q_min + self.buffer
         self._J = np.zeros((m, n))
         self._J[np.arange(m), self.columns] = 1.0
 
     def evaluate(self, s: Snapshot) -> TaskValue:
         q = s.q[self.joint_indices]
-        a = increasing_bell(q, self.q_max - self.buffer, self.q_max) + decreasing_bell(
-            q, self.q_min, self.q_min + self.buffer
+        a = increasing_bell(q, self._upper_safe, self.q_max, check=False) + decreasing_bell(
+            q, self.q_min, self._lower_safe, check=False
         )
-        q_safe = np.where(q > self.q_mid, self.q_max - self.buffer, self.q_min + self.buffer)
-        xdot = np.clip(self.gain * (q_safe - q), -self.max_rate, self.max_rate)
+        q_safe = np.where(q > self.q_mid, self._upper_safe, self._lower_safe)
+        xdot = np.minimum(np.maximum(self.gain * (q_safe - q), -self.max_rate), self.max_rate)
         return TaskValue(self._J, xdot, a)
 
 
