@@ -27,6 +27,7 @@ from diagrams.command_map import JointCommandMap, VehicleArmCommandMap
 from diagrams.integrator import KinematicIntegrator
 from diagrams.panda_cell import ARMS, PANDA_Q0_RAD, make_panda_cell
 from diagrams.uvms import ETA0, ROBUST_ARM_Q0_RAD, make_uvms
+from tests.reference import hat, se3_exp
 
 T_S = 1.0
 DT_S = 0.005
@@ -36,25 +37,6 @@ QDOT_ARM = np.array([0.1, -0.2, 0.05, 0.3, -0.1, 0.2, -0.15])  # rad/s
 
 
 # ----- independent SE(3) helpers (numpy only) ---------------------------------------------------
-def _hat(w):
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-
-
-def se3_exp(omega, v) -> np.ndarray:
-    """``exp([[w]x, v; 0, 0])`` (4 x 4), closed form."""
-    theta = float(np.linalg.norm(omega))
-    K = _hat(omega)
-    if theta < 1e-12:
-        R, V = np.eye(3), np.eye(3)
-    else:
-        a, b = math.sin(theta) / theta, (1.0 - math.cos(theta)) / theta**2
-        R = np.eye(3) + a * K + b * K @ K
-        V = np.eye(3) + b * K + (theta - math.sin(theta)) / theta**3 * K @ K
-    X = np.eye(4)
-    X[:3, :3], X[:3, 3] = R, V @ v
-    return X
-
-
 def expm_series(A: np.ndarray, terms: int = 40) -> np.ndarray:
     out, term = np.eye(len(A)), np.eye(len(A))
     for k in range(1, terms):
@@ -82,7 +64,7 @@ def quat_to_R(wxyz) -> np.ndarray:
 
 def test_se3_exp_matches_the_matrix_series():
     A = np.zeros((4, 4))
-    A[:3, :3], A[:3, 3] = _hat(OMEGA_V), V_V
+    A[:3, :3], A[:3, 3] = hat(OMEGA_V), V_V
     np.testing.assert_allclose(se3_exp(OMEGA_V, V_V), expm_series(A), atol=1e-14)
 
 

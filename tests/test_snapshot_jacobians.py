@@ -21,14 +21,11 @@ from diagrams.panda_cell import PANDA_Q0_RAD
 from diagrams.run import build
 from diagrams.scenario import load_scenario
 from diagrams.uvms import ETA0, ROBUST_ARM_Q0_RAD
+from tests.reference import se3_exp
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 H = 1e-6
 ATOL = 1e-6
-
-
-def _hat(w):
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
 def rot_log(R: np.ndarray) -> np.ndarray:
@@ -37,20 +34,6 @@ def rot_log(R: np.ndarray) -> np.ndarray:
     s = np.linalg.norm(axial)
     theta = math.atan2(s, 0.5 * (np.trace(R) - 1.0))
     return axial if s < 1e-300 else axial * (theta / s)
-
-
-def se3_exp(omega, v) -> np.ndarray:
-    theta = float(np.linalg.norm(omega))
-    K = _hat(omega)
-    if theta < 1e-12:
-        R, V = np.eye(3) + K, np.eye(3) + 0.5 * K
-    else:
-        a, b = math.sin(theta) / theta, (1.0 - math.cos(theta)) / theta**2
-        R = np.eye(3) + a * K + b * K @ K
-        V = np.eye(3) + b * K + (theta - math.sin(theta)) / theta**3 * K @ K
-    X = np.eye(4)
-    X[:3, :3], X[:3, 3] = R, V @ v
-    return X
 
 
 def fd_column(X_plus: np.ndarray, X_minus: np.ndarray, h: float) -> np.ndarray:

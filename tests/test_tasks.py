@@ -24,11 +24,9 @@ from controllers.tasks import (
     MinAltitudeTask,
     RigidGraspTask,
 )
+from tests.reference import PANDA_Q_MAX, PANDA_Q_MIN
 
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
-
-PANDA_Q_MIN = np.array([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])
-PANDA_Q_MAX = np.array([2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973])
 
 
 # --------------------------------------------------------------------------- helpers
