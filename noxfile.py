@@ -30,7 +30,7 @@ def ex2(session: nox.Session) -> None:
 @nox.session(python="3.11")
 def lint(session: nox.Session) -> None:
     """Check style and common mistakes with ruff."""
-    session.install("ruff")
+    session.install("ruff>=0.17,<0.18")  # formatting changes between minor versions
     session.run("ruff", "check", ".")
     session.run(
         "ruff", "format", "--check", "--diff", "controllers", "diagrams", "report", "tests", "noxfile.py"
