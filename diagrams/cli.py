@@ -71,6 +71,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(
             json.dumps(json.loads((Path(outcome.out_dir) / "summary.json").read_text())["metrics"], indent=2)
         )
+    if meshcat is not None and sys.stdin.isatty():
+        input(f"Meshcat still serves {meshcat.web_url()}: press Enter to exit. ")
     return EXIT_OK
 
 
