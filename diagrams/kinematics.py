@@ -78,12 +78,14 @@ class KinematicsSystem(LeafSystem):
         self._inputs = {
             name: self.DeclareVectorInputPort(name, size) for name, size in (vector_inputs or {}).items()
         }
-        for agent in agents:
-            self.DeclareAbstractOutputPort(
+        self._snapshots = {
+            agent.name: self.DeclareAbstractOutputPort(
                 f"snapshot_{agent.name}",
                 lambda: AbstractValue.Make(Snapshot(0.0, 0, np.zeros(0))),
                 lambda context, output, agent=agent: output.set_value(self.CalcSnapshot(context, agent)),
             )
+            for agent in agents
+        }
         self._attachment = attachment
         if attachment is not None:
             body = plant.GetBodyByName(attachment.body_name)
@@ -132,7 +134,7 @@ class KinematicsSystem(LeafSystem):
         q = self._q.Eval(context).copy()
         att = self._attachment
         if att is not None:
-            s = self.get_output_port_by_name(f"snapshot_{att.agent}").Eval(context)
+            s = self._snapshots[att.agent].Eval(context)
             if att.frame in s.frames:
                 X = RigidTransform(s.frames[att.frame].X_WF)
                 quat = X.rotation().ToQuaternion()
@@ -142,9 +144,6 @@ class KinematicsSystem(LeafSystem):
     def CalcFramePoses(self, context: Context, output: BasicVector) -> None:
         out = np.empty(16 * len(self.logged_frames))
         for i, (agent, frame) in enumerate(self.logged_frames):
-            s = self.get_output_port_by_name(f"snapshot_{agent}").Eval(context)
+            s = self._snapshots[agent].Eval(context)
             out[16 * i : 16 * (i + 1)] = s.frame(frame).X_WF.reshape(-1) if frame in s.frames else np.nan
         output.SetFromVector(out)
-
-    def get_output_port_by_name(self, name: str):
-        return self.GetOutputPort(name)
