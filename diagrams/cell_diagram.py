@@ -11,6 +11,7 @@ from controllers.hierarchy import SolverParams
 from controllers.missions.bimanual import ARMS, BimanualParams, build_bimanual
 from controllers.missions.cell import GraspGeometry
 from controllers.se3 import pose
+from diagrams.cell_results import assemble_cell_log, bimanual_metrics
 from diagrams.command_map import JointCommandMap
 from diagrams.controller import TpikController
 from diagrams.integrator import KinematicIntegrator
@@ -119,6 +120,8 @@ def build_bimanual_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -
         hierarchies={"tpik": hierarchy},
         monitors={"tpik": controller.layout},
         plan=plan,
+        assemble_log=assemble_cell_log,
+        compute_metrics=bimanual_metrics,
         visualizer=visualizer,
         meshcat=meshcat,
         extra={

@@ -9,9 +9,11 @@ from pathlib import Path
 
 from pydrake.geometry import Meshcat
 
+from diagrams.cell_diagram import build_bimanual_diagram
 from diagrams.results import write_results
 from diagrams.scenario import Scenario, ScenarioError
 from diagrams.simulation import RunStats, Simulation, run_simulation
+from diagrams.uvms_diagram import build_uvms_diagram
 
 
 @dataclass
@@ -25,31 +27,22 @@ class RunOutcome:
     sim: Simulation
 
 
+MISSION_BUILDERS: dict[str, Callable[[Scenario, Meshcat | None], Simulation]] = {
+    "bimanual": build_bimanual_diagram,
+    "uvms": build_uvms_diagram,
+}
+"""Each available mission's diagram builder (a new mission registers here)."""
+
+
 def build(scenario: Scenario, meshcat: Meshcat | None = None) -> Simulation:
     """The mission's diagram for this scenario."""
-    if scenario.mission == "bimanual":
-        from diagrams.cell_diagram import build_bimanual_diagram
-
-        return build_bimanual_diagram(scenario, meshcat)
-    if scenario.mission == "uvms":
-        from diagrams.uvms_diagram import build_uvms_diagram
-
-        return build_uvms_diagram(scenario, meshcat)
-    raise ScenarioError(
-        f"mission: {scenario.mission!r} has no diagram in this version (available: bimanual, uvms)"
-    )
-
-
-def _assemble(sim: Simulation, logs) -> tuple[dict, dict]:
-    if sim.scenario.mission == "bimanual":
-        from diagrams.cell_results import assemble_cell_log, bimanual_metrics
-
-        log = assemble_cell_log(sim, logs)
-        return log, bimanual_metrics(sim, log)
-    from diagrams.uvms_results import assemble_uvms_log, uvms_metrics
-
-    log = assemble_uvms_log(sim, logs)
-    return log, uvms_metrics(sim, log)
+    builder = MISSION_BUILDERS.get(scenario.mission)
+    if builder is None:
+        raise ScenarioError(
+            f"mission: {scenario.mission!r} has no diagram in this version "
+            f"(available: {sorted(MISSION_BUILDERS)})"
+        )
+    return builder(scenario, meshcat)
 
 
 def simulate(
@@ -61,7 +54,8 @@ def simulate(
     """Build and simulate; no files written."""
     sim = build(scenario, meshcat)
     stats, logs, _ = run_simulation(sim, progress, realtime_rate=realtime_rate)
-    log, metrics = _assemble(sim, logs)
+    log = sim.assemble_log(sim, logs)
+    metrics = sim.compute_metrics(sim, log)
     return RunOutcome(None, stats, log, metrics, sim)
 
 

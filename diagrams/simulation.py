@@ -21,7 +21,8 @@ from controllers.mission import MissionPlan
 @dataclass
 class Simulation:
     """A built mission: the diagram, its loggers (name -> VectorLogSink), the controllers'
-    hierarchies and monitor layouts, the plan, and mission-specific extras for the results."""
+    hierarchies and monitor layouts, the plan, how its raw logs become the named log and its
+    metrics, and mission-specific extras for those."""
 
     scenario: object
     diagram: object
@@ -29,6 +30,8 @@ class Simulation:
     hierarchies: dict[str, UnifiedHierarchy]
     monitors: dict[str, list[tuple[str, int]]]
     plan: MissionPlan
+    assemble_log: Callable[[Simulation, dict], dict] | None = None
+    compute_metrics: Callable[[Simulation, dict], dict] | None = None
     visualizer: MeshcatVisualizer | None = None
     meshcat: Meshcat | None = None
     extra: dict = field(default_factory=dict)

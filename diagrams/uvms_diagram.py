@@ -33,6 +33,7 @@ from diagrams.uvms import (
     X_WV_from_eta,
     make_uvms,
 )
+from diagrams.uvms_results import assemble_uvms_log, uvms_metrics
 
 TWIST_FRAMES = ("vehicle", "tool")
 
@@ -179,6 +180,8 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
         hierarchies={"tpik": hierarchy},
         monitors={"tpik": controller.layout},
         plan=plan,
+        assemble_log=assemble_uvms_log,
+        compute_metrics=uvms_metrics,
         visualizer=visualizer,
         meshcat=meshcat,
         extra={

@@ -303,3 +303,10 @@ def test_uvms_navigation_tolerance_must_be_positive(tmp_path):
     with pytest.raises(ScenarioError) as info:
         load_scenario(path)
     assert_names(str(info.value), path, "uvms.navigation_tolerance.position_m")
+
+
+def test_missions_the_loader_accepts_are_the_ones_with_a_diagram():
+    from diagrams.run import MISSION_BUILDERS
+    from diagrams.scenario import AVAILABLE_MISSIONS
+
+    assert set(AVAILABLE_MISSIONS) == set(MISSION_BUILDERS)
