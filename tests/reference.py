@@ -31,3 +31,18 @@ def se3_exp(omega, v) -> np.ndarray:
     X = np.eye(4)
     X[:3, :3], X[:3, 3] = R, V @ v
     return X
+
+
+def unit(rng) -> np.ndarray:
+    """A random unit vector of R^3."""
+    v = rng.standard_normal(3)
+    return v / np.linalg.norm(v)
+
+
+def random_rotation(rng) -> np.ndarray:
+    """A uniformly random rotation matrix (QR of a Gaussian matrix, sign-fixed, det +1)."""
+    q, r = np.linalg.qr(rng.standard_normal((3, 3)))
+    q = q * np.sign(np.diag(r))
+    if np.linalg.det(q) < 0:
+        q[:, 0] = -q[:, 0]
+    return q

@@ -23,7 +23,7 @@ from controllers.tasks import (
     MinAltitudeTask,
     RigidGraspTask,
 )
-from tests.reference import PANDA_Q_MAX, PANDA_Q_MIN
+from tests.reference import PANDA_Q_MAX, PANDA_Q_MIN, random_rotation, unit
 
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
 
@@ -53,19 +53,6 @@ def snap(n, t=0.0):
 def spec_increasing(x, xmin, xmax):
     s = min(max((x - xmin) / (xmax - xmin), 0.0), 1.0)
     return (1.0 - math.cos(math.pi * s)) / 2.0
-
-
-def unit(rng):
-    v = rng.standard_normal(3)
-    return v / np.linalg.norm(v)
-
-
-def random_rotation(rng):
-    q, r = np.linalg.qr(rng.standard_normal((3, 3)))
-    q = q * np.sign(np.diag(r))
-    if np.linalg.det(q) < 0:
-        q[:, 0] = -q[:, 0]
-    return q
 
 
 def rot_y(angle):
