@@ -24,8 +24,9 @@ def reg_pinv(M: np.ndarray, lam: float = DEFAULT_LAMBDA, threshold: float = DEFA
 
     Singular values ``s >= threshold`` are inverted exactly; below, ``1/s`` becomes
     ``s / (s^2 + p)`` with ``p = lam (1 + cos(pi s / threshold)) / 2``, a bell that reaches
-    ``lam`` at ``s = 0``. The result is continuous in ``M`` and bounded by
-    ``max(1/threshold, 1/(2 sqrt(lam)))`` in norm (up to the bell's shape); ``M = 0`` gives 0.
+    ``lam`` at ``s = 0``. The result is continuous in ``M`` and bounded in norm (with the
+    defaults, ``lam = threshold^2``: by ``(1 + sqrt(2)) / (2 threshold)``, about 121; the
+    maximum is about 109.5 near ``s = 0.84 threshold``); ``M = 0`` gives 0.
     """
     M = np.asarray(M, dtype=float)
     if M.size == 0:
