@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.se3 import inverse, rotation_log
-from diagrams.results import monitor_arrays
-from diagrams.simulation import Simulation, check_sampling
+from diagrams.results import loop_log
+from diagrams.simulation import Simulation
 
 SAFETY_PREFIXES = ("joint_limits", "min_altitude")
 
@@ -16,17 +16,13 @@ def assemble_cell_log(
 ) -> dict[str, np.ndarray]:
     """Named time series of a cell run (keys documented in the README)."""
     cell = sim.extra["cell"]
-    t = check_sampling(logs)
+    log = loop_log(sim, logs)
     q = logs["q"][1]
-    n = len(t)
-    log: dict[str, np.ndarray] = {"t": t}
+    n = len(log["t"])
     for arm in ("left", "right"):
         log[f"q_{arm}"] = q[:, cell.arm_position_indices(arm)]
     ydot = logs["ydot"][1]
     log["qdot_left"], log["qdot_right"] = ydot[:, :7], ydot[:, 7:]
-    log["phase"] = logs["phase"][1][:, 0].astype(np.int64)
-    log["phase_names"] = np.array(sim.plan.actions)
-    log["velocity_scale"] = logs["velocity_scale"][1][:, 0]
 
     poses = logs["frame_poses"][1].reshape(n, -1, 4, 4)
     names = [frame for _, frame in sim.extra["logged_frames"]]
@@ -42,8 +38,6 @@ def assemble_cell_log(
     twist_names = ("V_WT_left", "V_WT_right", "V_WO", "V_WO_right")
     for i, key in enumerate(twist_names):
         log[key] = twists[:, i]
-    for layout in sim.monitors.values():
-        log.update(monitor_arrays(layout, logs["monitor"][1]))
     log["V_WO_desired"] = log["xdot/object_pose"]
 
     # The rigid constraint's error: change of the tools' relative pose since the grasp.

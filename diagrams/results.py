@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from diagrams.simulation import RunStats, Simulation
+from diagrams.simulation import RunStats, Simulation, check_sampling
 
 
 def monitor_arrays(
@@ -31,6 +31,18 @@ def monitor_arrays(
         out[f"{prefix}achieved/{name}"] = data[:, i + 2 * dim : i + 3 * dim]
         i += 3 * dim
     return out
+
+
+def loop_log(sim: Simulation, logs: dict[str, tuple[np.ndarray, np.ndarray]]) -> dict[str, np.ndarray]:
+    """The keys every mission logs: ``t``, ``phase``, ``phase_names``, ``velocity_scale`` and the
+    priority monitor (``A/``, ``xdot/``, ``achieved/`` per task); checks all loggers agree on time."""
+    log: dict[str, np.ndarray] = {"t": check_sampling(logs)}
+    log["phase"] = logs["phase"][1][:, 0].astype(np.int64)
+    log["phase_names"] = np.array(sim.plan.actions)
+    log["velocity_scale"] = logs["velocity_scale"][1][:, 0]
+    for layout in sim.monitors.values():
+        log.update(monitor_arrays(layout, logs["monitor"][1]))
+    return log
 
 
 def phase_switches(t: np.ndarray, phase: np.ndarray, names: list[str]) -> list[dict]:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.se3 import rotation_log
-from diagrams.results import monitor_arrays
-from diagrams.simulation import Simulation, check_sampling
+from diagrams.results import loop_log
+from diagrams.simulation import Simulation
 
 
 def assemble_uvms_log(
@@ -14,18 +14,14 @@ def assemble_uvms_log(
 ) -> dict[str, np.ndarray]:
     """Named time series of a UVMS run (keys documented in the README)."""
     uvms = sim.extra["uvms"]
-    t = check_sampling(logs)
+    log = loop_log(sim, logs)
     q = logs["q"][1]
-    n = len(t)
-    log: dict[str, np.ndarray] = {"t": t}
+    n = len(log["t"])
     log["eta"] = np.array([uvms.eta_from_positions(qk) for qk in q])
     log["q"] = q[:, uvms.arm_position_indices]
     ydot = logs["ydot"][1]
     log["qdot"] = ydot[:, :7]
     log["nu"] = ydot[:, 7:]
-    log["phase"] = logs["phase"][1][:, 0].astype(np.int64)
-    log["phase_names"] = np.array(sim.plan.actions)
-    log["velocity_scale"] = logs["velocity_scale"][1][:, 0]
     poses = logs["frame_poses"][1].reshape(n, -1, 4, 4)
     log["X_WV"], log["X_WT"] = poses[:, 0], poses[:, 1]
     twists = logs["frame_twists"][1].reshape(n, -1, 6)
@@ -34,8 +30,6 @@ def assemble_uvms_log(
     log["altitude_valid"] = logs["altitude_valid"][1][:, 0]
     bottom = np.einsum("nij,j->ni", log["X_WV"][:, :3, :3], uvms.hull_bottom_p_V) + log["X_WV"][:, :3, 3]
     log["true_altitude_m"] = bottom[:, 2] - uvms.terrain.height_m(bottom[:, 0], bottom[:, 1])
-    for layout in sim.monitors.values():
-        log.update(monitor_arrays(layout, logs["monitor"][1]))
     return log
 
 
