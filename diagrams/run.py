@@ -9,11 +9,11 @@ from pathlib import Path
 
 from pydrake.geometry import Meshcat
 
-from diagrams.cell_diagram import build_bimanual_diagram
+from diagrams.missions.bimanual import build_bimanual_diagram
+from diagrams.missions.uvms import build_uvms_diagram
 from diagrams.results import write_results
 from diagrams.scenario import Scenario, ScenarioError
 from diagrams.simulation import RunStats, Simulation, run_simulation
-from diagrams.uvms_diagram import build_uvms_diagram
 
 
 @dataclass

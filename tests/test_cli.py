@@ -15,7 +15,7 @@ import pytest
 
 import diagrams.results
 from diagrams.cli import EXIT_FAILED, EXIT_INVALID, EXIT_OK, main
-from diagrams.integrator import KinematicIntegrator
+from diagrams.systems.integrator import KinematicIntegrator
 
 REPO = Path(__file__).resolve().parents[1]
 QUIET = "recording:\n  meshcat_recording: false\n"

@@ -23,10 +23,10 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from diagrams.command_map import JointCommandMap, VehicleArmCommandMap
-from diagrams.integrator import KinematicIntegrator
-from diagrams.panda_cell import ARMS, PANDA_Q0_RAD, make_panda_cell
-from diagrams.uvms import ETA0, ROBUST_ARM_Q0_RAD, make_uvms
+from diagrams.plants.panda_cell import ARMS, PANDA_Q0_RAD, make_panda_cell
+from diagrams.plants.uvms import ETA0, ROBUST_ARM_Q0_RAD, make_uvms
+from diagrams.systems.command_map import JointCommandMap, VehicleArmCommandMap
+from diagrams.systems.integrator import KinematicIntegrator
 from tests.reference import hat, se3_exp
 
 T_S = 1.0

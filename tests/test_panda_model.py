@@ -8,7 +8,7 @@ from pydrake.geometry import Role, SceneGraph
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.tree import JacobianWrtVariable
 
-from diagrams import panda_cell as pc
+from diagrams.plants import panda_cell as pc
 
 FK_TOL = 1e-9
 JAC_TOL = 1e-6

@@ -12,9 +12,9 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
-from diagrams.range_sensor import AltitudeSensor
-from diagrams.terrain import Terrain
-from diagrams.uvms import ETA0, ROBUST_ARM_Q0_RAD, make_uvms
+from diagrams.plants.range_sensor import AltitudeSensor
+from diagrams.plants.terrain import Terrain
+from diagrams.plants.uvms import ETA0, ROBUST_ARM_Q0_RAD, make_uvms
 
 HULL_BOTTOM_Z_V = -0.42
 

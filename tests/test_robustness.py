@@ -9,10 +9,10 @@ from controllers.hierarchy import Action, ActionState, UnifiedHierarchy
 from controllers.se3 import pose
 from controllers.snapshot import FrameState, Snapshot
 from controllers.tasks import FramePoseTask, JointLimitsTask
-from diagrams.command_map import VehicleArmCommandMap
-from diagrams.controller import NonFiniteCommandError, compute_command
-from diagrams.kinematics import AgentView, KinematicsSystem
-from diagrams.uvms import ROBUST_ARM_QDOT_MAX_RAD_S, make_uvms
+from diagrams.plants.uvms import ROBUST_ARM_QDOT_MAX_RAD_S, make_uvms
+from diagrams.systems.command_map import VehicleArmCommandMap
+from diagrams.systems.controller import NonFiniteCommandError, compute_command
+from diagrams.systems.kinematics import AgentView, KinematicsSystem
 
 
 def _tool_hierarchy(n: int, q_min, q_max, X_goal) -> UnifiedHierarchy:

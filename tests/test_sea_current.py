@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from diagrams.uvms import ROBUST_ARM_Q0_RAD, make_uvms
-from diagrams.uvms_diagram import sea_current
+from diagrams.missions.uvms import sea_current
+from diagrams.plants.uvms import ROBUST_ARM_Q0_RAD, make_uvms
 
 CURRENT_W = np.array([0.1, -0.05, 0.02])
 

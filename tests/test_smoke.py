@@ -15,7 +15,7 @@ import yaml
 from pydrake.math import RigidTransform
 
 from diagrams.cli import EXIT_OK, main
-from diagrams.range_sensor import AltitudeSensor
+from diagrams.plants.range_sensor import AltitudeSensor
 from diagrams.run import build
 from diagrams.scenario import load_scenario
 

@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
-from diagrams.panda_cell import PANDA_Q0_RAD
+from diagrams.plants.panda_cell import PANDA_Q0_RAD
+from diagrams.plants.uvms import ETA0, ROBUST_ARM_Q0_RAD
 from diagrams.run import build
 from diagrams.scenario import load_scenario
-from diagrams.uvms import ETA0, ROBUST_ARM_Q0_RAD
 from tests.reference import se3_exp
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"

@@ -10,8 +10,8 @@ from pydrake.geometry import SceneGraph
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.tree import JacobianWrtVariable
 
-from diagrams import uvms as uv
-from diagrams.terrain import NODULE_RADIUS_M, Terrain, read_obj_vertices_and_triangles
+from diagrams.plants import uvms as uv
+from diagrams.plants.terrain import NODULE_RADIUS_M, Terrain, read_obj_vertices_and_triangles
 
 # ----- the spec, written out independently of the package ---------------------------------------
 SPEC_Q_MIN = np.array([-2.9, -1.6, -2.9, -2.95, -2.9, -1.65, -2.8])

@@ -17,7 +17,7 @@ import math
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
 
-from diagrams.uvms import Uvms
+from diagrams.plants.uvms import Uvms
 
 
 class AltitudeSensor(LeafSystem):

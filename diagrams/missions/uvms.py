@@ -13,19 +13,11 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
-from controllers.hierarchy import Action, SolverParams, UnifiedHierarchy
-from controllers.mission import MissionPlan, Switch
-from controllers.se3 import pose_error
-from controllers.tasks import FramePoseTask, JointLimitsTask, JointVelocityZeroTask, MinAltitudeTask
-from diagrams.command_map import VehicleArmCommandMap
-from diagrams.controller import TpikController
-from diagrams.integrator import KinematicIntegrator
-from diagrams.kinematics import AgentView, KinematicsSystem
-from diagrams.range_sensor import AltitudeSensor
-from diagrams.scenario import Scenario, ScenarioError
-from diagrams.simulation import Simulation, add_visualization, connect_tpik_loop, log_loop_signals
-from diagrams.supervisor import MissionSupervisor
-from diagrams.uvms import (
+from controllers.hierarchy import SolverParams
+from controllers.missions.uvms import UvmsParams, build_navigation
+from controllers.se3 import rotation_log
+from diagrams.plants.range_sensor import AltitudeSensor
+from diagrams.plants.uvms import (
     ROBUST_ARM_QDOT_MAX_RAD_S,
     VEHICLE_V_MAX_M_S,
     VEHICLE_W_MAX_RAD_S,
@@ -33,7 +25,14 @@ from diagrams.uvms import (
     X_WV_from_eta,
     make_uvms,
 )
-from diagrams.uvms_results import assemble_uvms_log, uvms_metrics
+from diagrams.results import loop_log
+from diagrams.scenario import Scenario, ScenarioError
+from diagrams.simulation import Simulation, add_visualization, connect_tpik_loop, log_loop_signals
+from diagrams.systems.command_map import VehicleArmCommandMap
+from diagrams.systems.controller import TpikController
+from diagrams.systems.integrator import KinematicIntegrator
+from diagrams.systems.kinematics import AgentView, KinematicsSystem
+from diagrams.systems.supervisor import MissionSupervisor
 
 TWIST_FRAMES = ("vehicle", "tool")
 
@@ -59,55 +58,25 @@ def sea_current(uvms: Uvms, current_W: np.ndarray, landed_altitude_m: float):
     return disturbance
 
 
-def build_navigation(scenario: Scenario, uvms: Uvms) -> tuple[UnifiedHierarchy, MissionPlan]:
+def uvms_params(scenario: Scenario, uvms: Uvms) -> UvmsParams:
     u = scenario.uvms
-    n = 13
-    goal = X_WV_from_eta(u.navigation_goal).GetAsMatrix4()
-    ma = u.min_altitude
-    min_altitude = MinAltitudeTask(
-        "min_altitude",
-        "vehicle",
-        ma.h_min_m,
-        ma.buffer_m,
-        0.0,
-        ma.gain_1_s,
-        ma.max_speed_m_s,
-        altitude_value="altitude_m",
+    return UvmsParams(
+        q_min_rad=uvms.q_min_rad,
+        q_max_rad=uvms.q_max_rad,
+        joint_buffer_rad=u.joint_limits.buffer_rad,
+        joint_gain_1_s=u.joint_limits.gain_1_s,
+        joint_max_rate_rad_s=u.joint_limits.max_rate_rad_s,
+        h_min_m=u.min_altitude.h_min_m,
+        h_buffer_m=u.min_altitude.buffer_m,
+        h_gain_1_s=u.min_altitude.gain_1_s,
+        h_max_speed_m_s=u.min_altitude.max_speed_m_s,
+        vehicle_gain_1_s=u.vehicle_pose.gain_1_s,
+        vehicle_max_linear_m_s=u.vehicle_pose.max_linear_m_s,
+        vehicle_max_angular_rad_s=u.vehicle_pose.max_angular_rad_s,
+        waypoint_tolerance_m=u.navigation_tolerance.position_m,
+        waypoint_tolerance_rad=u.navigation_tolerance.orientation_rad,
+        transition_time_s=scenario.transition_time_s,
     )
-    jl = u.joint_limits
-    joint_limits = JointLimitsTask(
-        "joint_limits",
-        np.arange(7),
-        uvms.q_min_rad,
-        uvms.q_max_rad,
-        n,
-        jl.buffer_rad,
-        jl.gain_1_s,
-        jl.max_rate_rad_s,
-    )
-    vp = u.vehicle_pose
-    vehicle_pose = FramePoseTask(
-        "vehicle_pose", "vehicle", goal, vp.gain_1_s, vp.max_linear_m_s, vp.max_angular_rad_s
-    )
-    stop = JointVelocityZeroTask("stop", n)
-    hierarchy = UnifiedHierarchy(
-        [[min_altitude], [joint_limits], [vehicle_pose], [stop]],
-        [
-            Action("navigate", ("min_altitude", "joint_limits", "vehicle_pose")),
-            Action("end", ("min_altitude", "stop")),
-        ],
-        scenario.transition_time_s,
-    )
-    tol = u.navigation_tolerance
-
-    def at_waypoint(s, memory) -> bool:
-        e = pose_error(s.frame("vehicle").X_WF, goal)
-        return bool(np.linalg.norm(e[3:]) <= tol.position_m and np.linalg.norm(e[:3]) <= tol.orientation_rad)
-
-    plan = MissionPlan(
-        ("navigate", "end"), [Switch("navigate", "end", at_waypoint, "vehicle at the waypoint")]
-    )
-    return hierarchy, plan
 
 
 def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Simulation:
@@ -150,7 +119,9 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
             tick_period_s=scenario.dt_s,
         ),
     )
-    hierarchy, plan = build_navigation(scenario, uvms)
+    hierarchy, plan = build_navigation(
+        uvms_params(scenario, uvms), X_WV_from_eta(u.navigation_goal).GetAsMatrix4()
+    )
     solver = SolverParams(scenario.solver.lam, scenario.solver.threshold, scenario.solver.eta)
     ydot_max = np.concatenate([ROBUST_ARM_QDOT_MAX_RAD_S, [VEHICLE_W_MAX_RAD_S] * 3, [VEHICLE_V_MAX_M_S] * 3])
     controller = builder.AddNamedSystem("tpik", TpikController(hierarchy, 13, ydot_max, solver, TWIST_FRAMES))
@@ -190,3 +161,41 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
             "X_WV_goal": RigidTransform(X_WV_from_eta(u.navigation_goal)),
         },
     )
+
+
+def assemble_uvms_log(
+    sim: Simulation, logs: dict[str, tuple[np.ndarray, np.ndarray]]
+) -> dict[str, np.ndarray]:
+    """Named time series of a UVMS run (keys documented in the README)."""
+    uvms = sim.extra["uvms"]
+    log = loop_log(sim, logs)
+    q = logs["q"][1]
+    n = len(log["t"])
+    log["eta"] = np.array([uvms.eta_from_positions(qk) for qk in q])
+    log["q"] = q[:, uvms.arm_position_indices]
+    ydot = logs["ydot"][1]
+    log["qdot"] = ydot[:, :7]
+    log["nu"] = ydot[:, 7:]
+    poses = logs["frame_poses"][1].reshape(n, -1, 4, 4)
+    log["X_WV"], log["X_WT"] = poses[:, 0], poses[:, 1]
+    twists = logs["frame_twists"][1].reshape(n, -1, 6)
+    log["V_WV"], log["V_WT"] = twists[:, 0], twists[:, 1]
+    log["altitude_m"] = logs["altitude"][1][:, 0]
+    log["altitude_valid"] = logs["altitude_valid"][1][:, 0]
+    bottom = np.einsum("nij,j->ni", log["X_WV"][:, :3, :3], uvms.hull_bottom_p_V) + log["X_WV"][:, :3, 3]
+    log["true_altitude_m"] = bottom[:, 2] - uvms.terrain.height_m(bottom[:, 0], bottom[:, 1])
+    return log
+
+
+def uvms_metrics(sim: Simulation, log: dict[str, np.ndarray]) -> dict:
+    X_goal = sim.extra["X_WV_goal"].GetAsMatrix4()
+    X_end = log["X_WV"][-1]
+    q = log["q"]
+    uvms = sim.extra["uvms"]
+    return {
+        "vehicle_final_error_m": float(np.linalg.norm(X_end[:3, 3] - X_goal[:3, 3])),
+        "vehicle_final_error_rad": float(np.linalg.norm(rotation_log(X_goal[:3, :3] @ X_end[:3, :3].T))),
+        "min_true_altitude_m": float(np.min(log["true_altitude_m"])),
+        "joint_limit_margin_rad": float(np.min(np.minimum(q - uvms.q_min_rad, uvms.q_max_rad - q))),
+        "min_velocity_scale": float(np.min(log["velocity_scale"])),
+    }

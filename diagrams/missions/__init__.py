@@ -1,0 +1,1 @@
+"""One module per mission: wires its plants and systems into a diagram, and turns its logs into metrics."""

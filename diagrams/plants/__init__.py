@@ -1,0 +1,1 @@
+"""The robots and their sensors as Drake models: the Panda cell, the UVMS, the seabed, the altimeter."""

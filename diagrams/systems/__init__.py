@@ -1,0 +1,1 @@
+"""The LeafSystems of the control loop: kinematics snapshot, TPIK controller, supervisor, integrator."""
