@@ -27,11 +27,39 @@ def ex2(session: nox.Session) -> None:
     _run_scenarios(session, "ex2", "ex2_stress")
 
 
+BENCH_PACKAGES = (
+    "pin-pink>=4.4,<5",
+    "pin>=4.1,<5",
+    "qpsolvers>=4.13,<5",
+    "daqp>=0.11,<0.12",
+    "quadprog>=0.1.14,<0.2",
+)
+"""The other contenders of problem A: installed here only, never project dependencies."""
+
+
+@nox.session(python="3.11")
+def bench(session: nox.Session) -> None:
+    """Benchmarks vs pink and Drake's differential IK, per-step TPIK times, real-time factors;
+    writes results/bench/bench.json and prints a table (asserts nothing about time)."""
+    session.install("-e", ".")
+    session.install(*BENCH_PACKAGES)
+    session.run("python", "-m", "benchmarks", *session.posargs)
+
+
 @nox.session(python="3.11")
 def lint(session: nox.Session) -> None:
     """Check style and common mistakes with ruff."""
     session.install("ruff>=0.17,<0.18")  # formatting changes between minor versions
     session.run("ruff", "check", ".")
     session.run(
-        "ruff", "format", "--check", "--diff", "controllers", "diagrams", "report", "tests", "noxfile.py"
+        "ruff",
+        "format",
+        "--check",
+        "--diff",
+        "controllers",
+        "diagrams",
+        "report",
+        "tests",
+        "benchmarks",
+        "noxfile.py",
     )

@@ -1,0 +1,68 @@
+"""Problem C: real-time factors of each mission's nominal run (dt = 5 ms, logs and the Meshcat
+recording on, results written as a user's run writes them) and the wall time of the README's
+main command (``nox -s ex2``: both mission-2 scenarios through the CLI), set-up excluded."""
+
+from __future__ import annotations
+
+import copy
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from benchmarks.missions import SCENARIOS, nominal_scenarios
+
+ROOT = SCENARIOS.parent
+
+
+@dataclass(frozen=True)
+class MissionRuns:
+    """The runs measured: every mission's nominal scenario at ``dt_s``, and the main command."""
+
+    dt_s: float = 0.005
+    main_command_scenarios: tuple[str, ...] = ("ex2", "ex2_stress")
+    """What ``nox -s ex2`` runs (after its set-up), each as ``tpik-lab run <file> --print-summary``."""
+
+
+def run(problem: MissionRuns | None = None, main_command: bool = True) -> dict:
+    from diagrams.run import run_scenario
+
+    problem = problem or MissionRuns()
+    out: dict = {"problem": problem.__dict__, "missions": {}, "main_command": None}
+    with tempfile.TemporaryDirectory(prefix="tpik-bench-") as tmp:
+        for mission, (path, scenario) in nominal_scenarios().items():
+            scenario = copy.deepcopy(scenario)
+            scenario.dt_s = problem.dt_s
+            scenario.recording.meshcat_recording = True
+            start = time.perf_counter()
+            outcome = run_scenario(scenario, Path(tmp) / path.stem)
+            total = time.perf_counter() - start
+            st = outcome.stats
+            out["missions"][mission] = {
+                "scenario": path.name,
+                "sim_time_s": st.sim_time_s,
+                "loop_wall_time_s": st.wall_time_s,
+                "real_time_factor": st.real_time_factor,
+                "steps": st.steps,
+                "loop_us_per_step": 1e6 * st.wall_time_s / max(st.steps, 1),
+                "run_wall_time_s": total,
+                "run_real_time_factor": st.sim_time_s / total,
+            }
+        if main_command:
+            runs = {}
+            for name in problem.main_command_scenarios:
+                cmd = [sys.executable, "-m", "diagrams.cli", "run", f"scenarios/{name}.yaml"]
+                cmd += ["--out", str(Path(tmp) / f"main_{name}"), "--print-summary"]
+                start = time.perf_counter()
+                done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+                runs[name] = {"wall_time_s": time.perf_counter() - start, "exit_status": done.returncode}
+                if done.returncode != 0:
+                    runs[name]["stderr_tail"] = done.stderr[-2000:]
+            out["main_command"] = {
+                "command": "nox -s ex2 (after set-up)",
+                "runs": runs,
+                "wall_time_s": sum(r["wall_time_s"] for r in runs.values()),
+            }
+    return out
