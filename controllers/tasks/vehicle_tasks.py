@@ -1,0 +1,365 @@
+"""Vehicle tasks of the UVMS: attitude, heading, alignment to a target, landing, frozen base, workspace.
+
+Every task reads snapshot frames (``X_WF``, ``J_WF`` with rows ``[omega; v]`` in W over the
+command ``ydot``) and, for the landing, the altimeter's value. The geometric quantities are
+module functions so that the logs compute them exactly as the tasks do.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from controllers.activation import decreasing_bell, increasing_bell
+from controllers.snapshot import Snapshot
+from controllers.task import Task, TaskKind, TaskValue
+
+_E_Z = np.array([0.0, 0.0, 1.0])
+_VZ = 5  # the linear z row of a [omega; v] Jacobian
+_ONE = np.ones(1)
+
+
+def wrap_rad(a: float) -> float:
+    """An angle wrapped to (-pi, pi] [rad]."""
+    return float(np.pi - np.mod(np.pi - a, 2.0 * np.pi))
+
+
+def _saturate(x: float, limit: float) -> float:
+    return float(min(max(x, -limit), limit))
+
+
+def tilt_rad(R_WV: np.ndarray) -> float:
+    """Horizontal-attitude error: the angle between the vehicle's z axis and world z [rad]."""
+    z = R_WV[:, 2]
+    return float(np.arctan2(np.hypot(z[0], z[1]), z[2]))
+
+
+def yaw_rad(R_WV: np.ndarray) -> float:
+    """Heading: the angle about world z of the vehicle x axis' horizontal projection [rad]
+    (equals the yaw of ``R = Rz(yaw) Ry(pitch) Rx(roll)``)."""
+    return float(np.arctan2(R_WV[1, 0], R_WV[0, 0]))
+
+
+def roll_pitch_rad(R_WV: np.ndarray) -> tuple[float, float]:
+    """Roll and pitch [rad] of ``R = Rz(yaw) Ry(pitch) Rx(roll)``."""
+    return (
+        float(np.arctan2(R_WV[2, 1], R_WV[2, 2])),
+        float(np.arctan2(-R_WV[2, 0], np.hypot(R_WV[2, 1], R_WV[2, 2]))),
+    )
+
+
+def misalignment_rad(X_WV: np.ndarray, p_WN: np.ndarray) -> float:
+    """Signed angle about world z from the vehicle x axis' horizontal projection to the horizontal
+    projection of the vehicle-to-target vector ``p_WN - p_WV`` [rad], in (-pi, pi]."""
+    x = X_WV[:3, 0]
+    d = p_WN - X_WV[:3, 3]
+    return float(np.arctan2(x[0] * d[1] - x[1] * d[0], x[0] * d[0] + x[1] * d[1]))
+
+
+def horizontal_distance_m(p_WA: np.ndarray, p_WB: np.ndarray) -> float:
+    """Distance between two points projected on the horizontal plane [m]."""
+    return float(np.hypot(p_WB[0] - p_WA[0], p_WB[1] - p_WA[1]))
+
+
+def _yaw_rate_row(R_WF: np.ndarray) -> np.ndarray:
+    """``a`` with ``d yaw / dt = a . omega_W`` for the yaw of F's x axis' horizontal projection.
+
+    With ``x`` F's x axis and ``h`` its horizontal projection, ``d yaw/dt = e_z . (h x xdot) / |h|^2``
+    and ``xdot = omega x x``, which gives ``a = e_z - x_z h / |h|^2``.
+    """
+    x = R_WF[:, 0]
+    h2 = x[0] * x[0] + x[1] * x[1]
+    return np.array([-x[2] * x[0] / h2, -x[2] * x[1] / h2, 1.0])
+
+
+class HorizontalAttitudeTask(Task):
+    """Keep the vehicle's tilt (angle between z_V and world z, ``tilt_rad``) below ``max_rad``
+    (inequality, 1 row).
+
+    ``d tilt/dt = -n . omega_W`` with ``n = z_V x z_W / |z_V x z_W|``, so ``J = -n^T J_WV[omega]``
+    (a zero row when upright, where the activation is 0). Activation: increasing bell over
+    ``[max - buffer, max]``. Reference [rad/s]: ``gain ((max - buffer - beyond) - tilt)``,
+    saturated at ``max_rate``: it aims ``beyond_rad`` past the buffer's safe edge.
+    """
+
+    kind = TaskKind.INEQUALITY
+
+    def __init__(
+        self,
+        name: str,
+        frame: str,
+        max_rad: float,
+        buffer_rad: float,
+        gain_1_s: float = 1.0,
+        max_rate_rad_s: float = 0.2,
+        beyond_rad: float = 0.0,
+    ):
+        super().__init__(name, 1, ("tilt",))
+        if not 0.0 < buffer_rad <= max_rad:
+            raise ValueError(f"task {name!r}: need 0 < buffer_rad <= max_rad, got {buffer_rad}, {max_rad}")
+        if beyond_rad < 0.0:
+            raise ValueError(f"task {name!r}: beyond_rad must be >= 0, got {beyond_rad}")
+        self.frame = frame
+        self.max = float(max_rad)
+        self.buffer = float(buffer_rad)
+        self.gain = float(gain_1_s)
+        self.max_rate = float(max_rate_rad_s)
+        self.target = self.max - self.buffer - float(beyond_rad)
+
+    def evaluate(self, s: Snapshot) -> TaskValue:
+        f = s.frame(self.frame)
+        z = f.R_WF[:, 2]
+        c = np.cross(z, _E_Z)
+        sin_tilt = float(np.linalg.norm(c))
+        tilt = float(np.arctan2(sin_tilt, z[2]))
+        n = c / sin_tilt if sin_tilt > 1e-12 else np.zeros(3)
+        J = -(n @ f.J_WF[:3])[None, :]
+        a = np.atleast_1d(increasing_bell(tilt, self.max - self.buffer, self.max, check=False))
+        return TaskValue(J, np.array([_saturate(self.gain * (self.target - tilt), self.max_rate)]), a)
+
+
+class HeadingTask(Task):
+    """Vehicle heading (``yaw_rad``) to ``yaw_goal_rad`` (equality, 1 row).
+
+    ``J = a^T J_WV[omega]`` with ``a`` from :func:`_yaw_rate_row`; reference [rad/s]:
+    ``gain wrap(yaw_goal - yaw)``, saturated at ``max_rate``.
+    """
+
+    kind = TaskKind.EQUALITY
+
+    def __init__(
+        self, name: str, frame: str, yaw_goal_rad: float, gain_1_s: float = 0.5, max_rate_rad_s: float = 0.3
+    ):
+        super().__init__(name, 1, ("yaw",))
+        self.frame = frame
+        self.yaw_goal = float(yaw_goal_rad)
+        self.gain = float(gain_1_s)
+        self.max_rate = float(max_rate_rad_s)
+
+    def evaluate(self, s: Snapshot) -> TaskValue:
+        f = s.frame(self.frame)
+        J = (_yaw_rate_row(f.R_WF) @ f.J_WF[:3])[None, :]
+        e = wrap_rad(self.yaw_goal - yaw_rad(f.R_WF))
+        return TaskValue(J, np.array([_saturate(self.gain * e, self.max_rate)]), _ONE)
+
+
+class AttitudeTask(Task):
+    """Vehicle roll and pitch to ``(roll_goal, pitch_goal)`` [rad] (equality, 2 rows).
+
+    For ``R = Rz(yaw) Ry(pitch) Rx(roll)`` and world angular velocity ``omega``:
+    ``d roll/dt = (cos(yaw) wx + sin(yaw) wy) / cos(pitch)``, ``d pitch/dt = -sin(yaw) wx + cos(yaw) wy``.
+    Reference [rad/s]: ``gain [wrap(roll_goal - roll); pitch_goal - pitch]``, each saturated at ``max_rate``.
+    """
+
+    kind = TaskKind.EQUALITY
+
+    def __init__(
+        self,
+        name: str,
+        frame: str,
+        roll_goal_rad: float,
+        pitch_goal_rad: float,
+        gain_1_s: float = 0.5,
+        max_rate_rad_s: float = 0.3,
+    ):
+        super().__init__(name, 2, ("roll", "pitch"))
+        self.frame = frame
+        self.goal = (float(roll_goal_rad), float(pitch_goal_rad))
+        self.gain = float(gain_1_s)
+        self.max_rate = float(max_rate_rad_s)
+        self._ones = np.ones(2)
+
+    def evaluate(self, s: Snapshot) -> TaskValue:
+        f = s.frame(self.frame)
+        roll, pitch = roll_pitch_rad(f.R_WF)
+        cy, sy = np.cos(yaw_rad(f.R_WF)), np.sin(yaw_rad(f.R_WF))
+        T = np.array([[cy / np.cos(pitch), sy / np.cos(pitch), 0.0], [-sy, cy, 0.0]])
+        e = (wrap_rad(self.goal[0] - roll), self.goal[1] - pitch)
+        xdot = np.array(
+            [_saturate(self.gain * e[0], self.max_rate), _saturate(self.gain * e[1], self.max_rate)]
+        )
+        return TaskValue(T @ f.J_WF[:3], xdot, self._ones)
+
+
+class AlignmentTask(Task):
+    """Align the vehicle x axis to the target: ``misalignment_rad`` to 0 (equality, 1 row).
+
+    With ``d = p_WN - p_WV`` (horizontal part ``d_h``) the misalignment is
+    ``theta = atan2(d_h) - yaw``; the target's bearing changes as the vehicle moves
+    (``d' = -v_WV``), so ``J = ([d_y, -d_x, 0] / |d_h|^2) J_WV[v] - a^T J_WV[omega]`` (``a`` as in
+    :class:`HeadingTask`). Reference [rad/s]: ``-sign(theta) min(max(gain |theta|,
+    min_rate bell(|theta|)), max_rate)`` where ``bell`` increases from 0 at ``theta = 0`` to 1 at
+    ``floor_full_rad``: ``min_rate_rad_s = 0`` is the plain proportional law (the lab's); a
+    positive floor makes the alignment finish in bounded time whatever the gain.
+    """
+
+    kind = TaskKind.EQUALITY
+
+    def __init__(
+        self,
+        name: str,
+        frame: str,
+        p_WN,
+        gain_1_s: float = 0.1,
+        max_rate_rad_s: float = 0.3,
+        min_rate_rad_s: float = 0.0,
+        floor_full_rad: float = 0.0175,
+    ):
+        super().__init__(name, 1, ("theta",))
+        if gain_1_s < 0.0 or min_rate_rad_s < 0.0 or not max_rate_rad_s > 0.0 or not floor_full_rad > 0.0:
+            raise ValueError(
+                f"task {name!r}: need gain_1_s >= 0, min_rate_rad_s >= 0, max_rate_rad_s > 0"
+                " and floor_full_rad > 0"
+            )
+        self.frame = frame
+        self.p_WN = np.array(p_WN, dtype=float).reshape(3)
+        self.gain = float(gain_1_s)
+        self.max_rate = float(max_rate_rad_s)
+        self.min_rate = float(min_rate_rad_s)
+        self.floor_full = float(floor_full_rad)
+
+    def misalignment_rad(self, s: Snapshot) -> float:
+        return misalignment_rad(s.frame(self.frame).X_WF, self.p_WN)
+
+    def rate_rad_s(self, theta: float) -> float:
+        """The reference for misalignment ``theta`` [rad] -> [rad/s]."""
+        m = abs(theta)
+        rate = self.gain * m
+        if self.min_rate > 0.0:
+            rate = max(rate, self.min_rate * float(increasing_bell(m, 0.0, self.floor_full, check=False)))
+        return -float(np.sign(theta)) * min(rate, self.max_rate)
+
+    def evaluate(self, s: Snapshot) -> TaskValue:
+        f = s.frame(self.frame)
+        d = self.p_WN - f.p_WF
+        dh2 = d[0] * d[0] + d[1] * d[1]
+        if dh2 < 1e-12:  # straight above the target: no bearing to align to
+            return TaskValue(np.zeros((1, s.n)), np.zeros(1), _ONE)
+        J = (np.array([d[1], -d[0], 0.0]) / dh2) @ f.J_WF[3:] - _yaw_rate_row(f.R_WF) @ f.J_WF[:3]
+        theta = misalignment_rad(f.X_WF, self.p_WN)
+        return TaskValue(J[None, :], np.array([self.rate_rad_s(theta)]), _ONE)
+
+
+@dataclass(frozen=True)
+class DescentGate:
+    """A condition the descent waits for: ``measure(s)`` (>= 0) below ``open_at`` lets it descend
+    fully, above ``closed_at`` stops it (a decreasing bell between)."""
+
+    name: str
+    measure: Callable[[Snapshot], float]
+    open_at: float
+    closed_at: float
+
+    def factor(self, s: Snapshot) -> float:
+        return float(decreasing_bell(self.measure(s), self.open_at, self.closed_at, check=False))
+
+
+class LandingTask(Task):
+    """Bring the altimeter's altitude ``h`` (snapshot value ``altitude_value``) to ``contact_m``
+    (equality, 1 row).
+
+    ``J`` = the linear z row of ``J_WV`` (with a horizontal vehicle over a locally flat seabed
+    the altitude changes as the vehicle's height). Reference [m/s]:
+    ``g(s) clip(gain (contact - h), -max_speed, max_speed)`` with ``g`` the product of the
+    gates' factors (1 without gates: the lab's landing, independent of the alignment).
+    """
+
+    kind = TaskKind.EQUALITY
+
+    def __init__(
+        self,
+        name: str,
+        frame: str,
+        altitude_value: str,
+        contact_m: float = 0.02,
+        gain_1_s: float = 0.5,
+        max_speed_m_s: float = 0.3,
+        gates: Sequence[DescentGate] = (),
+    ):
+        super().__init__(name, 1, ("h",))
+        for g in gates:
+            if not g.closed_at > g.open_at >= 0.0:
+                raise ValueError(f"task {name!r}: gate {g.name!r} needs closed_at > open_at >= 0")
+        self.frame = frame
+        self.altitude_value = altitude_value
+        self.contact = float(contact_m)
+        self.gain = float(gain_1_s)
+        self.max_speed = float(max_speed_m_s)
+        self.gates = tuple(gates)
+
+    def gate(self, s: Snapshot) -> float:
+        g = 1.0
+        for gate in self.gates:
+            g *= gate.factor(s)
+        return g
+
+    def evaluate(self, s: Snapshot) -> TaskValue:
+        f = s.frame(self.frame)
+        h = float(s.value(self.altitude_value)[0])
+        v = _saturate(self.gain * (self.contact - h), self.max_speed)
+        return TaskValue(f.J_WF[_VZ : _VZ + 1], np.array([self.gate(s) * v]), _ONE)
+
+
+class VehicleFrozenTask(Task):
+    """The vehicle does not move: its twist command (columns ``columns``) is zero (constraint)."""
+
+    kind = TaskKind.CONSTRAINT
+
+    def __init__(self, name: str, n: int, columns):
+        cols = np.asarray(columns, dtype=int)
+        super().__init__(name, len(cols), ("wx_V", "wy_V", "wz_V", "vx_V", "vy_V", "vz_V")[: len(cols)])
+        self._J = np.zeros((len(cols), n))
+        self._J[np.arange(len(cols)), cols] = 1.0
+        self._zero = np.zeros(len(cols))
+        self._ones = np.ones(len(cols))
+
+    def evaluate(self, s: Snapshot) -> TaskValue:
+        return TaskValue(self._J, self._zero, self._ones)
+
+
+class WorkspaceTask(Task):
+    """Keep the horizontal distance ``d`` from frame B's origin (the arm base) to the target
+    ``p_WN`` below ``max_m`` (inequality, 1 row): the target stays within the arm's reach.
+
+    With ``u`` the horizontal unit vector from B to the target, ``d' = -u . v_WB``, so
+    ``J = -u^T J_WB[v]``. Activation: increasing bell over ``[max - buffer, max]``. Reference
+    [m/s]: ``gain ((max - buffer - beyond) - d)``, saturated at ``max_speed``.
+    """
+
+    kind = TaskKind.INEQUALITY
+
+    def __init__(
+        self,
+        name: str,
+        frame: str,
+        p_WN,
+        max_m: float,
+        buffer_m: float,
+        gain_1_s: float = 0.5,
+        max_speed_m_s: float = 0.3,
+        beyond_m: float = 0.0,
+    ):
+        super().__init__(name, 1, ("d",))
+        if not 0.0 < buffer_m < max_m:
+            raise ValueError(f"task {name!r}: need 0 < buffer_m < max_m, got {buffer_m}, {max_m}")
+        self.frame = frame
+        self.p_WN = np.array(p_WN, dtype=float).reshape(3)
+        self.max = float(max_m)
+        self.buffer = float(buffer_m)
+        self.gain = float(gain_1_s)
+        self.max_speed = float(max_speed_m_s)
+        self.target = self.max - self.buffer - float(beyond_m)
+
+    def distance_m(self, s: Snapshot) -> float:
+        return horizontal_distance_m(s.frame(self.frame).p_WF, self.p_WN)
+
+    def evaluate(self, s: Snapshot) -> TaskValue:
+        f = s.frame(self.frame)
+        r = self.p_WN - f.p_WF
+        d = float(np.hypot(r[0], r[1]))
+        u = np.array([r[0], r[1], 0.0]) / d if d > 1e-12 else np.zeros(3)
+        J = -(u @ f.J_WF[3:])[None, :]
+        a = np.atleast_1d(increasing_bell(d, self.max - self.buffer, self.max, check=False))
+        return TaskValue(J, np.array([_saturate(self.gain * (self.target - d), self.max_speed)]), a)
