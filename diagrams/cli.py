@@ -38,8 +38,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     except ScenarioError as e:
         print(f"tpik-lab: invalid scenario: {e}", file=sys.stderr)
         return EXIT_INVALID
+    out = Path(args.out) if args.out else Path("results") / scenario.name
+    if out.exists() and not out.is_dir():
+        print(f"tpik-lab: invalid --out: {out}: is a file; expected a results folder", file=sys.stderr)
+        return EXIT_INVALID
     from pydrake.geometry import Meshcat
 
+    from diagrams.results import goal_line
     from diagrams.run import run_scenario
 
     meshcat = None
@@ -48,9 +53,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"Meshcat: {meshcat.web_url()}", flush=True)
     bar, update = _progress_bar(scenario.duration_s)
     try:
-        outcome = run_scenario(
-            scenario, args.out, meshcat, update, realtime_rate=1.0 if args.meshcat else 0.0
-        )
+        outcome = run_scenario(scenario, out, meshcat, update, realtime_rate=1.0 if args.meshcat else 0.0)
     except ScenarioError as e:
         bar.close()
         where = "" if str(e).startswith(str(args.scenario)) else f"{args.scenario}: "
@@ -66,6 +69,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         f"{scenario.name}: {s.sim_time_s:.2f} s simulated in {s.wall_time_s:.2f} s "
         f"(x{s.real_time_factor:.1f}), ended by {s.ended_by}"
     )
+    if "goal" in outcome.metrics:
+        print(f"{scenario.name}: {goal_line(outcome.metrics['goal'])}")
     print(f"results: {outcome.out_dir}")
     if args.print_summary:
         print(

@@ -45,6 +45,32 @@ def loop_log(sim: Simulation, logs: dict[str, tuple[np.ndarray, np.ndarray]]) ->
     return log
 
 
+def goal_report(log: dict[str, np.ndarray], distance_m: float, distance_rad: float | None = None) -> dict:
+    """Whether the run reached its goal (entered the plan's final action), when [s], and how far
+    from the goal it ended (``distance_m`` [m], ``distance_rad`` [rad], the mission's measure).
+
+    An unreachable goal is not a failure of the program: the run goes on to its duration and
+    this report says "goal not reached" and by how much."""
+    entered = np.flatnonzero(log["phase"] == len(log["phase_names"]) - 1)
+    reached = entered.size > 0
+    return {
+        "reached": bool(reached),
+        "status": "goal reached" if reached else "goal not reached",
+        "time_to_reach_s": float(log["t"][entered[0]]) if reached else None,
+        "final_distance_m": float(distance_m),
+        "final_distance_rad": None if distance_rad is None else float(distance_rad),
+    }
+
+
+def goal_line(goal: dict) -> str:
+    """One line for the terminal: ``goal reached at t = 7.30 s`` or
+    ``goal not reached: 0.533 m, 0.055 rad from it at the end``."""
+    if goal["reached"]:
+        return f"goal reached at t = {goal['time_to_reach_s']:.2f} s"
+    rad = "" if goal.get("final_distance_rad") is None else f", {goal['final_distance_rad']:.3f} rad"
+    return f"goal not reached: {goal['final_distance_m']:.3f} m{rad} from it at the end"
+
+
 def phase_switches(t: np.ndarray, phase: np.ndarray, names: list[str]) -> list[dict]:
     """The instants at which the logged phase changes: ``[{t_s, from, to}]``."""
     k = np.flatnonzero(np.diff(phase) != 0) + 1
@@ -100,6 +126,7 @@ def write_results(
             "phase_names": list(sim.plan.actions),
             "switches": phase_switches(log["t"], log["phase"], list(sim.plan.actions)),
             "hierarchy": hierarchy_tables(sim),
+            "goal": metrics.get("goal"),
             "metrics": metrics,
             "log_keys": sorted(log),
         }

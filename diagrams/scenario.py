@@ -30,6 +30,13 @@ _PANDA_RANGE_RAD = (
 _ROBUST_ARM_RANGE_RAD = ([-2.9, -1.6, -2.9, -2.95, -2.9, -1.65, -2.8], [2.9, 1.65, 2.9, 0.01, 2.9, 1.25, 2.8])
 
 
+_HULL_BOTTOM_DEPTH_M = 0.42
+"""Depth of the hull bottom below the vehicle origin [m] (``HULL_BOTTOM_P_V``; a test checks it)."""
+
+_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]{0,99}")
+"""A scenario name is its results folder's name: no path separators, no hidden folders."""
+
+
 class _Yaml12Loader(yaml.SafeLoader):
     """PyYAML follows YAML 1.1, where ``1e-4`` is a string; Drake's loader (YAML 1.2) reads a
     float. Resolve floats as YAML 1.2 does, so both readings agree. A key given twice in one
@@ -265,7 +272,13 @@ def _sanity(s: Scenario) -> None:
         "mission",
         f"{s.mission!r} has no diagram in this version (available: {list(AVAILABLE_MISSIONS)})",
     )
-    need(s.seed >= 0, "seed", f"must be >= 0, got {s.seed}")
+    need(0 <= s.seed < 2**32, "seed", f"expected an integer in [0, 2**32), got {s.seed}")
+    need(
+        _NAME.fullmatch(s.name) is not None and s.name not in (".", ".."),
+        "name",
+        f"expected a folder name of letters, digits, '_', '-', '.' (at most 100, not starting with '.'), "
+        f"got {s.name!r}",
+    )
     need(s.dt_s > 0.0, "dt_s", f"must be > 0, got {s.dt_s}")
     need(s.dt_s <= 0.1, "dt_s", f"must be <= 0.1 s for a stable forward-Euler loop, got {s.dt_s}")
     need(s.duration_s > 0.0, "duration_s", f"must be > 0, got {s.duration_s}")
@@ -295,8 +308,13 @@ def _sanity(s: Scenario) -> None:
             "cell.object_length_m",
             f"a bar the arms can hold is < 1 m, got {c.object_length_m}",
         )
-        need(c.joint_limits.buffer_rad > 0.0, "cell.joint_limits.buffer_rad", "must be > 0")
-        need(c.min_altitude.buffer_m > 0.0, "cell.min_altitude.buffer_m", "must be > 0")
+        _check_joint_limits(c.joint_limits, _PANDA_RANGE_RAD, "cell.joint_limits", need)
+        _check_min_altitude(c.min_altitude, "cell.min_altitude", need)
+        need(
+            c.object_origin_m[2] > 0.0,
+            "cell.object_origin_m",
+            f"the object must start above the table (z > 0), got z = {c.object_origin_m[2]}",
+        )
         need(c.rigid_grasp_gain_1_s >= 0.0, "cell.rigid_grasp_gain_1_s", "must be >= 0")
         for task in ("tool_pose", "object_pose"):
             cfg = getattr(c, task)
@@ -341,8 +359,9 @@ def _sanity_uvms(u: UvmsConfig, need) -> None:
         "uvms.altimeter.dropout_probability",
         "must be in [0, 1)",
     )
-    need(u.min_altitude.buffer_m > 0.0, "uvms.min_altitude.buffer_m", "must be > 0")
-    need(u.joint_limits.buffer_rad > 0.0, "uvms.joint_limits.buffer_rad", "must be > 0")
+    _check_min_altitude(u.min_altitude, "uvms.min_altitude", need)
+    need(u.min_altitude.h_min_m > 0.0, "uvms.min_altitude.h_min_m", "must be > 0 above the seabed")
+    _check_joint_limits(u.joint_limits, _ROBUST_ARM_RANGE_RAD, "uvms.joint_limits", need)
     need(u.vehicle_pose.gain_1_s > 0.0, "uvms.vehicle_pose.gain_1_s", "must be > 0")
     need(u.landed_altitude_m >= 0.0, "uvms.landed_altitude_m", "must be >= 0")
     for name in ("eta0", "navigation_goal"):
@@ -352,28 +371,167 @@ def _sanity_uvms(u: UvmsConfig, need) -> None:
             f"uvms.{name}",
             "pitch must stay away from +-pi/2 (roll-pitch-yaw singularity)",
         )
+        _check_above_seabed(eta[:3], f"uvms.{name}", need, clearance_m=_HULL_BOTTOM_DEPTH_M)
+
+
+def _check_above_seabed(p_W, where: str, need, clearance_m: float = 0.0) -> None:
+    """``p_W`` [m] over the modelled seabed (its x, y range), ``clearance_m`` above the terrain and
+    below the surface."""
+    from diagrams.plants.terrain import Terrain
+    from diagrams.plants.uvms import SEABED_X_RANGE_M, SEABED_Y_RANGE_M
+
+    (x0, x1), (y0, y1) = SEABED_X_RANGE_M, SEABED_Y_RANGE_M
+    x, y, z = p_W
+    need(
+        x0 <= x <= x1 and y0 <= y <= y1,
+        where,
+        f"({x}, {y}) is outside the seabed: expected x in [{x0}, {x1}] m and y in [{y0}, {y1}] m",
+    )
+    h = float(Terrain().height_m(x, y))
+    need(
+        z > h + clearance_m,
+        where,
+        f"z = {z} m is {'under' if z <= h else 'too close to'} the seabed (at z = {h:.3f} m there); "
+        f"expected z > {h + clearance_m:.3f} m",
+    )
+    need(z < 0.0, where, f"z = {z} m is above the sea surface (z = 0)")
+
+
+def _check_joint_limits(cfg: JointLimitsConfig, ranges, where: str, need) -> None:
+    """Positive buffer, gain and rate; the two buffers of a joint must not cross (the lower
+    limit's safe edge ``q_min + buffer`` above the upper one's ``q_max - buffer``)."""
+    need(cfg.buffer_rad > 0.0, f"{where}.buffer_rad", f"must be > 0 (an empty buffer), got {cfg.buffer_rad}")
+    width = [hi - lo for lo, hi in zip(*ranges, strict=True)]
+    j = min(range(len(width)), key=width.__getitem__)
+    need(
+        2.0 * cfg.buffer_rad < width[j],
+        f"{where}.buffer_rad",
+        f"expected < {width[j] / 2:.4f} rad: joint {j + 1}'s range is {width[j]:.4f} rad, so the buffers "
+        f"cross (lower limit + buffer above upper limit - buffer), got {cfg.buffer_rad}",
+    )
+    need(cfg.gain_1_s > 0.0, f"{where}.gain_1_s", f"must be > 0, got {cfg.gain_1_s}")
+    need(cfg.max_rate_rad_s > 0.0, f"{where}.max_rate_rad_s", f"must be > 0, got {cfg.max_rate_rad_s}")
+
+
+def _check_min_altitude(cfg: MinAltitudeConfig, where: str, need) -> None:
+    need(cfg.h_min_m >= 0.0, f"{where}.h_min_m", f"must be >= 0, got {cfg.h_min_m}")
+    need(cfg.buffer_m > 0.0, f"{where}.buffer_m", f"must be > 0 (an empty buffer), got {cfg.buffer_m}")
+    need(cfg.gain_1_s > 0.0, f"{where}.gain_1_s", f"must be > 0, got {cfg.gain_1_s}")
+    need(cfg.max_speed_m_s > 0.0, f"{where}.max_speed_m_s", f"must be > 0, got {cfg.max_speed_m_s}")
+
+
+MAX_SCENARIO_BYTES = 1_000_000
+"""A scenario file is a few kB; anything over 1 MB is refused before it is read or parsed."""
+MAX_YAML_NODES = 20_000
+"""Nodes of the YAML document with every alias expanded (a YAML bomb expands to billions)."""
+
+
+def _expanded_size(node, sizes: dict, open_: set) -> int:
+    """Number of nodes of ``node`` with aliases expanded, without expanding them (memoised on
+    identity, so shared anchors cost nothing); a node inside itself is a recursive alias."""
+    key = id(node)
+    if key in sizes:
+        return sizes[key]
+    if key in open_:
+        raise ScenarioError("a YAML alias refers to itself (recursive anchor)")
+    open_.add(key)
+    if isinstance(node, yaml.MappingNode):
+        children = [n for pair in node.value for n in pair]
+    elif isinstance(node, yaml.SequenceNode):
+        children = node.value
+    else:
+        children = []
+    total = 1
+    for child in children:
+        total += _expanded_size(child, sizes, open_)
+        if total > MAX_YAML_NODES:
+            raise ScenarioError(
+                f"the YAML expands to more than {MAX_YAML_NODES} nodes (aliases of aliases: a YAML bomb?); "
+                "a scenario is a few hundred"
+            )
+    open_.discard(key)
+    sizes[key] = total
+    return total
+
+
+def _read_text(path: Path) -> str:
+    """The file's text: a regular file of at most ``MAX_SCENARIO_BYTES``, UTF-8."""
+    if not path.exists():
+        raise ScenarioError("no such scenario file")
+    if path.is_dir():
+        raise ScenarioError("is a directory; expected a scenario file (YAML)")
+    if not path.is_file():
+        raise ScenarioError("is not a regular file; expected a scenario file (YAML)")
+    try:
+        size = path.stat().st_size
+        if size > MAX_SCENARIO_BYTES:
+            raise ScenarioError(
+                f"is {size} bytes; a scenario file is at most {MAX_SCENARIO_BYTES} bytes (refused unread)"
+            )
+        with path.open("rb") as f:
+            data = f.read(MAX_SCENARIO_BYTES + 1)
+    except OSError as e:
+        raise ScenarioError(f"cannot be read: {e.strerror or e}") from None
+    if len(data) > MAX_SCENARIO_BYTES:  # it grew after the stat
+        raise ScenarioError(f"is over {MAX_SCENARIO_BYTES} bytes; refused")
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        line = data[: e.start].count(b"\n") + 1
+        raise ScenarioError(
+            f"is not UTF-8 text: byte 0x{data[e.start]:02x} at line {line} (offset {e.start}); "
+            "save the file as UTF-8"
+        ) from None
+    return text
+
+
+def _parse(text: str):
+    """The YAML document as plain Python values, refusing bombs, recursion and deep nesting."""
+    loader = _Yaml12Loader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _expanded_size(node, {}, set())
+        return loader.construct_document(node)
+    except yaml.MarkedYAMLError as e:
+        mark = e.problem_mark or e.context_mark
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        context = ""
+        if e.problem and e.context and e.context_mark is not None:
+            context = f" ({e.context} at line {e.context_mark.line + 1})"
+        raise ScenarioError(f"not valid YAML: {e.problem or e.context}{where}{context}") from None
+    except yaml.YAMLError as e:
+        raise ScenarioError(f"not valid YAML: {e}".replace("\n", " ")) from None
+    except RecursionError:
+        raise ScenarioError("not a scenario: the YAML is nested too deeply") from None
+    finally:
+        loader.dispose()
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Load and validate a scenario file; raises :class:`ScenarioError` naming file and field."""
+    """Load and validate a scenario file; raises :class:`ScenarioError` naming file and field.
+
+    Refused before parsing: a missing path, a directory, a file over ``MAX_SCENARIO_BYTES``, text
+    that is not UTF-8. Then the YAML (safe loader: plain values only, no object construction;
+    aliases expanding beyond ``MAX_YAML_NODES`` refused), checked against the schema, loaded with
+    ``yaml_load_typed`` and checked for physical sanity. ``mission`` is required.
+    """
     path = Path(path)
-    if not path.is_file():
-        raise ScenarioError(f"{path}: no such scenario file")
-    text = path.read_text()
     try:
-        raw = yaml.load(text, Loader=_Yaml12Loader)
-    except yaml.YAMLError as e:
-        raise ScenarioError(f"{path}: not valid YAML: {e}".replace("\n", " ")) from None
-    if raw is None:  # an empty file: every default
-        raw, text = {}, "{}"
-    try:
+        text = _read_text(path)
+        raw = _parse(text)
+        if raw is None:
+            raise ScenarioError(f"the file is empty; mission: required, one of {list(MISSIONS)}")
         _check(raw, Scenario, "")
+        if "mission" not in raw:
+            raise ScenarioError(f"mission: required (the file names none), one of {list(MISSIONS)}")
         scenario = yaml_load_typed(schema=Scenario, data=text)
         if not scenario.name:
             scenario.name = path.stem
         _sanity(scenario)
     except ScenarioError as e:
-        raise ScenarioError(f"{path}: {e}") from None
+        raise ScenarioError(f"{path}: {e}".replace("\n", " ")) from None
     except Exception as e:  # Drake's loader: keep its message, name the file
         raise ScenarioError(f"{path}: {type(e).__name__}: {e}".replace("\n", " ")) from None
     return scenario

@@ -82,7 +82,8 @@ def test_missing_scenario_file_exits_2(tmp_path):
 def test_build_time_error_exits_2_with_one_line(tmp_path):
     """Joint positions outside the limits are found when the diagram is built."""
     path = write(
-        tmp_path / "limits.yaml", "cell:\n  q0_left_rad: [0.0, -0.76, 0.0, 0.0, 0.0, 1.54, 0.75]\n" + QUIET
+        tmp_path / "limits.yaml",
+        "mission: bimanual\ncell:\n  q0_left_rad: [0.0, -0.76, 0.0, 0.0, 0.0, 1.54, 0.75]\n" + QUIET,
     )
     result = cli("run", path, "--out", tmp_path / "out", cwd=tmp_path)
     assert result.returncode == EXIT_INVALID, result.stderr
@@ -92,7 +93,8 @@ def test_build_time_error_exits_2_with_one_line(tmp_path):
 
 def test_build_time_error_names_the_file(tmp_path):
     path = write(
-        tmp_path / "limits.yaml", "cell:\n  q0_left_rad: [0.0, -0.76, 0.0, 0.0, 0.0, 1.54, 0.75]\n" + QUIET
+        tmp_path / "limits.yaml",
+        "mission: bimanual\ncell:\n  q0_left_rad: [0.0, -0.76, 0.0, 0.0, 0.0, 1.54, 0.75]\n" + QUIET,
     )
     result = cli("run", path, "--out", tmp_path / "out", cwd=tmp_path)
     assert result.returncode == EXIT_INVALID
@@ -100,7 +102,10 @@ def test_build_time_error_names_the_file(tmp_path):
 
 
 def test_build_time_error_with_recording_is_one_line(tmp_path):
-    path = write(tmp_path / "limits.yaml", "cell:\n  q0_left_rad: [0.0, -0.76, 0.0, 0.0, 0.0, 1.54, 0.75]\n")
+    path = write(
+        tmp_path / "limits.yaml",
+        "mission: bimanual\ncell:\n  q0_left_rad: [0.0, -0.76, 0.0, 0.0, 0.0, 1.54, 0.75]\n",
+    )
     result = cli("run", path, "--out", tmp_path / "out", cwd=tmp_path)
     assert result.returncode == EXIT_INVALID
     assert_one_line_error(result.stderr, "invalid scenario", "cell.q0_left_rad")

@@ -15,6 +15,7 @@ from diagrams.scenario import MISSIONS, Scenario, ScenarioError, load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 SCENARIO_FILES = sorted(SCENARIOS.glob("*.yaml"))
+M = "mission: bimanual\n"
 
 
 def write(tmp_path: Path, text: str, name: str = "case.yaml") -> Path:
@@ -65,7 +66,7 @@ def test_ex1_values_come_from_the_file():
 
 
 def test_nested_values_override_only_what_they_name(tmp_path):
-    s = load_scenario(write(tmp_path, "cell:\n  joint_limits:\n    buffer_rad: 0.2\n"))
+    s = load_scenario(write(tmp_path, M + "cell:\n  joint_limits:\n    buffer_rad: 0.2\n"))
     assert s.cell.joint_limits.buffer_rad == 0.2
     assert s.cell.joint_limits.gain_1_s == 1.0
     assert s.cell.q0_left_rad == Scenario().cell.q0_left_rad
@@ -180,7 +181,8 @@ MALFORMED = [
 
 @pytest.mark.parametrize(("text", "field", "why"), [c[1:] for c in MALFORMED], ids=[c[0] for c in MALFORMED])
 def test_malformed_scenario_names_file_and_field(tmp_path, text, field, why):
-    path = write(tmp_path, text)
+    # A file must name its mission; these cases are about the other fields.
+    path = write(tmp_path, text if "mission:" in text else M + text)
     with pytest.raises(ScenarioError) as info:
         load_scenario(path)
     assert_names(str(info.value), path, field)
@@ -254,7 +256,9 @@ LIMIT_ERRORS = [
 
 @pytest.mark.parametrize(("text", "field"), [c[1:] for c in LIMIT_ERRORS], ids=[c[0] for c in LIMIT_ERRORS])
 def test_loading_rejects_configurations_outside_the_limits(tmp_path, text, field):
-    path = write(tmp_path, text + "recording:\n  meshcat_recording: false\n")
+    path = write(
+        tmp_path, (text if "mission:" in text else M + text) + "recording:\n  meshcat_recording: false\n"
+    )
     with pytest.raises(ScenarioError) as info:
         load_scenario(path)
     message = str(info.value)
@@ -264,7 +268,7 @@ def test_loading_rejects_configurations_outside_the_limits(tmp_path, text, field
 
 
 def test_joint_limit_error_lists_the_joints(tmp_path):
-    path = write(tmp_path, "cell:\n  q0_left_rad: [3.0, -0.76, 0.0, 0.0, 0.0, 1.54, 0.75]\n")
+    path = write(tmp_path, M + "cell:\n  q0_left_rad: [3.0, -0.76, 0.0, 0.0, 0.0, 1.54, 0.75]\n")
     with pytest.raises(ScenarioError, match=r"joints \[1, 4\]"):
         load_scenario(path)
 
@@ -280,7 +284,7 @@ def test_build_rejects_a_scenario_made_in_code_outside_the_limits():
 
 # ----- regressions of defects found and fixed -------------------------------------------------
 def test_exponent_without_a_dot_is_a_number(tmp_path):
-    s = load_scenario(write(tmp_path, "solver:\n  lam: 1e-4\ndt_s: 5e-3\n"))
+    s = load_scenario(write(tmp_path, M + "solver:\n  lam: 1e-4\ndt_s: 5e-3\n"))
     assert s.solver.lam == 1e-4
     assert s.dt_s == 0.005
 
@@ -293,8 +297,17 @@ def test_negative_seed_is_rejected_when_loading(tmp_path):
 
 
 @pytest.mark.parametrize("text", ["", "# a scenario with every default\n"], ids=["empty", "comments_only"])
-def test_empty_file_is_the_defaults(tmp_path, text):
-    s = load_scenario(write(tmp_path, text, "defaults.yaml"))
+def test_empty_file_is_an_error_naming_the_mission(tmp_path, text):
+    """It used to run mission 2 with every default (exit 0): a scenario must name its mission."""
+    path = write(tmp_path, text, "defaults.yaml")
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    assert_names(str(info.value), path, "mission")
+    assert "required" in str(info.value)
+
+
+def test_a_file_naming_only_its_mission_is_the_defaults(tmp_path):
+    s = load_scenario(write(tmp_path, M, "defaults.yaml"))
     assert s == Scenario(name="defaults")
 
 

@@ -12,7 +12,7 @@ from controllers.missions.bimanual import ARMS, BimanualParams, build_bimanual
 from controllers.missions.cell import GraspGeometry
 from controllers.se3 import inverse, pose, rotation_log
 from diagrams.plants.panda_cell import PANDA_QDOT_MAX_RAD_S, PandaCell, make_panda_cell
-from diagrams.results import loop_log
+from diagrams.results import goal_report, loop_log
 from diagrams.scenario import Scenario, ScenarioError
 from diagrams.simulation import Simulation, add_visualization, connect_tpik_loop, log_loop_signals
 from diagrams.systems.command_map import JointCommandMap
@@ -227,6 +227,7 @@ def bimanual_metrics(sim: Simulation, log: dict[str, np.ndarray]) -> dict:
     m: dict = {"reached": {"carry": bool(carry.any()), "end": bool(end.any())}}
     m["object_final_error_m"] = float(np.linalg.norm(X_end[:3, 3] - X_goal[:3, 3]))
     m["object_final_error_rad"] = float(np.linalg.norm(rotation_log(X_goal[:3, :3] @ X_end[:3, :3].T)))
+    m["goal"] = goal_report(log, m["object_final_error_m"], m["object_final_error_rad"])
     m["rigid_grasp"] = {
         "feedback_gain_1_s": scenario.cell.rigid_grasp_gain_1_s,
         "max_drift_m": float(np.nanmax(log["rigid_error_m"][carry])) if carry.any() else None,

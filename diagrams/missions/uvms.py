@@ -25,7 +25,7 @@ from diagrams.plants.uvms import (
     X_WV_from_eta,
     make_uvms,
 )
-from diagrams.results import loop_log
+from diagrams.results import goal_report, loop_log
 from diagrams.scenario import Scenario, ScenarioError
 from diagrams.simulation import Simulation, add_visualization, connect_tpik_loop, log_loop_signals
 from diagrams.systems.command_map import VehicleArmCommandMap
@@ -192,9 +192,12 @@ def uvms_metrics(sim: Simulation, log: dict[str, np.ndarray]) -> dict:
     X_end = log["X_WV"][-1]
     q = log["q"]
     uvms = sim.extra["uvms"]
+    error_m = float(np.linalg.norm(X_end[:3, 3] - X_goal[:3, 3]))
+    error_rad = float(np.linalg.norm(rotation_log(X_goal[:3, :3] @ X_end[:3, :3].T)))
     return {
-        "vehicle_final_error_m": float(np.linalg.norm(X_end[:3, 3] - X_goal[:3, 3])),
-        "vehicle_final_error_rad": float(np.linalg.norm(rotation_log(X_goal[:3, :3] @ X_end[:3, :3].T))),
+        "goal": goal_report(log, error_m, error_rad),
+        "vehicle_final_error_m": error_m,
+        "vehicle_final_error_rad": error_rad,
         "min_true_altitude_m": float(np.min(log["true_altitude_m"])),
         "joint_limit_margin_rad": float(np.min(np.minimum(q - uvms.q_min_rad, uvms.q_max_rad - q))),
         "min_velocity_scale": float(np.min(log["velocity_scale"])),
