@@ -1,0 +1,159 @@
+"""Mission 3's cooperation policy in numpy: weights, the weighted twist, the feasible pair, pair scaling.
+
+Two agents a and b each carry the same object frame O. Twists are ``[omega; v]`` in W
+[rad/s; m/s]. Each agent reports its non-cooperative object twist ``x_i = J_WO_i qdot_i`` and
+``H_i = J_WO_i K_i`` (6 x 6), where ``K_i`` maps an object-twist reference to the joint rates its
+hierarchy produces (safety tasks above): ``H_i y`` is the object twist agent i achieves for
+reference ``y``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from controllers.se3 import pose_error
+
+
+def weights(xbar: np.ndarray, x_a: np.ndarray, x_b: np.ndarray, mu0: float) -> tuple[float, float]:
+    """``mu_i = mu0 + ||xbar - x_i||``: the agent that departs more from the desired twist
+    ``xbar`` (because its safety tasks hold it back) weighs more in the compromise."""
+    if not mu0 > 0.0:
+        raise ValueError(f"mu0 must be > 0 (it keeps the weights positive), got {mu0}")
+    return mu0 + float(np.linalg.norm(xbar - x_a)), mu0 + float(np.linalg.norm(xbar - x_b))
+
+
+def weighted_twist(x_a: np.ndarray, x_b: np.ndarray, mu_a: float, mu_b: float) -> np.ndarray:
+    """``xhat = (mu_a x_a + mu_b x_b) / (mu_a + mu_b)`` [rad/s; m/s]."""
+    return (mu_a * np.asarray(x_a) + mu_b * np.asarray(x_b)) / (mu_a + mu_b)
+
+
+def null_space_projector(C: np.ndarray) -> np.ndarray:
+    """``I - C^# C``, the orthogonal projector onto the null space of ``C``, from its SVD
+    (directions whose singular value is below rounding, ``max(shape) eps s_max``, count as null)."""
+    _, s, Vt = np.linalg.svd(C)
+    tol = max(C.shape) * np.finfo(float).eps * (s[0] if s.size else 0.0)
+    V_r = Vt[: int(np.sum(s > tol))].T
+    return np.eye(C.shape[1]) - V_r @ V_r.T
+
+
+@dataclass(frozen=True)
+class FeasiblePair:
+    """The broker's cooperative twists: ``x_a = H_a z_a`` and ``x_b = H_b z_b`` with
+    ``z = (I - C^# C) [xhat; xhat]`` and ``C = [H_a, -H_b]``, so ``C z = 0``: both agents'
+    achievable twists agree (``x_a = x_b``)."""
+
+    x_a: np.ndarray
+    x_b: np.ndarray
+    z: np.ndarray
+    xhat: np.ndarray
+
+
+def feasible_pair(H_a: np.ndarray, H_b: np.ndarray, xhat: np.ndarray) -> FeasiblePair:
+    """``[x_a; x_b] = blkdiag(H_a, H_b) (I - C^# C) [xhat; xhat]`` with ``C = [H_a, -H_b]``."""
+    C = np.hstack([H_a, -H_b])
+    z = null_space_projector(C) @ np.concatenate([xhat, xhat])
+    return FeasiblePair(H_a @ z[:6], H_b @ z[6:], z, np.asarray(xhat, dtype=float))
+
+
+def pair_scale(
+    rate_maps: list[np.ndarray], rate_offsets: list[np.ndarray], twists: list[np.ndarray]
+) -> float:
+    """The largest ``s`` in [0, 1] with ``|e_i + s D_i x_i| <= 1`` for every agent and joint.
+
+    ``D_i`` (n_i x 6) maps agent i's cooperative twist to its joint rates, ``e_i`` (n_i) is its
+    rate with a zero twist (its safety tasks alone), both divided by the joint-rate limits.
+    One scale for both agents keeps their twists equal (scaling each arm alone would break the
+    grasp). A joint already over its limit with a zero twist gives ``s = 0``.
+    """
+    s = 1.0
+    for D, e, x in zip(rate_maps, rate_offsets, twists, strict=True):
+        d = D @ x
+        if np.any(np.abs(e) > 1.0):
+            return 0.0
+        up = d > 0.0
+        down = d < 0.0
+        if up.any():
+            s = min(s, float(np.min((1.0 - e[up]) / d[up])))
+        if down.any():
+            s = min(s, float(np.min((-1.0 - e[down]) / d[down])))
+    return max(s, 0.0)
+
+
+def rigid_correction(
+    X_WO_a: np.ndarray, X_WO_b: np.ndarray, gain_1_s: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Twists [rad/s; m/s] that pull the two estimates of the object frame toward each other.
+
+    Each moves half way: ``dV_a = (k/2) e``, ``dV_b = -(k/2) e`` with ``e = pose_error(X_WO_a,
+    X_WO_b)``, so ``dV_a - dV_b = k e`` as in mission 2's rigid grasp (forward Euler lets the
+    velocity-level cooperation drift otherwise).
+    """
+    e = 0.5 * gain_1_s * pose_error(X_WO_a, X_WO_b)
+    return e, -e
+
+
+@dataclass(frozen=True)
+class AgentMessage:
+    """What an agent sends the broker at one control step (stamped ``t_s`` [s]).
+
+    ``V_WO_noncoop``: its non-cooperative object twist ``x_i``; ``H``: ``J_WO K_i`` (6 x 6);
+    ``V_WO_desired``: its desired object twist ``xbar_i`` (from its own estimate); ``X_WO``: its
+    estimate of the object pose; ``rate_map`` (n x 6) and ``rate_offset`` (n): the joint rates
+    of its cooperative solve per unit twist and at zero twist, divided by the rate limits.
+    """
+
+    def __deepcopy__(self, memo):
+        # Never mutated once built: Drake's copies of abstract values can share it.
+        return self
+
+    t_s: float
+    V_WO_noncoop: np.ndarray
+    H: np.ndarray
+    V_WO_desired: np.ndarray
+    X_WO: np.ndarray
+    rate_map: np.ndarray
+    rate_offset: np.ndarray
+
+
+@dataclass(frozen=True)
+class CooperativeReply:
+    """The broker's answer to one agent: its cooperative twist ``V_WO_coop`` [rad/s; m/s]
+    (pair-scaled, plus the rigid correction), computed from messages stamped ``t_s`` (the older
+    of the two), with the agent's weight ``mu``, the desired twist and the pair scale."""
+
+    def __deepcopy__(self, memo):
+        return self
+
+    t_s: float
+    V_WO_coop: np.ndarray
+    mu: float
+    V_WO_desired: np.ndarray
+    scale: float
+
+
+@dataclass(frozen=True)
+class PolicyParams:
+    """``mu0`` [rad/s; m/s mixed, as the twist norm] and the rigid correction gain [1/s]."""
+
+    mu0: float = 0.01
+    rigid_gain_1_s: float = 20.0
+
+
+def cooperate(
+    a: AgentMessage, b: AgentMessage, params: PolicyParams | None = None
+) -> tuple[CooperativeReply, CooperativeReply]:
+    """One broker computation: weights, weighted twist, feasible pair, one scale for the pair,
+    then each agent's share of the correction that pulls the estimates together."""
+    params = params or PolicyParams()
+    xbar = 0.5 * (a.V_WO_desired + b.V_WO_desired)
+    mu_a, mu_b = weights(xbar, a.V_WO_noncoop, b.V_WO_noncoop, params.mu0)
+    pair = feasible_pair(a.H, b.H, weighted_twist(a.V_WO_noncoop, b.V_WO_noncoop, mu_a, mu_b))
+    s = pair_scale([a.rate_map, b.rate_map], [a.rate_offset, b.rate_offset], [pair.x_a, pair.x_b])
+    dV_a, dV_b = rigid_correction(a.X_WO, b.X_WO, params.rigid_gain_1_s)
+    t = min(a.t_s, b.t_s)
+    return (
+        CooperativeReply(t, s * pair.x_a + dV_a, mu_a, xbar, s),
+        CooperativeReply(t, s * pair.x_b + dV_b, mu_b, xbar, s),
+    )

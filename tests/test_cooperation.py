@@ -1,0 +1,200 @@
+"""Mission 3's cooperation policy alone: weights, weighted twist, feasible pair, pair scale, correction."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from controllers.cooperation import (
+    AgentMessage,
+    PolicyParams,
+    cooperate,
+    feasible_pair,
+    null_space_projector,
+    pair_scale,
+    rigid_correction,
+    weighted_twist,
+    weights,
+)
+from controllers.se3 import pose, pose_error, rotation_exp
+from tests.reference import random_rotation
+
+seeds = st.integers(0, 2**31 - 1)
+
+
+def _projector(rng, rank: int) -> np.ndarray:
+    """An orthogonal projector of the given rank in the 6-D twist space."""
+    Q, _ = np.linalg.qr(rng.standard_normal((6, 6)))
+    return Q[:, :rank] @ Q[:, :rank].T
+
+
+def _message(x, H, xbar, X_WO=None, n=7, t=0.0) -> AgentMessage:
+    X_WO = np.eye(4) if X_WO is None else X_WO
+    return AgentMessage(
+        t, np.asarray(x, float), H, np.asarray(xbar, float), X_WO, np.zeros((n, 6)), np.zeros(n)
+    )
+
+
+def test_weights_follow_the_formula():
+    xbar = np.array([0.0, 0.0, 0.1, 0.2, 0.0, 0.0])
+    x_a = np.array([0.0, 0.0, 0.1, 0.05, 0.0, 0.0])  # held back by its safety tasks
+    x_b = xbar.copy()
+    mu_a, mu_b = weights(xbar, x_a, x_b, 0.01)
+    assert mu_a == pytest.approx(0.01 + 0.15, abs=1e-15)
+    assert mu_b == pytest.approx(0.01, abs=1e-15)
+    xhat = weighted_twist(x_a, x_b, mu_a, mu_b)
+    np.testing.assert_allclose(xhat, (0.16 * x_a + 0.01 * x_b) / 0.17, atol=1e-15)
+    # The held-back agent dominates: the compromise sits near what it can do.
+    assert np.linalg.norm(xhat - x_a) < 0.1 * np.linalg.norm(xhat - x_b)
+    with pytest.raises(ValueError, match="mu0"):
+        weights(xbar, x_a, x_b, 0.0)
+
+
+@settings(max_examples=50)
+@given(seeds)
+def test_broker_weights_are_those_of_the_formula(seed):
+    rng = np.random.default_rng(seed)
+    x_a, x_b, xa_bar, xb_bar = rng.standard_normal((4, 6)) * 0.2
+    a = _message(x_a, np.eye(6), xa_bar)
+    b = _message(x_b, np.eye(6), xb_bar)
+    ra, rb = cooperate(a, b, PolicyParams(mu0=0.05, rigid_gain_1_s=0.0))
+    xbar = 0.5 * (xa_bar + xb_bar)
+    mu_a = 0.05 + np.sqrt(np.sum((xbar - x_a) ** 2))
+    mu_b = 0.05 + np.sqrt(np.sum((xbar - x_b) ** 2))
+    assert ra.mu == pytest.approx(mu_a, rel=1e-14)
+    assert rb.mu == pytest.approx(mu_b, rel=1e-14)
+    # Both arms can do any twist (H = I): the reply is the weighted twist itself.
+    np.testing.assert_allclose(ra.V_WO_coop, (mu_a * x_a + mu_b * x_b) / (mu_a + mu_b), atol=1e-12)
+    np.testing.assert_allclose(rb.V_WO_coop, ra.V_WO_coop, atol=1e-12)
+
+
+@settings(max_examples=50)
+@given(seeds, st.integers(1, 6))
+def test_equal_noncooperative_twists_pass_through_unchanged(seed, rank):
+    rng = np.random.default_rng(seed)
+    # Both agents can do the twist: it lies in both ranges (here, projectors sharing it).
+    P = _projector(rng, rank)
+    x = P @ rng.standard_normal(6)
+    extra = _projector(rng, 6 - rank) if rank < 6 else np.zeros((6, 6))
+    H_a = P
+    H_b = P + (np.eye(6) - P) @ extra @ (np.eye(6) - P)
+    ra, rb = cooperate(_message(x, H_a, 1.3 * x), _message(x, H_b, 1.3 * x), PolicyParams(rigid_gain_1_s=0.0))
+    np.testing.assert_allclose(ra.V_WO_coop, x, atol=1e-12)
+    np.testing.assert_allclose(rb.V_WO_coop, x, atol=1e-12)
+    assert ra.scale == 1.0
+
+
+@settings(max_examples=100)
+@given(seeds)
+def test_the_pair_is_always_feasible(seed):
+    rng = np.random.default_rng(seed)
+    # General maps (any rank, not projectors) and any compromise twist.
+    H_a = rng.standard_normal((6, 6)) @ np.diag(rng.integers(0, 2, 6)) @ rng.standard_normal((6, 6))
+    H_b = rng.standard_normal((6, 6)) @ np.diag(rng.integers(0, 2, 6)) @ rng.standard_normal((6, 6))
+    xhat = rng.standard_normal(6)
+    pair = feasible_pair(H_a, H_b, xhat)
+    C = np.hstack([H_a, -H_b])
+    scale = max(1.0, np.linalg.norm(C) * np.linalg.norm(xhat))
+    # z lies in the null space of C, so what the two agents achieve from it is the same twist.
+    np.testing.assert_allclose(C @ pair.z, 0.0, atol=1e-9 * scale)
+    np.testing.assert_allclose(pair.x_a - pair.x_b, 0.0, atol=1e-9 * scale)
+    # z is the closest such point to [xhat; xhat] (an orthogonal projection).
+    w = np.concatenate([xhat, xhat])
+    np.testing.assert_allclose((w - pair.z) @ pair.z, 0.0, atol=1e-9 * scale)
+
+
+@settings(max_examples=100)
+@given(seeds, st.integers(0, 6), st.integers(0, 6))
+def test_pair_is_feasible_for_projector_maps(seed, rank_a, rank_b):
+    # With H_i = J_i J_i^# (no safety task active: a projector), C [x_a; x_b] = 0 literally.
+    rng = np.random.default_rng(seed)
+    H_a, H_b = _projector(rng, rank_a), _projector(rng, rank_b)
+    pair = feasible_pair(H_a, H_b, rng.standard_normal(6))
+    np.testing.assert_allclose(np.hstack([H_a, -H_b]) @ np.concatenate([pair.x_a, pair.x_b]), 0.0, atol=1e-9)
+    # Each reply lies in its agent's range.
+    np.testing.assert_allclose(H_a @ pair.x_a, pair.x_a, atol=1e-9)
+    np.testing.assert_allclose(H_b @ pair.x_b, pair.x_b, atol=1e-9)
+
+
+def test_blocked_direction_is_removed_for_both():
+    # Agent a cannot move along world x (linear): neither may the pair.
+    H_a = np.diag([1, 1, 1, 0, 1, 1.0])
+    H_b = np.eye(6)
+    xhat = np.array([0.0, 0.0, 0.1, 0.2, 0.1, 0.0])
+    pair = feasible_pair(H_a, H_b, xhat)
+    np.testing.assert_allclose(pair.x_a, [0, 0, 0.1, 0, 0.1, 0], atol=1e-12)
+    np.testing.assert_allclose(pair.x_b, pair.x_a, atol=1e-12)
+
+
+def test_null_space_projector_is_orthogonal_and_exact():
+    rng = np.random.default_rng(3)
+    C = rng.standard_normal((6, 4)) @ rng.standard_normal((4, 12))
+    N = null_space_projector(C)
+    np.testing.assert_allclose(N @ N, N, atol=1e-12)
+    np.testing.assert_allclose(N, N.T, atol=1e-12)
+    np.testing.assert_allclose(C @ N, 0.0, atol=1e-12)
+    assert np.linalg.matrix_rank(N) == 8
+
+
+def test_pair_scale_slows_both_agents_to_the_slower_one():
+    rng = np.random.default_rng(5)
+    D_a = rng.standard_normal((7, 6)) * 2.0  # agent a needs large joint rates
+    D_b = rng.standard_normal((7, 6)) * 0.1
+    e_a = rng.uniform(-0.2, 0.2, 7)
+    e_b = rng.uniform(-0.2, 0.2, 7)
+    x = rng.standard_normal(6)
+    s = pair_scale([D_a, D_b], [e_a, e_b], [x, x])
+    assert 0.0 < s < 1.0
+    # The binding joint sits exactly on its limit, no joint beyond.
+    rates = np.concatenate([e_a + s * D_a @ x, e_b + s * D_b @ x])
+    assert np.max(np.abs(rates)) == pytest.approx(1.0, abs=1e-12)
+    assert pair_scale([D_a, D_b], [e_a, e_b], [0.01 * x / np.linalg.norm(D_a @ x), x * 0]) == 1.0
+    # A joint already beyond its limit without any twist: the pair stops.
+    # (even one the twist does not move).
+    D_still = D_a.copy()
+    D_still[0] = 0.0
+    assert pair_scale([D_still], [np.r_[1.5, np.zeros(6)]], [x]) == 0.0
+
+
+def test_cooperate_scales_the_pair_together():
+    D_a = np.zeros((7, 6))
+    D_a[0, 3] = 10.0  # 0.2 m/s along x would need 2.0 x the rate limit of joint 1
+    a = AgentMessage(
+        0.0,
+        np.array([0, 0, 0, 0.2, 0, 0.0]),
+        np.eye(6),
+        np.array([0, 0, 0, 0.2, 0, 0.0]),
+        np.eye(4),
+        D_a,
+        np.zeros(7),
+    )
+    b = _message([0, 0, 0, 0.2, 0, 0], np.eye(6), [0, 0, 0, 0.2, 0, 0])
+    ra, rb = cooperate(a, b, PolicyParams(rigid_gain_1_s=0.0))
+    assert ra.scale == rb.scale == pytest.approx(0.5)
+    np.testing.assert_allclose(ra.V_WO_coop, [0, 0, 0, 0.1, 0, 0], atol=1e-15)
+    np.testing.assert_allclose(rb.V_WO_coop, ra.V_WO_coop, atol=1e-15)
+
+
+@settings(max_examples=30)
+@given(seeds)
+def test_rigid_correction_pulls_the_estimates_together_at_its_gain(seed):
+    rng = np.random.default_rng(seed)
+    R = random_rotation(rng)
+    X_a = pose(R, rng.uniform(-1, 1, 3))
+    X_b = pose(rotation_exp(rng.uniform(-1e-3, 1e-3, 3)) @ R, X_a[:3, 3] + rng.uniform(-1e-3, 1e-3, 3))
+    k = 20.0
+    dV_a, dV_b = rigid_correction(X_a, X_b, k)
+    np.testing.assert_allclose(dV_a - dV_b, k * pose_error(X_a, X_b), atol=1e-15)
+    # Integrated with small steps the error decays as exp(-k t) (closed form, first order).
+    dt, T = 1e-4, 0.05
+    e0 = np.linalg.norm(pose_error(X_a, X_b)[3:])
+    for _ in range(int(round(T / dt))):
+        dV_a, dV_b = rigid_correction(X_a, X_b, k)
+        X_a = pose(rotation_exp(dt * dV_a[:3]) @ X_a[:3, :3], X_a[:3, 3] + dt * dV_a[3:])
+        X_b = pose(rotation_exp(dt * dV_b[:3]) @ X_b[:3, :3], X_b[:3, 3] + dt * dV_b[3:])
+    e = np.linalg.norm(pose_error(X_a, X_b)[3:])
+    assert e == pytest.approx(e0 * np.exp(-k * T), rel=2e-2)
+    zero_a, zero_b = rigid_correction(X_a, X_a, k)
+    assert not zero_a.any() and not zero_b.any()
