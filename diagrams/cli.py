@@ -42,14 +42,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         print(f"tpik-lab: invalid --out: {out}: is a file; expected a results folder", file=sys.stderr)
         return EXIT_INVALID
-    from pydrake.geometry import Meshcat
-
     from diagrams.results import goal_line
     from diagrams.run import run_scenario
+    from diagrams.simulation import local_meshcat
 
     meshcat = None
     if args.meshcat:
-        meshcat = Meshcat()
+        meshcat = local_meshcat()
         print(f"Meshcat: {meshcat.web_url()}", flush=True)
     bar, update = _progress_bar(scenario.duration_s)
     try:

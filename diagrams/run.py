@@ -13,7 +13,7 @@ from diagrams.missions.bimanual import build_bimanual_diagram
 from diagrams.missions.uvms import build_uvms_diagram
 from diagrams.results import write_results
 from diagrams.scenario import Scenario, ScenarioError
-from diagrams.simulation import RunStats, Simulation, run_simulation
+from diagrams.simulation import RunStats, Simulation, local_meshcat, run_simulation
 
 
 @dataclass
@@ -80,7 +80,7 @@ def run_scenario(
     out = Path(out_dir) if out_dir is not None else Path("results") / scenario.name
     recording = scenario.recording.meshcat_recording
     if recording and meshcat is None:
-        meshcat = Meshcat()
+        meshcat = local_meshcat()
     outcome = simulate(scenario, meshcat if recording or meshcat else None, progress, realtime_rate)
     metrics = outcome.metrics
     if compare_variants and scenario.mission == "bimanual" and scenario.cell.rigid_grasp_gain_1_s > 0.0:

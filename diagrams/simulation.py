@@ -7,7 +7,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
+from pydrake.geometry import Meshcat, MeshcatParams, MeshcatVisualizer, MeshcatVisualizerParams, Role
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, OutputPort
@@ -35,6 +35,17 @@ class Simulation:
     visualizer: MeshcatVisualizer | None = None
     meshcat: Meshcat | None = None
     extra: dict = field(default_factory=dict)
+
+
+MESHCAT_HOST = "localhost"
+"""Meshcat listens on the loopback interface only (Drake's default, ``*``, is every interface)."""
+
+
+def local_meshcat() -> Meshcat:
+    """A Meshcat server reachable from this machine only (the port: the first free from 7000)."""
+    params = MeshcatParams()
+    params.host = MESHCAT_HOST
+    return Meshcat(params)
 
 
 def add_visualization(
