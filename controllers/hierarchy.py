@@ -131,7 +131,7 @@ class UnifiedHierarchy:
         """Evaluate the tasks with a non-zero transition factor and run iCAT over the levels."""
         params = params or SolverParams()
         n = s.n
-        Q = np.eye(n)
+        Q = icat.identity(n)
         rho = np.zeros(n)
         records: dict[str, TaskRecord] = {}
         for level in self.levels:
@@ -151,9 +151,7 @@ class UnifiedHierarchy:
             else:
                 a, J, xdot = icat.stack_levels([(p.a, p.J, p.xdot) for p in parts])
             Q, rho = icat.icat_level(a, J, Q, rho, xdot, params.lam, params.threshold, params.eta)
-        _, rho = icat.icat_level(
-            np.ones(n), np.eye(n), Q, rho, np.zeros(n), params.lam, params.threshold, params.eta
-        )
+        rho = icat.residual_damping(Q, rho, params.lam, params.threshold, params.eta)
         return Solution(rho, records)
 
     def table(self, actions: Sequence[str] | None = None) -> list[HierarchyRow]:

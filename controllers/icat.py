@@ -45,25 +45,28 @@ except ImportError:  # pragma: no cover - other numpy layouts
     _eigh = np.linalg.eigh
 
 
-def _reg_pinv_psd(M: np.ndarray, lam: float, threshold: float) -> np.ndarray:
-    """``reg_pinv`` of a symmetric positive semi-definite ``M``: its SVD is its eigen-
-    decomposition, which ``eigh`` computes several times faster than ``svd``."""
-    w, V = _eigh(M)
+def _damped_inverse(w: np.ndarray, lam: float, threshold: float) -> np.ndarray:
+    """RegPinv's inverse ``s / (s^2 + p(s))`` of each eigenvalue ``w`` of a PSD matrix (clamped >= 0)."""
     s = np.maximum(w, 0.0)
     # The bell vanishes at s = threshold: clamping s there gives p = 0 above it, no branch.
     p = (0.5 * lam) * (1.0 + np.cos((np.pi / threshold) * np.minimum(s, threshold)))
     denom = s * s + p
     if lam > 0.0:
-        s_plus = s / denom
-    else:
-        s_plus = np.divide(s, denom, out=np.zeros_like(s), where=denom > 0.0)
-    return (V * s_plus) @ V.T
+        return s / denom
+    return np.divide(s, denom, out=np.zeros_like(s), where=denom > 0.0)
+
+
+def _reg_pinv_psd(M: np.ndarray, lam: float, threshold: float) -> np.ndarray:
+    """``reg_pinv`` of a symmetric positive semi-definite ``M``: its SVD is its eigen-
+    decomposition, which ``eigh`` computes several times faster than ``svd``."""
+    w, V = _eigh(M)
+    return (V * _damped_inverse(w, lam, threshold)) @ V.T
 
 
 _IDENTITIES: dict[int, np.ndarray] = {}
 
 
-def _identity(n: int) -> np.ndarray:
+def identity(n: int) -> np.ndarray:
     """A shared, read-only n x n identity (allocated once per size)."""
     eye = _IDENTITIES.get(n)
     if eye is None:
@@ -82,15 +85,37 @@ def _activation_vector(A: np.ndarray, m: int) -> np.ndarray:
     return a
 
 
-def _weighted_pinv(
-    X: np.ndarray, a: np.ndarray, R: np.ndarray | None, lam: float, threshold: float, eta: float
-) -> np.ndarray:
-    """``X^{#,A,Q} = RegPinv(X^T A X + eta R^T R) X^T A A`` with ``R = I - Q`` (None: Q = I)."""
+def _p2(X: np.ndarray, a: np.ndarray, lam: float, threshold: float) -> np.ndarray:
+    """``P2 = X^{#,A,I} = RegPinv(X^T A X) X^T A A`` (n x m).
+
+    With ``B = A^(1/2) X``, ``X^T A X = B^T B`` shares its non-zero eigenvalues with the m x m
+    ``B B^T = U diag(s) U^T`` (eigenvectors ``B^T U_i / sqrt(s_i)``), and RegPinv's inverse is 0
+    at 0, so ``P2 = B^T U diag(f(s)) U^T A^(3/2)`` with ``f`` RegPinv's inverse of an eigenvalue:
+    one m x m eigendecomposition instead of an n x n one when the level has fewer rows.
+    """
+    m, n = X.shape
+    if m < n:
+        r = np.sqrt(a)
+        B = X * r[:, None]
+        w, U = _eigh(B @ B.T)
+        return (B.T @ (U * _damped_inverse(w, lam, threshold))) @ (U.T * (a * r))
     XtA = X.T * a
-    M = XtA @ X
-    if R is not None:
-        M = M + eta * (R.T @ R)
-    return _reg_pinv_psd(M, lam, threshold) @ (XtA * a)
+    return _reg_pinv_psd(XtA @ X, lam, threshold) @ (XtA * a)
+
+
+def _p1(X: np.ndarray, a: np.ndarray, R: np.ndarray, lam: float, threshold: float, eta: float) -> np.ndarray:
+    """``P1 = X^{#,A,Q} = RegPinv(X^T A X + eta R^T R) X^T A A`` with ``R = I - Q`` (n x m)."""
+    XtA = X.T * a
+    return _reg_pinv_psd(XtA @ X + eta * (R.T @ R), lam, threshold) @ (XtA * a)
+
+
+def _regularisation(Q: np.ndarray) -> np.ndarray | None:
+    """``R = I - Q``, or None when ``Q = I`` (nothing above: the ``eta`` term vanishes, P1 = P2)."""
+    eye = identity(Q.shape[0])
+    if Q is eye:
+        return None
+    R = eye - Q
+    return R if R.any() else None
 
 
 def icat_level(
@@ -107,21 +132,47 @@ def icat_level(
 
     ``A``: activation (m entries in [0, 1], or m x m diagonal); ``J``: m x n; ``Q``: n x n
     projector of the levels above; ``rho``: n, the command so far; ``xdot``: m reference.
+    A row of zero activation adds nothing to ``X^T A X`` and is zeroed by the last ``A`` of
+    ``X^T A A``, so it is dropped; a level of zero activations returns ``Q`` and ``rho`` as given.
     """
     J = np.atleast_2d(np.asarray(J, dtype=float))
     m, n = J.shape
     a = _activation_vector(A, m)
     xdot = np.asarray(xdot, dtype=float).reshape(m)
+    active = a != 0.0
+    if not active.all():
+        if not active.any():
+            return Q, rho
+        a, J, xdot = a[active], J[active], xdot[active]
     X = J @ Q
-    R = _identity(n) - Q
-    P2 = _weighted_pinv(X, a, None, lam, threshold, eta)
-    # With nothing above (Q = I) the regularisation term vanishes and P1 is P2.
-    P1 = P2 if not R.any() else _weighted_pinv(X, a, R, lam, threshold, eta)
-    W = X @ P1
-    QP2W = Q @ P2 @ W
-    rho_new = rho - QP2W @ (J @ rho) + QP2W @ xdot
+    P2 = _p2(X, a, lam, threshold)
+    R = _regularisation(Q)
+    P1 = P2 if R is None else _p1(X, a, R, lam, threshold, eta)
+    # rho + Q P2 W (xdot - J rho) with W = X P1, evaluated right to left on vectors.
+    rho_new = rho + Q @ (P2 @ (X @ (P1 @ (xdot - J @ rho))))
     Q_new = Q - Q @ (P2 @ X)
     return Q_new, rho_new
+
+
+def residual_damping(
+    Q: np.ndarray,
+    rho: np.ndarray,
+    lam: float = DEFAULT_LAMBDA,
+    threshold: float = DEFAULT_THRESHOLD,
+    eta: float = DEFAULT_ETA,
+) -> np.ndarray:
+    """The last level (``A = I``, ``J = I``, ``xdot = 0``): returns the command ``ydot`` (n).
+
+    Here ``X = Q`` and ``X^T A A = Q^T``, so ``rho - Q P2 Q P1 rho`` needs only matrix-vector
+    products besides the two pseudo-inverses; ``Q`` after this level is never needed.
+    """
+    if not rho.any():  # no level asked for anything: the command is exactly zero
+        return np.zeros_like(rho)
+    M = Q.T @ Q
+    Rp2 = _reg_pinv_psd(M, lam, threshold)
+    R = _regularisation(Q)
+    Rp1 = Rp2 if R is None else _reg_pinv_psd(M + eta * (R.T @ R), lam, threshold)
+    return rho - Q @ (Rp2 @ (Q.T @ (Q @ (Rp1 @ (Q.T @ rho)))))
 
 
 def solve(
@@ -136,12 +187,11 @@ def solve(
     A last residual-damping level (``A = I``, ``J = I``, ``xdot = 0``) makes zero whatever no
     level asked for. Returns the command ``ydot`` (n), in the columns' units of the ``J``s.
     """
-    Q = np.eye(n)
+    Q = identity(n)
     rho = np.zeros(n)
     for A, J, xdot in levels:
         Q, rho = icat_level(A, J, Q, rho, xdot, lam, threshold, eta)
-    _, rho = icat_level(np.ones(n), np.eye(n), Q, rho, np.zeros(n), lam, threshold, eta)
-    return rho
+    return residual_damping(Q, rho, lam, threshold, eta)
 
 
 def stack_levels(

@@ -1,0 +1,192 @@
+"""The optimised solver gives today's numbers: controllers/icat.py and UnifiedHierarchy.solve
+against the frozen copy in tests/reference_icat.py, on random and on the missions' real hierarchies.
+
+Tolerance: 1e-12 absolute on the command. On random hierarchies with damped directions (singular
+values of ``J Q`` in RegPinv's damping zone) the reference itself is only reproducible to that
+order: its own result moves by up to ~1e-11 when its inputs change by one ulp (RegPinv's slope
+``1/lambda = 1e4`` magnifies rounding), so those are compared to a tolerance measured on the
+reference's own one-ulp spread instead.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from controllers import icat
+from controllers.hierarchy import ActionState, SolverParams
+from tests import reference_icat as ref
+
+LAM, TH, ETA = icat.DEFAULT_LAMBDA, icat.DEFAULT_THRESHOLD, icat.DEFAULT_ETA
+TOL = 1e-12
+ROOT = Path(__file__).resolve().parents[1]
+seeds = st.integers(min_value=0, max_value=2**32 - 1)
+
+
+def random_levels(rng: np.random.Generator, n: int, scales=(0.3, 1.0, 3.0)):
+    """Levels with fewer and more rows than n, zero and partial activations, all-zero levels,
+    repeated rows and zero rows (rank-deficient levels)."""
+    levels = []
+    for _ in range(int(rng.integers(1, 6))):
+        m = int(rng.integers(1, n + 4))
+        J = rng.standard_normal((m, n)) * rng.choice(scales)
+        if rng.random() < 0.3:
+            J[rng.integers(0, m)] = 0.0
+        if rng.random() < 0.3 and m > 1:
+            J[-1] = J[0]
+        a = rng.choice([0.0, 1.0, rng.random()], size=m) if rng.random() < 0.7 else np.ones(m)
+        if rng.random() < 0.15:
+            a[:] = 0.0
+        levels.append((a, J, rng.standard_normal(m)))
+    return levels
+
+
+def one_ulp_spread(levels, n: int, rng: np.random.Generator, tries: int = 4) -> float:
+    """How far the reference's own command moves when every J entry changes by about one ulp."""
+    base = ref.solve(levels, n, LAM, TH, ETA)
+    spread = 0.0
+    for _ in range(tries):
+        bumped = [(a, J * (1.0 + 2.3e-16 * rng.choice([-1.0, 1.0], J.shape)), x) for a, J, x in levels]
+        spread = max(spread, float(np.max(np.abs(ref.solve(bumped, n, LAM, TH, ETA) - base))))
+    return spread
+
+
+@settings(max_examples=300)
+@given(seeds, st.integers(1, 14))
+def test_solve_equals_reference_on_random_hierarchies(seed, n):
+    rng = np.random.default_rng(seed)
+    levels = random_levels(rng, n)
+    expected = ref.solve(levels, n, LAM, TH, ETA)
+    got = icat.solve(levels, n, LAM, TH, ETA)
+    tol = max(TOL, 10.0 * one_ulp_spread(levels, n, rng))
+    np.testing.assert_allclose(got, expected, rtol=0.0, atol=tol)
+
+
+@settings(max_examples=200)
+@given(seeds, st.integers(1, 14))
+def test_solve_equals_reference_to_1e_12_on_well_conditioned_hierarchies(seed, n):
+    """Every level's projected Jacobian has singular values well above RegPinv's damping zone."""
+    rng = np.random.default_rng(seed)
+    basis = np.linalg.qr(rng.standard_normal((n, n)))[0]
+    levels, used = [], 0
+    while used < n and len(levels) < 4:
+        m = int(rng.integers(1, n - used + 1))
+        # Rows on fresh directions of an orthonormal basis (singular values in [0.5, 2]) plus a
+        # coupling to the directions above: projected, they stay well conditioned.
+        rows = rng.uniform(0.5, 2.0, (m, 1)) * basis[used : used + m]
+        if used:
+            rows = rows + 0.3 * rng.standard_normal((m, used)) @ basis[:used]
+        a = np.where(rng.random(m) < 0.3, 0.0, 1.0)
+        levels.append((a, rows, rng.standard_normal(m)))
+        used += m
+    np.testing.assert_allclose(icat.solve(levels, n), ref.solve(levels, n, LAM, TH, ETA), rtol=0.0, atol=TOL)
+
+
+@settings(max_examples=200)
+@given(seeds, st.integers(1, 14))
+def test_each_level_equals_reference(seed, n):
+    """``icat_level`` alone: same ``Q`` and ``rho`` from any ``Q`` and ``rho`` (also m x m ``A``)."""
+    rng = np.random.default_rng(seed)
+    levels = random_levels(rng, n)
+    Q, rho = np.eye(n), np.zeros(n)
+    for a, J, x in levels[:-1]:
+        Q, rho = ref.icat_level(a, J, Q, rho, x, LAM, TH, ETA)
+    a, J, x = levels[-1]
+    A = np.diag(a) if rng.random() < 0.5 else a
+    Q_ref, rho_ref = ref.icat_level(A, J, Q, rho, x, LAM, TH, ETA)
+    Q_new, rho_new = icat.icat_level(A, J, Q, rho, x, LAM, TH, ETA)
+    tol = max(TOL, 10.0 * one_ulp_spread(levels, n, rng))
+    np.testing.assert_allclose(Q_new, Q_ref, rtol=0.0, atol=tol)
+    np.testing.assert_allclose(rho_new, rho_ref, rtol=0.0, atol=tol)
+
+
+def test_zero_activation_level_returns_its_inputs_and_nan_rows_still_count():
+    rng = np.random.default_rng(3)
+    Q, rho = np.eye(5) - 0.1 * np.ones((5, 5)), rng.standard_normal(5)
+    J = rng.standard_normal((3, 5))
+    Q2, rho2 = icat.icat_level(np.zeros(3), J, Q, rho, np.ones(3))
+    np.testing.assert_array_equal(Q2, Q)
+    np.testing.assert_array_equal(rho2, rho)
+    # An activation that is NaN is not zero: the level is solved and the NaN reaches the command.
+    with np.errstate(invalid="ignore"):
+        _, rho3 = icat.icat_level(np.array([np.nan, 0.0, 1.0]), J, Q, rho, np.ones(3))
+        _, rho_ref = ref.icat_level(np.array([np.nan, 0.0, 1.0]), J, Q, rho, np.ones(3))
+    assert np.isnan(rho3).all() and np.isnan(rho_ref).all()
+
+
+def test_residual_damping_of_nothing_is_exactly_zero():
+    assert not icat.solve([(np.zeros(2), np.ones((2, 4)), np.ones(2))], 4).any()
+    np.testing.assert_array_equal(icat.solve([], 3), ref.solve([], 3, LAM, TH, ETA))
+
+
+# --------------------------------------------------------------------------- the missions' hierarchies
+
+
+def _mission_inputs(name: str, duration_s: float):
+    """A short run of a scenario: its hierarchy, kinematics system, and per recorded step the
+    snapshot the controller saw and the full plant positions of that step."""
+    from diagrams.run import build
+    from diagrams.scenario import load_scenario
+    from diagrams.simulation import run_simulation
+
+    scenario = load_scenario(ROOT / "scenarios" / f"{name}.yaml")
+    scenario.recording.meshcat_recording = False
+    scenario.duration_s = duration_s
+    sim = build(scenario, None)
+    (hierarchy,) = sim.hierarchies.values()
+    seen = []
+    solve = hierarchy.solve
+    hierarchy.solve = lambda s, state, params=None: seen.append(s) or solve(s, state, params)
+    _, logs, _ = run_simulation(sim)
+    del hierarchy.solve
+    t_q, q = logs["q"]
+    q_at = {round(t / scenario.dt_s): qi for t, qi in zip(t_q, q, strict=True)}
+    kinematics = sim.diagram.GetSubsystemByName("kinematics")
+    agent = next(
+        kinematics.get_output_port(i).get_name().removeprefix("snapshot_")
+        for i in range(kinematics.num_output_ports())
+        if kinematics.get_output_port(i).get_name().startswith("snapshot_")
+    )
+    steps = [(s, q_at[round(s.t / scenario.dt_s)]) for s in seen if round(s.t / scenario.dt_s) in q_at]
+    params = SolverParams(scenario.solver.lam, scenario.solver.threshold, scenario.solver.eta)
+    return sim, hierarchy, kinematics, agent, steps, params
+
+
+def _compare_all_action_states(sim, hierarchy, kinematics, agent, steps, params, every: int = 7):
+    """Every recorded step (1 in ``every``), under every action with every previous action and
+    a switch time inside the transition, with the mission memory every switch's capture makes."""
+    compared = 0
+    for k, (s, q) in enumerate(steps[::every]):
+        memory: dict = {}
+        for switch in sim.plan.switches:
+            if switch.capture is not None:
+                memory.update(switch.capture(s, memory))
+        s_full = kinematics.snapshot(q, s.t, agent, memory, s.values)
+        for current in hierarchy.actions:
+            for previous in (None, *hierarchy.actions):
+                if previous == current:
+                    continue
+                t_switch = s.t - hierarchy.transition_time_s * ((k % 5) / 4.0)
+                state = ActionState(current, previous, t_switch)
+                expected, records = ref.hierarchy_solve(hierarchy, s_full, state, params)
+                got = hierarchy.solve(s_full, state, params)
+                np.testing.assert_allclose(
+                    got.ydot, expected, rtol=0.0, atol=TOL, err_msg=f"{current} {state}"
+                )
+                assert set(got.records) == set(records)
+                for name, (a, J, xdot) in records.items():
+                    np.testing.assert_array_equal(got.records[name].a, a)
+                    np.testing.assert_array_equal(got.records[name].J, J)
+                    np.testing.assert_array_equal(got.records[name].xdot, xdot)
+                compared += 1
+    return compared
+
+
+@pytest.mark.parametrize("name, duration_s", [("ex2", 1.0), ("ex2_stress", 1.0), ("ex1_navigation", 1.0)])
+def test_mission_hierarchies_equal_reference_in_every_action_state(name, duration_s):
+    inputs = _mission_inputs(name, duration_s)
+    assert _compare_all_action_states(*inputs) > 50
