@@ -47,6 +47,13 @@ def bench(session: nox.Session) -> None:
 
 
 @nox.session(python="3.11")
+def report(session: nox.Session) -> None:
+    """The lab report from results/ (run the missions first): report/build/report.html and .pdf."""
+    session.install("-e", ".")
+    session.run("tpik-lab", "report", "--results", "results", "--out", "report/build", *session.posargs)
+
+
+@nox.session(python="3.11")
 def lint(session: nox.Session) -> None:
     """Check style and common mistakes with ruff."""
     session.install("ruff>=0.17,<0.18")  # formatting changes between minor versions

@@ -1,4 +1,4 @@
-"""The ``tpik-lab`` command line: run a scenario file into a results folder."""
+"""The ``tpik-lab`` command line: run a scenario file into a results folder, build the report."""
 
 from __future__ import annotations
 
@@ -80,6 +80,18 @@ def cmd_run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_report(args: argparse.Namespace) -> int:
+    from report.build import build_report
+
+    try:
+        report = build_report(args.results, args.out)
+    except Exception as e:  # a failure while building: one line, naming the cause
+        print(f"tpik-lab: report failed: {type(e).__name__}: {e}".replace("\n", " "), file=sys.stderr)
+        return EXIT_FAILED
+    print(f"report: {report.html_path} and {report.pdf_path} ({report.timings_s['total']:.1f} s)")
+    return EXIT_OK
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="tpik-lab", description="Task-priority IK missions on Drake.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -90,9 +102,14 @@ def main(argv: list[str] | None = None) -> int:
         "--meshcat", action="store_true", help="serve live Meshcat on localhost (real time) and print its URL"
     )
     run.add_argument("--print-summary", action="store_true", help="print the run's metrics")
+    report = sub.add_parser("report", help="build report.html and report.pdf from the results folders")
+    report.add_argument("--results", default="results", help="folder of the runs' results (default results/)")
+    report.add_argument("--out", default="report/build", help="output folder (default report/build/)")
     args = parser.parse_args(argv)
     if args.command == "run":
         return cmd_run(args)
+    if args.command == "report":
+        return cmd_report(args)
     return EXIT_INVALID
 
 

@@ -1,0 +1,132 @@
+"""Build the lab report: read results/, make figures and tables, render report.html and report.pdf."""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import jinja2
+
+from report import formulas
+from report.figures import FigureBook
+from report.results import Run, load_runs
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+TEMPLATES_DIR = PACKAGE_DIR / "templates"
+CSS_PATH = PACKAGE_DIR / "static" / "report.css"
+
+
+@dataclass
+class Report:
+    """What a build produced: the files, the figures (matplotlib objects kept), the sections' contexts."""
+
+    html_path: Path
+    pdf_path: Path | None
+    book: FigureBook
+    context: dict
+    timings_s: dict[str, float] = field(default_factory=dict)
+
+
+def _environment() -> jinja2.Environment:
+    env = jinja2.Environment(
+        loader=jinja2.FileSystemLoader(TEMPLATES_DIR),
+        autoescape=jinja2.select_autoescape(["html", "j2"]),
+        undefined=jinja2.StrictUndefined,
+        trim_blocks=True,
+        lstrip_blocks=True,
+    )
+    env.filters["mm"] = lambda x: f"{1e3 * x:.3g} mm"
+    env.filters["deg"] = lambda x: f"{__import__('math').degrees(x):.3g} deg"
+    env.filters["g"] = lambda x, digits=3: f"{x:.{digits}g}"
+    env.filters["sci"] = lambda x: f"{x:.2e}"
+    env.globals["formula"] = lambda key: jinja2.filters.Markup(formulas.formula_svg(key))
+    return env
+
+
+def _recording_link(out_dir: Path):
+    def link(run: Run) -> str | None:
+        rec = run.recording
+        return None if rec is None else os.path.relpath(rec, out_dir)
+
+    return link
+
+
+def build_report(
+    results_dir: str | Path = "results", out_dir: str | Path = "report/build", pdf: bool = True
+) -> Report:
+    """Write ``out_dir/report.html`` (and ``report.pdf``) from every run under ``results_dir``."""
+    from report import mission1, mission2, mission3
+
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    results_dir, out_dir = Path(results_dir), Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    runs = load_runs(results_dir)
+    book = FigureBook()
+    links = _recording_link(out_dir.resolve())
+    sections = {}
+    for key, module in (("mission1", mission1), ("mission2", mission2), ("mission3", mission3)):
+        t = time.perf_counter()
+        sections[key] = module.section(runs, book, links)
+        timings[key] = time.perf_counter() - t
+    t = time.perf_counter()
+    book.render()
+    timings["svg"] = time.perf_counter() - t
+    context = {
+        **sections,
+        "figures": book.figures,
+        "results_dir": os.path.relpath(results_dir.resolve(), out_dir.resolve()),
+        "runs": sorted(runs),
+        "css": CSS_PATH.read_text(),
+        "built": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+    }
+    t = time.perf_counter()
+    html = _environment().get_template("report.html.j2").render(**context)
+    html_path = out_dir / "report.html"
+    html_path.write_text(html)
+    timings["html"] = time.perf_counter() - t
+    pdf_path = None
+    if pdf:
+        t = time.perf_counter()
+        pdf_path = write_pdf(html, out_dir)
+        timings["pdf"] = time.perf_counter() - t
+    timings["total"] = time.perf_counter() - t0
+    return Report(html_path, pdf_path, book, context, timings)
+
+
+def write_pdf(html: str, out_dir: Path) -> Path:
+    """The PDF of the same HTML with weasyprint (local styles and fonts, no network)."""
+    import logging
+
+    import weasyprint
+
+    logging.getLogger("weasyprint").setLevel(logging.ERROR)
+    logging.getLogger("fontTools").setLevel(logging.ERROR)
+
+    def no_network(url: str, *args, **kwargs):
+        if not url.startswith(("file:", "data:")):
+            raise ValueError(f"the report must not fetch {url}")
+        return weasyprint.default_url_fetcher(url, *args, **kwargs)
+
+    path = out_dir / "report.pdf"
+    weasyprint.HTML(string=html, base_url=str(out_dir.resolve()), url_fetcher=no_network).write_pdf(path)
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m report.build", description=__doc__)
+    parser.add_argument("--results", default="results", help="results folder (default results/)")
+    parser.add_argument("--out", default="report/build", help="output folder (default report/build/)")
+    args = parser.parse_args(argv)
+    report = build_report(args.results, args.out)
+    print(f"report: {report.html_path} and {report.pdf_path} in {report.timings_s['total']:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

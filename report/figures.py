@@ -1,0 +1,109 @@
+"""Figures of the report: matplotlib objects (kept for the tests) rendered to inline SVG."""
+
+from __future__ import annotations
+
+import io
+import re
+from dataclasses import dataclass
+
+import matplotlib as mpl
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+WIDTH_IN = 7.0
+"""Figure width [in]: the text width of an A4 page with the report's margins."""
+COMPONENT_COLOURS = ("tab:red", "tab:green", "tab:blue")
+"""x, y, z components (angular or linear) in every twist plot."""
+THRESHOLD_STYLE = {"color": "black", "linestyle": "--", "linewidth": 0.9}
+BUFFER_STYLE = {"color": "grey", "linestyle": ":", "linewidth": 0.9}
+
+_SVG_PROLOGUE = re.compile(r"^.*?(?=<svg)", re.S)
+_SVG_METADATA = re.compile(r"<metadata>.*?</metadata>\s*", re.S)
+
+
+@dataclass
+class ReportFigure:
+    """A numbered figure: its anchor ``key``, the matplotlib figure, the caption and its SVG."""
+
+    key: str
+    figure: Figure
+    caption: str
+    number: int = 0
+    svg: str = ""
+
+
+def new_figure(nrows: int = 1, ncols: int = 1, height_in: float = 2.6, sharex: bool = True):
+    """A figure (not registered with pyplot: no global state) and its axes, always a flat list."""
+    fig = Figure(figsize=(WIDTH_IN, height_in * nrows), layout="constrained")
+    axes = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False)
+    return fig, list(axes.flat)
+
+
+def to_svg(fig: Figure, salt: str) -> str:
+    """The figure as an ``<svg>`` element to inline in HTML: no XML prologue, no metadata, and
+    ids salted by ``salt`` so that several figures in one page never share an id."""
+    buf = io.StringIO()
+    with mpl.rc_context({"svg.hashsalt": salt, "svg.fonttype": "none", "font.family": "DejaVu Sans"}):
+        fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None})
+    text = _SVG_PROLOGUE.sub("", buf.getvalue(), count=1)
+    return _SVG_METADATA.sub("", text)
+
+
+class FigureBook:
+    """The report's figures in order of appearance; numbers follow the order of ``add``."""
+
+    def __init__(self):
+        self.figures: list[ReportFigure] = []
+
+    def add(self, key: str, fig: Figure, caption: str) -> ReportFigure:
+        if any(f.key == key for f in self.figures):
+            raise ValueError(f"figure {key!r} added twice")
+        rf = ReportFigure(key, fig, caption, len(self.figures) + 1)
+        self.figures.append(rf)
+        return rf
+
+    def render(self) -> None:
+        for f in self.figures:
+            f.svg = to_svg(f.figure, f.key)
+
+
+def mark_switches(ax: Axes, switches: list[dict], label: bool = True) -> None:
+    """Vertical lines at the action switches and the name of each action above the plot."""
+    for i, sw in enumerate(switches):
+        ax.axvline(
+            sw["t_s"],
+            color="0.55",
+            linewidth=0.8,
+            linestyle="-.",
+            label="action switch" if label and i == 0 else None,
+        )
+
+
+def annotate_actions(ax: Axes, t: np.ndarray, switches: list[dict], first: str) -> None:
+    """Action names centred over the interval each action lasts (top axes of a figure)."""
+    edges = [float(t[0])] + [sw["t_s"] for sw in switches] + [float(t[-1])]
+    names = [first] + [sw["to"] for sw in switches]
+    for name, a, b in zip(names, edges[:-1], edges[1:], strict=True):
+        ax.text(
+            (a + b) / 2, 1.02, name, transform=ax.get_xaxis_transform(), ha="center", va="bottom", fontsize=8
+        )
+
+
+def time_axes(ax: Axes, ylabel: str, switches: list[dict], xlabel: bool = True) -> None:
+    ax.set_ylabel(ylabel)
+    if xlabel:
+        ax.set_xlabel("time t [s]")
+    ax.grid(True, linewidth=0.3)
+    mark_switches(ax, switches)
+
+
+def finish(ax: Axes, ncol: int = 1, loc: str = "best") -> None:
+    """A legend whenever the axes holds more than one labelled artist."""
+    handles, labels = ax.get_legend_handles_labels()
+    if len(handles) > 1:
+        ax.legend(fontsize=7, ncol=ncol, loc=loc, framealpha=0.8)
+
+
+def labelled_lines(ax: Axes) -> list:
+    return [ln for ln in ax.get_lines() if not ln.get_label().startswith("_")]

@@ -1,0 +1,102 @@
+"""The runs the report reads: each results folder's summary, log and the scenario as loaded."""
+
+from __future__ import annotations
+
+import functools
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+RESULT_FILES = ("summary.json", "log.npz")
+"""A results folder holds at least these (``recording.html`` is optional)."""
+PLOT_POINTS = 800
+"""Samples per plotted line: a 5 ms log of 30 s has 6000; the figures (and the PDF) need far fewer."""
+
+
+@dataclass
+class Run:
+    """One results folder: ``summary.json`` (scenario, run stats, switches, metrics) and ``log.npz``."""
+
+    name: str
+    path: Path
+    summary: dict
+    _log: dict[str, np.ndarray] | None = field(default=None, repr=False)
+
+    @property
+    def metrics(self) -> dict:
+        return self.summary["metrics"]
+
+    @property
+    def mission(self) -> str:
+        return self.summary["scenario"]["mission"]
+
+    @property
+    def switches(self) -> list[dict]:
+        return self.summary["switches"]
+
+    @property
+    def recording(self) -> Path | None:
+        p = self.path / "recording.html"
+        return p if p.is_file() else None
+
+    @property
+    def log(self) -> dict[str, np.ndarray]:
+        """Every array of ``log.npz`` (loaded once)."""
+        if self._log is None:
+            with np.load(self.path / "log.npz") as f:
+                self._log = {k: f[k] for k in f.files}
+        return self._log
+
+    @functools.cached_property
+    def plot_log(self) -> dict[str, np.ndarray]:
+        """The log thinned to at most ``PLOT_POINTS`` samples (first and last kept), for figures only:
+        numbers quoted in the text come from the full ``log``."""
+        n = len(self.log["t"])
+        k = np.unique(np.r_[np.arange(0, n, max(1, -(-n // PLOT_POINTS))), n - 1])
+        return {key: (v[k] if v.ndim >= 1 and v.shape[0] == n else v) for key, v in self.log.items()}
+
+    def plot_mask(self, action: str) -> np.ndarray:
+        names = [str(n) for n in self.log["phase_names"]]
+        return self.plot_log["phase"] == names.index(action)
+
+    @functools.cached_property
+    def scenario(self):
+        """The scenario as the run loaded it (rebuilt from ``summary.json`` through the schema)."""
+        from pydrake.common.yaml import yaml_load_typed
+
+        from diagrams.scenario import Scenario
+
+        return yaml_load_typed(schema=Scenario, data=yaml.safe_dump(self.summary["scenario"]))
+
+    @functools.cached_property
+    def sim(self):
+        """The run's diagram rebuilt from its scenario: the controller objects the tables come from."""
+        import copy
+
+        from diagrams.run import build
+
+        scenario = copy.deepcopy(self.scenario)
+        scenario.recording.meshcat_recording = False
+        return build(scenario)
+
+    def phase_mask(self, action: str) -> np.ndarray:
+        names = [str(n) for n in self.log["phase_names"]]
+        return self.log["phase"] == names.index(action)
+
+
+def load_runs(results_dir: str | Path) -> dict[str, Run]:
+    """Every complete results folder under ``results_dir`` by name (missing folder: none)."""
+    root = Path(results_dir)
+    runs: dict[str, Run] = {}
+    if not root.is_dir():
+        return runs
+    for d in sorted(root.iterdir()):
+        if d.name.startswith(".") or not d.is_dir():
+            continue  # a run being written (".name.tmp") or kept aside (".name.old")
+        if not all((d / f).is_file() for f in RESULT_FILES):
+            continue
+        runs[d.name] = Run(d.name, d, json.loads((d / "summary.json").read_text()))
+    return runs

@@ -1,0 +1,227 @@
+"""The lab report built from short real runs: structure, tables equal to the controllers', figures with
+units and legends (checked on the matplotlib objects), numbers from summary.json, no external URL, and
+"not run" notes for missing missions."""
+
+from __future__ import annotations
+
+import json
+import re
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from diagrams.cli import EXIT_OK, main
+from diagrams.run import build, run_scenario
+from diagrams.scenario import load_scenario
+from report.build import build_report
+
+ROOT = Path(__file__).resolve().parents[1]
+UNIT = re.compile(r"\[[^\]]+\]")
+QUESTIONS = {"mission1": 6, "mission2": 4, "mission3": 2}
+SHORT_S = {"ex2": 6.5, "ex2_stress": 6.0}
+"""Long enough to reach carry (the grasp switch is near 4.8 s), short enough for the suite."""
+HIERARCHY_TABLES = {"tab-m2-hierarchy": ("ex2", "ex2_stress")}
+"""Each hierarchy table of the report and the scenarios whose controllers it must equal."""
+
+
+class ReportParser(HTMLParser):
+    """Headings (tag, id, text), hierarchy tables (key -> rows of cells), every URL-bearing attribute."""
+
+    def __init__(self):
+        super().__init__()
+        self.headings: list[tuple[str, str, str]] = []
+        self.tables: dict[str, list[list[str]]] = {}
+        self.urls: list[str] = []
+        self.sections: list[str] = []
+        self._heading = None
+        self._table = None
+        self._cell = None
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        for name in ("href", "src", "xlink:href", "data"):
+            if name in a:
+                self.urls.append(a[name])
+        if tag == "section":
+            self.sections.append(a.get("id", ""))
+        if tag in ("h1", "h2", "h3"):
+            self._heading = [tag, a.get("id", ""), ""]
+        if tag == "table" and "data-hierarchy" in a:
+            self._table = self.tables.setdefault(a["data-hierarchy"], [])
+        if self._table is not None and tag == "tr":
+            self._table.append([])
+        if self._table is not None and tag in ("td", "th"):
+            self._cell = ""
+
+    def handle_endtag(self, tag):
+        if tag in ("h1", "h2", "h3") and self._heading:
+            self.headings.append(tuple(self._heading))
+            self._heading = None
+        if tag in ("td", "th") and self._cell is not None:
+            self._table[-1].append(self._cell.strip())
+            self._cell = None
+        if tag == "table":
+            self._table = None
+
+    def handle_data(self, data):
+        if self._heading:
+            self._heading[2] += data
+        if self._cell is not None:
+            self._cell += data
+
+
+def parse(html: str) -> ReportParser:
+    p = ReportParser()
+    p.feed(html)
+    return p
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory) -> Path:
+    """Short runs of each available mission's scenarios, written as results folders."""
+    out = tmp_path_factory.mktemp("results")
+    for name, duration in SHORT_S.items():
+        scenario = load_scenario(ROOT / "scenarios" / f"{name}.yaml")
+        scenario.duration_s = duration
+        scenario.recording.meshcat_recording = name == "ex2"
+        run_scenario(scenario, out / name, compare_variants=name == "ex2")
+    return out
+
+
+@pytest.fixture(scope="module")
+def report(results, tmp_path_factory):
+    return build_report(results, tmp_path_factory.mktemp("build"))
+
+
+@pytest.fixture(scope="module")
+def html(report) -> str:
+    return report.html_path.read_text()
+
+
+def test_every_section_and_question_is_present(html):
+    p = parse(html)
+    assert [s for s in p.sections if s.startswith("mission")] == ["mission1", "mission2", "mission3"]
+    for mission, n in QUESTIONS.items():
+        m = mission[-1]
+        for q in range(1, n + 1):
+            found = [h for h in p.headings if h[1] == f"m{m}-q{q}"]
+            assert found, f"{mission}: no heading for Q{q}"
+            assert found[0][2].startswith(f"Q{q}"), (
+                f"{mission} Q{q}: the heading carries no label: {found[0]}"
+            )
+
+
+def test_hierarchy_tables_equal_the_controllers(html, results):
+    tables = parse(html).tables
+    assert set(tables) == set(HIERARCHY_TABLES), sorted(tables)
+    for key, names in HIERARCHY_TABLES.items():
+        for name in names:
+            rows = tables[key]
+            scenario = load_scenario(ROOT / "scenarios" / f"{name}.yaml")
+            scenario.recording.meshcat_recording = False
+            h = build(scenario).hierarchies["tpik"]
+            actions = list(h.actions)
+            expected = [["task", "type", *actions]] + [
+                [r.task, r.type, *("" if r.priorities[a] is None else str(r.priorities[a]) for a in actions)]
+                for r in h.table()
+            ]
+            assert rows == expected, f"{key} differs from the controller's table of {name}"
+
+
+def test_every_figure_has_units_on_both_axes_and_legends(report):
+    assert len(report.book.figures) >= 8
+    for f in report.book.figures:
+        axes = f.figure.get_axes()
+        assert axes, f.key
+        for ax in axes:
+            ylabel = ax.get_ylabel()
+            assert UNIT.search(ylabel), f"{f.key}: y label {ylabel!r} has no unit"
+            # shared time axes carry their label on the bottom plot of the column
+            xlabels = [
+                a.get_xlabel() for a in axes if a.get_subplotspec().colspan == ax.get_subplotspec().colspan
+            ]
+            assert any(UNIT.search(x) for x in xlabels), f"{f.key}: no x label with a unit in {xlabels}"
+            if len(ax.get_lines()) > 1:
+                assert ax.get_legend() is not None, f"{f.key}: {len(ax.get_lines())} lines and no legend"
+                shown = {t.get_text() for t in ax.get_legend().get_texts()}
+                data = [ln.get_label() for ln in ax.get_lines() if not ln.get_label().startswith("_")]
+                assert shown == set(data), f"{f.key}: legend {shown} vs lines {data}"
+        assert f.svg.startswith("<svg") and f'id="{f.key}"' not in f.svg
+    for f in report.book.figures:
+        assert f'<figure id="{f.key}">' in report.html_path.read_text()
+
+
+def test_thresholds_are_drawn_where_a_task_has_one(report, results):
+    summary = json.loads((results / "ex2" / "summary.json").read_text())
+    h_min = summary["scenario"]["cell"]["min_altitude"]["h_min_m"]
+    (fig,) = [f.figure for f in report.book.figures if f.key == "fig-ex2-heights"]
+    (ax,) = fig.get_axes()
+    flat = [ln for ln in ax.get_lines() if np.ptp(ln.get_ydata()) == 0 and len(set(ln.get_xdata())) > 1]
+    assert any(np.isclose(ln.get_ydata()[0], h_min) for ln in flat), (
+        "no line at the minimum-altitude threshold"
+    )
+
+
+def test_no_external_url(html):
+    p = parse(html)
+    external = [u for u in p.urls if re.match(r"^(https?:)?//", u.strip())]
+    assert not external, external
+    # outside attributes too (CSS url(), text): only SVG/XLink namespace declarations may name a URL
+    stripped = re.sub(r'xmlns(:\w+)?="[^"]*"', "", html)
+    assert not re.search(r"(https?:)?//[\w.-]+\.\w", re.sub(r"<!--.*?-->", "", stripped, flags=re.S)), (
+        re.findall(r".{40}https?://.{40}", stripped)
+    )
+
+
+def test_numbers_in_the_text_come_from_the_summary(html, results):
+    m = json.loads((results / "ex2" / "summary.json").read_text())["metrics"]
+    assert f"{1e3 * m['object_final_error_m']:.3g} mm" in html
+    assert f"{1e3 * m['rigid_grasp']['max_drift_m']:.3g} mm" in html
+    lab = m["rigid_grasp"]["lab_variant_zero_reference"]["max_drift_m"]
+    assert f"{1e3 * lab:.3g} mm" in html
+    sw = json.loads((results / "ex2" / "summary.json").read_text())["switches"][0]
+    assert f"go_to &rarr; carry at t = {sw['t_s']:.4g} s" in html
+
+
+def test_recording_is_linked_relative(html, results, report):
+    p = parse(html)
+    links = [u for u in p.urls if u.endswith("recording.html")]
+    assert links, "the ex2 run's recording is not linked"
+    for link in links:
+        assert (report.html_path.parent / link).resolve() == (results / "ex2" / "recording.html").resolve()
+
+
+def test_pdf_is_written(report):
+    data = report.pdf_path.read_bytes()
+    assert data.startswith(b"%PDF") and len(data) > 50_000
+
+
+def test_missing_missions_give_their_not_run_note(tmp_path, results):
+    # only the stress run exists: missions 1 and 3 are not run, mission 2 names what is missing
+    only = tmp_path / "results"
+    only.mkdir()
+    (only / "ex2_stress").symlink_to(results / "ex2_stress", target_is_directory=True)
+    r = build_report(only, tmp_path / "build", pdf=False)
+    text = r.html_path.read_text()
+    for mission in ("mission1", "mission3"):
+        body = text.split(f'<section id="{mission}"', 1)[1].split("</section>", 1)[0]
+        assert 'class="not-run"' in body and "Not run" in body, mission
+    m2 = text.split('<section id="mission2"', 1)[1].split("</section>", 1)[0]
+    assert "Not run: ex2" in m2 and "fig-ex2_stress-twists" in m2 and "fig-ex2-twists" not in m2
+
+
+def test_report_from_no_results_says_so_everywhere(tmp_path):
+    r = build_report(tmp_path / "nothing", tmp_path / "build", pdf=False)
+    text = r.html_path.read_text()
+    for mission in QUESTIONS:
+        body = text.split(f'<section id="{mission}"', 1)[1].split("</section>", 1)[0]
+        assert "Not run" in body, mission
+    assert not r.book.figures
+
+
+def test_cli_report_subcommand(tmp_path, capsys):
+    assert main(["report", "--results", str(tmp_path / "none"), "--out", str(tmp_path / "out")]) == EXIT_OK
+    assert (tmp_path / "out" / "report.html").is_file() and (tmp_path / "out" / "report.pdf").is_file()
+    assert "report:" in capsys.readouterr().out
