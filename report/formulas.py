@@ -17,7 +17,8 @@ FORMULAS: dict[str, str] = {
     # the iCAT method (Simetti & Casalino 2016), one priority level k
     "icat_X": r"$X_k = J_k Q_{k-1},\quad W_k = X_k X_k^{\#,A_k,Q_{k-1}},\quad "
     r"Q_k = Q_{k-1}\,(I - X_k^{\#,A_k,I} X_k)$",
-    "icat_rho": r"$\rho_k = (I - Q_{k-1} X_k^{\#,A_k,I} W_k J_k)\,\rho_{k-1} + Q_{k-1} X_k^{\#,A_k,I} W_k\,\dot{\bar{x}}_k,"
+    "icat_rho": r"$\rho_k = (I - Q_{k-1} X_k^{\#,A_k,I} W_k J_k)\,\rho_{k-1} + Q_{k-1}"
+    r" X_k^{\#,A_k,I} W_k\,\dot{\bar{x}}_k,"
     r"\quad \rho_0 = 0,\ Q_0 = I,\ \dot{y} = \rho_{\mathrm{last}}$",
     "icat_pinv": r"$X^{\#,A,Q} = \mathrm{RegPinv}\left(X^T A X + \eta\,(I-Q)^T (I-Q)\right) X^T A A$",
     "reg_pinv": r"$\mathrm{RegPinv}(M) = V\,\mathrm{diag}\left(\frac{s_i}{s_i^2 + p_i}\right) U^T,\quad "
@@ -30,37 +31,48 @@ FORMULAS: dict[str, str] = {
     "jl_jacobian": r"$J_{jl,i} = e_i^T \in \mathbb{R}^{1 \times 14}$ (joint space: no projection)",
     "jl_activation": r"$a_{jl,i} = B^{\uparrow}(q_i; q_{\max,i} - \delta, q_{\max,i}) + "
     r"B^{\downarrow}(q_i; q_{\min,i}, q_{\min,i} + \delta)$",
-    "jl_reference": r"$\dot{\bar{x}}_{jl,i} = \mathrm{sat}_{\dot{q}_{jl}}\left(\gamma_{jl}\,(q_{s,i} - q_i)\right),\quad "
-    r"q_{s,i} = q_{\max,i} - \delta\ \mathrm{if}\ q_i > \frac{q_{\max,i} + q_{\min,i}}{2},\ \mathrm{else}\ q_{\min,i} + \delta$",
-    "ma_jacobian": r"$J_{ma} = e_z^T\,J_{v,WT} \in \mathbb{R}^{1 \times n}$ (linear z row of the tool Jacobian, in W)",
+    "jl_reference": r"$\dot{\bar{x}}_{jl,i} = \mathrm{sat}_{\dot{q}_{jl}}\left(\gamma_{jl}\,(q_{s,i}"
+    r" - q_i)\right),\quad "
+    r"q_{s,i} = q_{\max,i} - \delta\ \mathrm{if}\ q_i > \frac{q_{\max,i} +"
+    r" q_{\min,i}}{2},\ \mathrm{else}\ q_{\min,i} + \delta$",
+    "ma_jacobian": r"$J_{ma} = e_z^T\,J_{v,WT} \in \mathbb{R}^{1 \times n}$ (linear z row of the"
+    r" tool Jacobian, in W)",
     "ma_reference": r"$a_{ma} = B^{\downarrow}(h; h_{\min}, h_{\min} + \delta_h),\quad "
     r"\dot{\bar{x}}_{ma} = \mathrm{sat}\left(\gamma_{ma}\,(h_{\min} + \delta_h - h)\right)$",
-    "tool_jacobian": r"$J_{t} = J_{WT} = \left[\substack{J_{\omega,WT} \\ J_{v,WT}}\right] \in \mathbb{R}^{6 \times 14}$"
+    "tool_jacobian": r"$J_{t} = J_{WT} = \left[\substack{J_{\omega,WT} \\ J_{v,WT}}\right] \in"
+    r" \mathbb{R}^{6 \times 14}$"
     r" (tool frame twist $[\omega; v]$, projected in W)",
-    "tool_reference": r"$\dot{\bar{x}}_{t} = \left[\mathrm{sat}_{\omega}(\gamma\,\theta\,k) ;\ \mathrm{sat}_{v}(\gamma\,(p_{WG} - p_{WT}))\right],"
+    "tool_reference": r"$\dot{\bar{x}}_{t} = \left[\mathrm{sat}_{\omega}(\gamma\,\theta\,k)"
+    r" ;\ \mathrm{sat}_{v}(\gamma\,(p_{WG} - p_{WT}))\right],"
     r"\quad \theta k = \log(R_{WG} R_{WT}^T)$",
     "rigid_jacobian": r"$J_{rg} = \left[J_{WO}^{L},\ -J_{WO}^{R}\right] \in \mathbb{R}^{6 \times 14},\quad "
     r"J_{WO}^{i}: \omega_{WO} = \omega_{WT_i},\ v_{WO} = v_{WT_i} + \omega_{WT_i} \times p_{T_iO}$",
-    "rigid_reference": r"$\dot{\bar{x}}_{rg} = k_{rg}\ e(X_{WO}^{L}, X_{WO}^{R}),\quad X_{WO}^{i} = X_{WT_i} X_{T_iO},"
+    "rigid_reference": r"$\dot{\bar{x}}_{rg} = k_{rg}\ e(X_{WO}^{L}, X_{WO}^{R}),\quad X_{WO}^{i} ="
+    r" X_{WT_i} X_{T_iO},"
     r"\quad X_{T_iO} = X_{WT_i}^{-1}(t_g)\,X_{WO}(t_g)$",
     "object_jacobian": r"$J_{o} = J_{WO}^{L} \in \mathbb{R}^{6 \times 14},\quad "
-    r"\dot{\bar{x}}_{o} = [\mathrm{sat}_{\omega}(\gamma_o\,\theta k) ;\ \mathrm{sat}_v(\gamma_o\,(p_{WG_o} - p_{WO}))]$",
+    r"\dot{\bar{x}}_{o} = [\mathrm{sat}_{\omega}(\gamma_o\,\theta k)"
+    r" ;\ \mathrm{sat}_v(\gamma_o\,(p_{WG_o} - p_{WO}))]$",
     "stop": r"$J_{stop} = I_{14},\quad \dot{\bar{x}}_{stop} = 0$",
     # mission 3: the cooperation policy
     "coop_noncoop": r"$\dot{x}_i = J_{WO_i}\,\dot{q}_i,\quad H_i = J_{WO_i} K_i,\quad i \in \{a, b\}$",
     "coop_weights": r"$\mu_i = \mu_0 + \|\dot{\bar{x}} - \dot{x}_i\|,\quad "
     r"\hat{\dot{x}} = \frac{\mu_a \dot{x}_a + \mu_b \dot{x}_b}{\mu_a + \mu_b}$",
-    "coop_feasible": r"$C = [H_a,\ -H_b],\quad \left[\substack{\tilde{\dot{x}}_a \\ \tilde{\dot{x}}_b}\right] = "
+    "coop_feasible": r"$C = [H_a,\ -H_b],\quad \left[\substack{\tilde{\dot{x}}_a"
+    r" \\ \tilde{\dot{x}}_b}\right] = "
     r"\mathrm{blkdiag}(H_a, H_b)\,(I_{12} - C^{\#} C) "
     r"\left[\substack{\hat{\dot{x}} \\ \hat{\dot{x}}}\right]$",
     # mission 1 tasks (command ydot = [qdot (7); omega_V; v_V], 13)
-    "uvms_ydot": r"$\dot{y} = [\dot{q}\,(7);\ \omega_V\,(3);\ v_V\,(3)] \in \mathbb{R}^{13}$ (vehicle twist in V)",
+    "uvms_ydot": r"$\dot{y} = [\dot{q}\,(7);\ \omega_V\,(3);\ v_V\,(3)] \in \mathbb{R}^{13}$"
+    r" (vehicle twist in V)",
     "align_angle": r"$\theta = \mathrm{atan2}\left((i_V \times d_h) \cdot k_W,\ i_V \cdot d_h\right),\quad "
     r"d_h = (I - k_W k_W^T)(p_{WN} - p_{WV})$",
-    "align_jacobian": r"$J_{\theta} = \frac{\partial \theta}{\partial i_V} J_{i_V} + \frac{\partial \theta}{\partial d_h}"
+    "align_jacobian": r"$J_{\theta} = \frac{\partial \theta}{\partial i_V} J_{i_V} + \frac{\partial"
+    r" \theta}{\partial d_h}"
     r" \frac{\partial d_h}{\partial p_{WV}} J_{v,WV} \in \mathbb{R}^{1 \times 13}$ (a scalar about world z)",
     "align_reference": r"$\dot{\bar{x}}_{\theta} = -\gamma_{\theta}\,\theta$",
-    "ha_task": r"$\phi = \arccos(k_V \cdot k_W),\quad a_{ha} = B^{\uparrow}(\phi; \phi_{\max} - \delta_\phi, \phi_{\max}),"
+    "ha_task": r"$\phi = \arccos(k_V \cdot k_W),\quad a_{ha} = B^{\uparrow}(\phi; \phi_{\max} -"
+    r" \delta_\phi, \phi_{\max}),"
     r"\quad \dot{\bar{x}}_{ha} = -\gamma_{ha}\,\phi$",
     "landing_gate": r"$\dot{\bar{x}}_{alt} = g(\theta)\,\gamma_{alt}\,(h_{c} - h),\quad "
     r"g(\theta) = B^{\downarrow}(|\theta|; \theta_{g}, 2\theta_{g})$ (descent gated by the misalignment)",

@@ -215,7 +215,8 @@ def run_context(run: Run, book: F.FigureBook, what: str) -> dict:
         "joints": book.add(
             f"fig-{key}-joints",
             joints_figure(run),
-            f"{key}: joint positions of both arms, each joint's nearer datasheet limit (dashed) and buffer edge (dotted).",
+            f"{key}: joint positions of both arms, each joint's nearer datasheet limit (dashed) "
+            "and buffer edge (dotted).",
         ),
         "activations": book.add(
             f"fig-{key}-activations",
