@@ -108,13 +108,12 @@ def write_pdf(html: str, out_dir: Path) -> Path:
     logging.getLogger("weasyprint").setLevel(logging.ERROR)
     logging.getLogger("fontTools").setLevel(logging.ERROR)
 
-    def no_network(url: str, *args, **kwargs):
-        if not url.startswith(("file:", "data:")):
-            raise ValueError(f"the report must not fetch {url}")
-        return weasyprint.default_url_fetcher(url, *args, **kwargs)
+    from weasyprint.urls import URLFetcher
 
+    # Local files and inline data only: any other URL stops the build instead of reaching the network.
+    fetcher = URLFetcher(allowed_protocols={"file", "data"}, fail_on_errors=True)
     path = out_dir / "report.pdf"
-    weasyprint.HTML(string=html, base_url=str(out_dir.resolve()), url_fetcher=no_network).write_pdf(path)
+    weasyprint.HTML(string=html, base_url=str(out_dir.resolve()), url_fetcher=fetcher).write_pdf(path)
     return path
 
 
