@@ -1,4 +1,8 @@
-"""Sessions of tpik-lab: each installs what it needs into its own virtual environment."""
+"""Sessions of tpik-lab: each installs what it needs into its own virtual environment.
+
+Sessions run on the interpreter nox runs under (no pinned version): README lists the
+supported ones.
+"""
 
 import nox
 
@@ -6,7 +10,7 @@ nox.options.sessions = ["tests"]
 nox.options.reuse_existing_virtualenvs = True
 
 
-@nox.session(python="3.11")
+@nox.session
 def tests(session: nox.Session) -> None:
     """Run the test suite (pytest + hypothesis) on two workers."""
     session.install("-e", ".[test]")
@@ -20,7 +24,7 @@ def _run_scenarios(session: nox.Session, *names: str) -> None:
         )
 
 
-@nox.session(python="3.11")
+@nox.session
 def ex2(session: nox.Session) -> None:
     """Mission 2 (bimanual): the nominal carry and the stress run; writes results/ex2*/."""
     session.install("-e", ".")
@@ -37,7 +41,7 @@ BENCH_PACKAGES = (
 """The other contenders of problem A: installed here only, never project dependencies."""
 
 
-@nox.session(python="3.11")
+@nox.session
 def bench(session: nox.Session) -> None:
     """Benchmarks vs pink and Drake's differential IK, per-step TPIK times, real-time factors;
     writes results/bench/bench.json and prints a table (asserts nothing about time)."""
@@ -46,14 +50,14 @@ def bench(session: nox.Session) -> None:
     session.run("python", "-m", "benchmarks", *session.posargs)
 
 
-@nox.session(python="3.11")
+@nox.session
 def report(session: nox.Session) -> None:
     """The lab report from results/ (run the missions first): report/build/report.html and .pdf."""
     session.install("-e", ".")
     session.run("tpik-lab", "report", "--results", "results", "--out", "report/build", *session.posargs)
 
 
-@nox.session(python="3.11")
+@nox.session
 def lint(session: nox.Session) -> None:
     """Check style and common mistakes with ruff."""
     session.install("ruff>=0.17,<0.18")  # formatting changes between minor versions

@@ -11,7 +11,7 @@ from pydrake.geometry import Meshcat, MeshcatParams, MeshcatVisualizer, MeshcatV
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, OutputPort
-from pydrake.systems.primitives import LogVectorOutput
+from pydrake.systems.primitives import LogVectorOutput, VectorLogSink, ZeroOrderHold
 from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 
 from controllers.hierarchy import UnifiedHierarchy
@@ -82,10 +82,25 @@ def connect_tpik_loop(
     builder.Connect(controller.GetOutputPort("ydot"), integrator.GetInputPort("ydot"))
 
 
+def log_sent(builder: DiagramBuilder, port: OutputPort, dt: float, name: str) -> VectorLogSink:
+    """A logger of what ``port`` held when the integrator stepped.
+
+    Drake runs a step's publish events (the loggers) before that step's updates (the
+    supervisor's switch, then the integrator), so a logger wired to ``port`` would record,
+    at a switch, a command that was never sent. A zero-order hold samples ``port`` in the
+    integrator's own discrete update (same context), and the logger records the hold one
+    step later; :func:`run_simulation` puts each sample back on the row of the step that
+    sent it.
+    """
+    hold = builder.AddNamedSystem(f"sent_{name}", ZeroOrderHold(dt, port.size()))
+    builder.Connect(port, hold.get_input_port())
+    return LogVectorOutput(hold.get_output_port(), builder, dt)
+
+
 def log_loop_signals(
     builder: DiagramBuilder, dt: float, integrator, kinematics, controller, supervisor
 ) -> dict:
-    """Loggers, sampled every control step, of what every mission records."""
+    """Loggers, sampled every control step as the integrator steps, of what every mission records."""
     ports = {
         "q": integrator.GetOutputPort("q"),
         "ydot": controller.GetOutputPort("ydot"),
@@ -95,7 +110,7 @@ def log_loop_signals(
         "frame_poses": kinematics.GetOutputPort("frame_poses"),
         "frame_twists": controller.GetOutputPort("frame_twists"),
     }
-    return {name: LogVectorOutput(port, builder, dt) for name, port in ports.items()}
+    return {name: log_sent(builder, port, dt, name) for name, port in ports.items()}
 
 
 def check_sampling(logs: dict[str, tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
@@ -105,6 +120,15 @@ def check_sampling(logs: dict[str, tuple[np.ndarray, np.ndarray]]) -> np.ndarray
         if len(tt) != len(t) or not np.allclose(tt, t):
             raise RuntimeError(f"logger {name!r} is not sampled like q ({len(tt)} vs {len(t)} samples)")
     return t
+
+
+def check_loggers_hold(diagram, loggers: dict[str, VectorLogSink]) -> None:
+    """Every logger must record a zero-order hold (:func:`log_sent`): one wired straight to a
+    port would record, at the switch steps, values that were never sent."""
+    sources = {id(dst): src for (dst, _), (src, _) in diagram.connection_map().items()}
+    for name, logger in loggers.items():
+        if not isinstance(sources.get(id(logger)), ZeroOrderHold):
+            raise RuntimeError(f"logger {name!r} does not record a hold: build it with log_sent()")
 
 
 @dataclass
@@ -130,8 +154,12 @@ def run_simulation(
     """Simulate until ``duration_s``, or until the plan's last action has held ``hold_s``.
 
     Returns the stats, the raw logs (name -> (times, data N x size)) and the final context.
+    Row k of every log is step k: at time ``t_k``, what the integrator stepped from and the
+    command, phase and monitor that produced ``q[k+1]``. The final positions, which no
+    command followed, are only in the context.
     """
     scenario = sim.scenario
+    check_loggers_hold(sim.diagram, sim.loggers)
     simulator = Simulator(sim.diagram)
     simulator.set_target_realtime_rate(realtime_rate)
     context = simulator.get_mutable_context()
@@ -164,6 +192,7 @@ def run_simulation(
     logs = {}
     for name, logger in sim.loggers.items():
         log = logger.FindLog(context)
-        logs[name] = (log.sample_times().copy(), log.data().T.copy())
+        # Sample j records the hold latched at step j - 1 (sample 0 is the hold's initial zero).
+        logs[name] = (log.sample_times()[:-1].copy(), log.data().T[1:].copy())
     steps = int(round(context.get_time() / scenario.dt_s))
     return RunStats(context.get_time(), wall, steps, ended_by), logs, context

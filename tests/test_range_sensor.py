@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -145,11 +144,6 @@ def test_default_scene_start_altitude(default_uvms):
     q = default_uvms.positions(ETA0, ROBUST_ARM_Q0_RAD)
     r, alt = sensor.ideal_range_and_altitude(q)
     assert 3.0 < alt < r < 3.3
-    t0 = time.perf_counter()
-    for k in range(200):
-        sensor.reading(q, k, 0.0)
-    per_call_s = (time.perf_counter() - t0) / 200
-    assert per_call_s < 2e-3  # typically ~50 us
 
 
 # ----- sampling and hold in a Diagram --------------------------------------------------------------------

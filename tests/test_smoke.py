@@ -76,11 +76,11 @@ def check_common(out, scenario, log, summary, sim, documented):
     assert sorted(p.name for p in out.iterdir()) == ["log.npz", "recording.html", "summary.json"]
     html = (out / "recording.html").read_text()
     assert len(html) > 1000 and "meshcat" in html.lower()
-    n = round(DURATION_S / scenario.dt_s) + 1
+    n = round(DURATION_S / scenario.dt_s)  # one row per step sent; the final state sent nothing
     t = log["t"]
     assert t.shape == (n,)
     np.testing.assert_allclose(np.diff(t), scenario.dt_s, rtol=0, atol=1e-12)
-    assert t[0] == 0.0 and t[-1] == pytest.approx(DURATION_S)
+    assert t[0] == 0.0 and t[-1] == pytest.approx(DURATION_S - scenario.dt_s)
     tasks = list(sim.hierarchies["tpik"].tasks)
     assert [row["task"] for row in summary["hierarchy"]["tpik"]] == tasks
     missing = (documented | {f"A/{task}" for task in tasks}) - set(log)
@@ -92,7 +92,7 @@ def check_common(out, scenario, log, summary, sim, documented):
     assert summary["log_keys"] == sorted(log)
     assert summary["scenario"]["duration_s"] == DURATION_S
     assert summary["run"]["sim_time_s"] == pytest.approx(DURATION_S)
-    assert summary["run"]["steps"] == n - 1
+    assert summary["run"]["steps"] == n
     assert summary["phase_names"] == list(log["phase_names"]) == list(sim.plan.actions)
     assert log["phase"].shape == (n,) and np.issubdtype(log["phase"].dtype, np.integer)
     assert set(np.unique(log["phase"])) <= set(range(len(log["phase_names"])))

@@ -342,7 +342,13 @@ def test_make_uvms_with_scene_graph_registers_geometry():
     assert u3.scene_graph is None and u3.plant.is_finalized()
 
 
-def test_x_vb_constant_is_consistent():
-    np.testing.assert_allclose(
-        uv.X_VB.GetAsMatrix4(), RigidTransform(RotationMatrix(uv.R_VB), uv.p_VB).GetAsMatrix4(), atol=0
+def test_x_vb_is_the_spec_mounting():
+    """robust-arm.md: the arm base is 0.85 m forward of and 0.42 m below the vehicle origin, its
+    x axis pointing backwards (Rz(pi)); the matrix is written out by hand, not built from rot()."""
+    X_VB_spec = np.array(
+        [[-1.0, 0.0, 0.0, 0.85], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, 1.0, -0.42], [0.0, 0.0, 0.0, 1.0]]
     )
+    for X in (uv.X_VB.GetAsMatrix4(), RigidTransform(RotationMatrix(uv.R_VB), uv.p_VB).GetAsMatrix4()):
+        np.testing.assert_allclose(X, X_VB_spec, atol=1e-15)
+    # A point 1 m along the base's x axis lies 0.15 m behind the vehicle origin, 0.42 m below it.
+    np.testing.assert_allclose(uv.X_VB.multiply([1.0, 0.0, 0.0]), [-0.15, 0.0, -0.42], atol=1e-15)

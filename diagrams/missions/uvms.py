@@ -11,7 +11,6 @@ import numpy as np
 from pydrake.geometry import Meshcat, SceneGraph
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput
 
 from controllers.hierarchy import SolverParams
 from controllers.missions.uvms import UvmsParams, build_navigation
@@ -27,7 +26,7 @@ from diagrams.plants.uvms import (
 )
 from diagrams.results import goal_report, loop_log
 from diagrams.scenario import Scenario, ScenarioError
-from diagrams.simulation import Simulation, add_visualization, connect_tpik_loop, log_loop_signals
+from diagrams.simulation import Simulation, add_visualization, connect_tpik_loop, log_loop_signals, log_sent
 from diagrams.systems.command_map import VehicleArmCommandMap
 from diagrams.systems.controller import TpikController
 from diagrams.systems.integrator import KinematicIntegrator
@@ -137,8 +136,8 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
         builder, plant, scene_graph, integrator.GetOutputPort("q"), meshcat, scenario
     )
     loggers = log_loop_signals(builder, scenario.dt_s, integrator, kinematics, controller, supervisor)
-    loggers["altitude"] = LogVectorOutput(sensor.GetOutputPort("altitude"), builder, scenario.dt_s)
-    loggers["altitude_valid"] = LogVectorOutput(sensor.GetOutputPort("valid"), builder, scenario.dt_s)
+    for name, port in (("altitude", "altitude"), ("altitude_valid", "valid")):
+        loggers[name] = log_sent(builder, sensor.GetOutputPort(port), scenario.dt_s, name)
     diagram = builder.Build()
     diagram.set_name(f"mission_{scenario.mission}")
     if meshcat is not None:

@@ -1,0 +1,68 @@
+"""The log records what was sent: over a whole mission-2 run, switch steps included, row k holds
+the command that produced ``q[k+1]`` and the phase and activations that produced that command."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from diagrams.run import build
+from diagrams.scenario import load_scenario
+from diagrams.simulation import run_simulation
+from diagrams.systems.controller import compute_command
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def run():
+    scenario = load_scenario(ROOT / "scenarios" / "ex2.yaml")
+    scenario.recording.meshcat_recording = False
+    sim = build(scenario)
+    stats, logs, context = run_simulation(sim)
+    integrator = sim.diagram.GetSubsystemByName("integrator")
+    q_final = integrator.GetOutputPort("q").Eval(integrator.GetMyContextFromRoot(context))
+    return sim, sim.assemble_log(sim, logs), np.vstack([logs["q"][1], q_final])
+
+
+def test_every_logged_command_is_the_step_it_made(run):
+    sim, log, q = run
+    assert {"carry", "end"} <= {str(log["phase_names"][p]) for p in log["phase"]}, "both switches in the run"
+    arm_q = sim.extra["arm_q"]
+    dq_dt = np.diff(q[:, arm_q], axis=0) / sim.scenario.dt_s
+    ydot = np.hstack([log["qdot_left"], log["qdot_right"]])
+    assert ydot.shape == dq_dt.shape == (len(log["t"]), 14)
+    np.testing.assert_allclose(ydot, dq_dt, rtol=0, atol=1e-12)
+
+
+def test_logged_phase_and_activations_are_those_that_produced_the_command(run):
+    """Replay the plan on the logged positions, independently of the diagram's event order."""
+    sim, log, q = run
+    kinematics = sim.diagram.GetSubsystemByName("kinematics")
+    hierarchy = sim.hierarchies["tpik"]
+    state = sim.plan.initial_state()
+    names = list(log["phase_names"])
+    switch_rows = []
+    for k, t in enumerate(log["t"]):
+        snapshot = kinematics.snapshot(q[k], t, "bimanual", state.memory)
+        new = sim.plan.step(state, snapshot)
+        if new is not state:
+            switch_rows.append(k)
+            state = new
+            snapshot = kinematics.snapshot(q[k], t, "bimanual", state.memory)
+        assert names[log["phase"][k]] == state.action.current, f"row {k}, t = {t:.3f} s"
+        out = compute_command(hierarchy, snapshot, state.action, sim.extra["ydot_max"])
+        sent = np.hstack([log["qdot_left"][k], log["qdot_right"][k]])
+        np.testing.assert_allclose(out.ydot, sent, rtol=0, atol=1e-12, err_msg=f"row {k}")
+        for name, task in hierarchy.tasks.items():
+            record = out.solution.records.get(name)
+            a = np.zeros(task.dim) if record is None else record.a
+            np.testing.assert_allclose(log[f"A/{name}"][k], a, atol=1e-12, err_msg=f"{name}, row {k}")
+    assert len(switch_rows) == 2
+    # At a switch row the new action's ramps start from 0; its constraint is on at once.
+    k_carry = switch_rows[0]
+    assert log["A/object_pose"][k_carry].max() == 0.0
+    assert log["A/object_pose"][k_carry + 1].max() > 0.0
+    assert np.all(log["A/rigid_grasp"][k_carry] == 1.0) and np.all(log["A/rigid_grasp"][k_carry - 1] == 0.0)
