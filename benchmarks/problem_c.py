@@ -5,6 +5,7 @@ main command (``nox -s ex2``: both mission-2 scenarios through the CLI), set-up 
 from __future__ import annotations
 
 import copy
+import os
 import subprocess
 import sys
 import tempfile
@@ -52,16 +53,18 @@ def run(problem: MissionRuns | None = None, main_command: bool = True) -> dict:
             }
         if main_command:
             runs = {}
+            # A fresh numba cache: the first run compiles the iCAT kernel, as on a new checkout.
+            env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "numba_cache"))
             for name in problem.main_command_scenarios:
                 cmd = [sys.executable, "-m", "diagrams.cli", "run", f"scenarios/{name}.yaml"]
                 cmd += ["--out", str(Path(tmp) / f"main_{name}"), "--print-summary"]
                 start = time.perf_counter()
-                done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+                done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=env)
                 runs[name] = {"wall_time_s": time.perf_counter() - start, "exit_status": done.returncode}
                 if done.returncode != 0:
                     runs[name]["stderr_tail"] = done.stderr[-2000:]
             out["main_command"] = {
-                "command": "nox -s ex2 (after set-up)",
+                "command": "nox -s ex2 (after set-up; numba cache empty at the start)",
                 "runs": runs,
                 "wall_time_s": sum(r["wall_time_s"] for r in runs.values()),
             }

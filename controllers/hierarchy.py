@@ -10,7 +10,7 @@ import numpy as np
 from controllers import icat
 from controllers.activation import decreasing_bell, increasing_bell
 from controllers.snapshot import Snapshot
-from controllers.task import Task, TaskValue
+from controllers.task import Task
 
 
 @dataclass(frozen=True)
@@ -131,11 +131,10 @@ class UnifiedHierarchy:
         """Evaluate the tasks with a non-zero transition factor and run iCAT over the levels."""
         params = params or SolverParams()
         n = s.n
-        Q = icat.identity(n)
-        rho = np.zeros(n)
         records: dict[str, TaskRecord] = {}
+        levels: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         for level in self.levels:
-            parts: list[TaskValue] = []
+            parts: list[TaskRecord] = []
             for task in level:
                 factor = self.transition_factor(task, state, s.t)
                 if factor <= 0.0:
@@ -144,14 +143,11 @@ class UnifiedHierarchy:
                 record = TaskRecord(value.a * factor, value.J, value.xdot)
                 records[task.name] = record
                 parts.append(record)
-            if not parts:
-                continue
             if len(parts) == 1:
-                a, J, xdot = parts[0].a, parts[0].J, parts[0].xdot
-            else:
-                a, J, xdot = icat.stack_levels([(p.a, p.J, p.xdot) for p in parts])
-            Q, rho = icat.icat_level(a, J, Q, rho, xdot, params.lam, params.threshold, params.eta)
-        rho = icat.residual_damping(Q, rho, params.lam, params.threshold, params.eta)
+                levels.append((parts[0].a, parts[0].J, parts[0].xdot))
+            elif parts:
+                levels.append(icat.stack_levels([(p.a, p.J, p.xdot) for p in parts]))
+        rho = icat.solve(levels, n, params.lam, params.threshold, params.eta)
         return Solution(rho, records)
 
     def table(self, actions: Sequence[str] | None = None) -> list[HierarchyRow]:

@@ -7,6 +7,7 @@ reference ``xdot`` (m). Units are the task's: ``J ydot`` and ``xdot`` share them
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable, Sequence
 
 import numpy as np
@@ -175,6 +176,120 @@ def residual_damping(
     return rho - Q @ (Rp2 @ (Q.T @ (Q @ (Rp1 @ (Q.T @ rho)))))
 
 
+def _solve_numpy(levels, n: int, lam: float, threshold: float, eta: float) -> np.ndarray:
+    """The hierarchy level by level in numpy (the path without numba)."""
+    Q = identity(n)
+    rho = np.zeros(n)
+    for A, J, xdot in levels:
+        Q, rho = icat_level(A, J, Q, rho, xdot, lam, threshold, eta)
+    return residual_damping(Q, rho, lam, threshold, eta)
+
+
+try:
+    if os.environ.get("TPIK_LAB_NO_NUMBA"):
+        raise ImportError("TPIK_LAB_NO_NUMBA is set")
+    import numba
+except ImportError:  # the numpy path alone: same numbers, slower
+    numba = None
+
+COMPILED = numba is not None
+"""Whether ``solve`` runs the compiled kernel (numba); ``TPIK_LAB_NO_NUMBA=1`` turns it off."""
+
+if COMPILED:
+    # The same operations as the numpy path, in the same order, as one compiled call per
+    # hierarchy: numpy's per-call overhead (about 1 us for each of ~25 calls per level) is most
+    # of a level's time at these sizes. cache=True keeps the machine code between processes.
+    _jit = numba.njit(cache=True, error_model="numpy", nogil=True)
+
+    @_jit
+    def _damped_inverse_nb(w, lam, threshold):  # pragma: no cover - compiled
+        f = np.empty(w.shape[0])
+        c = np.pi / threshold
+        for i in range(w.shape[0]):
+            s = max(w[i], 0.0)
+            denom = s * s + (0.5 * lam) * (1.0 + np.cos(c * min(s, threshold)))
+            f[i] = s / denom if (lam > 0.0 or denom > 0.0) else 0.0
+        return f
+
+    @_jit
+    def _reg_pinv_psd_nb(M, lam, threshold):  # pragma: no cover - compiled
+        w, V = np.linalg.eigh(M)
+        return (V * _damped_inverse_nb(w, lam, threshold)) @ V.T
+
+    @_jit
+    def _solve_nb(a_all, J_all, x_all, starts, n, lam, threshold, eta):  # pragma: no cover - compiled
+        eye = np.eye(n)
+        Q = np.eye(n)
+        rho = np.zeros(n)
+        q_is_eye = True
+        for level in range(starts.shape[0] - 1):
+            m = 0
+            for i in range(starts[level], starts[level + 1]):
+                if a_all[i] != 0.0:
+                    m += 1
+            if m == 0:
+                continue
+            a = np.empty(m)
+            J = np.empty((m, n))
+            x = np.empty(m)
+            k = 0
+            for i in range(starts[level], starts[level + 1]):
+                if a_all[i] != 0.0:
+                    a[k] = a_all[i]
+                    J[k] = J_all[i]
+                    x[k] = x_all[i]
+                    k += 1
+            X = J @ Q
+            if m < n:
+                r = np.sqrt(a)
+                B = X * r.reshape(m, 1)
+                w, U = np.linalg.eigh(B @ B.T)
+                P2 = (B.T @ (U * _damped_inverse_nb(w, lam, threshold))) @ (U.T * (a * r))
+            else:
+                XtA = X.T * a
+                P2 = _reg_pinv_psd_nb(XtA @ X, lam, threshold) @ (XtA * a)
+            R = eye - Q
+            if q_is_eye or not R.any():
+                P1 = P2
+            else:
+                XtA = X.T * a
+                P1 = _reg_pinv_psd_nb(XtA @ X + eta * (R.T @ R), lam, threshold) @ (XtA * a)
+            rho = rho + Q @ (P2 @ (X @ (P1 @ (x - J @ rho))))
+            Q = Q - Q @ (P2 @ X)
+            q_is_eye = False
+        if not rho.any():
+            return np.zeros(n)
+        M = Q.T @ Q
+        Rp2 = _reg_pinv_psd_nb(M, lam, threshold)
+        R = eye - Q
+        Rp1 = Rp2 if (q_is_eye or not R.any()) else _reg_pinv_psd_nb(M + eta * (R.T @ R), lam, threshold)
+        return rho - Q @ (Rp2 @ (Q.T @ (Q @ (Rp1 @ (Q.T @ rho)))))
+
+
+def _solve_compiled(levels, n: int, lam: float, threshold: float, eta: float) -> np.ndarray:
+    """The hierarchy in one call of the compiled kernel (levels stacked, with their row ranges)."""
+    a_parts, J_parts, x_parts, starts = [], [], [], [0]
+    for A, J, xdot in levels:
+        J = np.atleast_2d(np.asarray(J, dtype=float))
+        m = J.shape[0]
+        if J.shape[1] != n:
+            raise ValueError(f"a level's Jacobian has {J.shape[1]} columns, expected n = {n}")
+        a_parts.append(_activation_vector(A, m))
+        J_parts.append(J)
+        x_parts.append(np.asarray(xdot, dtype=float).reshape(m))
+        starts.append(starts[-1] + m)
+    if len(starts) == 1:
+        a_all, J_all, x_all = np.zeros(0), np.zeros((0, n)), np.zeros(0)
+    else:
+        a_all = np.concatenate(a_parts)
+        J_all = np.ascontiguousarray(np.vstack(J_parts))
+        x_all = np.concatenate(x_parts)
+    try:
+        return _solve_nb(a_all, J_all, x_all, np.array(starts, dtype=np.int64), n, lam, threshold, eta)
+    except np.linalg.LinAlgError:  # LAPACK refuses non-finite input: the command is NaN, as in numpy
+        return np.full(n, np.nan)
+
+
 def solve(
     levels: Iterable[tuple[np.ndarray, np.ndarray, np.ndarray]],
     n: int,
@@ -186,12 +301,12 @@ def solve(
 
     A last residual-damping level (``A = I``, ``J = I``, ``xdot = 0``) makes zero whatever no
     level asked for. Returns the command ``ydot`` (n), in the columns' units of the ``J``s.
+    Runs compiled when numba is installed (see ``COMPILED``), else in numpy; both give the
+    numbers of ``icat_level`` applied level by level.
     """
-    Q = identity(n)
-    rho = np.zeros(n)
-    for A, J, xdot in levels:
-        Q, rho = icat_level(A, J, Q, rho, xdot, lam, threshold, eta)
-    return residual_damping(Q, rho, lam, threshold, eta)
+    if COMPILED:
+        return _solve_compiled(levels, n, lam, threshold, eta)
+    return _solve_numpy(levels, n, lam, threshold, eta)
 
 
 def stack_levels(

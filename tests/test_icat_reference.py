@@ -10,6 +10,7 @@ reference's own one-ulp spread instead.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +26,21 @@ LAM, TH, ETA = icat.DEFAULT_LAMBDA, icat.DEFAULT_THRESHOLD, icat.DEFAULT_ETA
 TOL = 1e-12
 ROOT = Path(__file__).resolve().parents[1]
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
+
+PATHS = {"numpy": icat._solve_numpy}
+if icat.COMPILED:
+    PATHS["compiled"] = icat._solve_compiled
+
+
+each_path = pytest.mark.parametrize("path", list(PATHS.values()), ids=list(PATHS))
+"""Each way ``icat.solve`` can run: numpy, and the numba kernel when numba is installed."""
+
+
+@pytest.fixture(params=sorted(PATHS))
+def solver_path(request, monkeypatch):
+    """The path ``UnifiedHierarchy.solve`` takes through ``icat.solve``."""
+    monkeypatch.setattr(icat, "COMPILED", request.param == "compiled")
+    return request.param
 
 
 def random_levels(rng: np.random.Generator, n: int, scales=(0.3, 1.0, 3.0)):
@@ -55,20 +71,22 @@ def one_ulp_spread(levels, n: int, rng: np.random.Generator, tries: int = 4) -> 
     return spread
 
 
+@each_path
 @settings(max_examples=300)
-@given(seeds, st.integers(1, 14))
-def test_solve_equals_reference_on_random_hierarchies(seed, n):
+@given(seed=seeds, n=st.integers(1, 14))
+def test_solve_equals_reference_on_random_hierarchies(path, seed, n):
     rng = np.random.default_rng(seed)
     levels = random_levels(rng, n)
     expected = ref.solve(levels, n, LAM, TH, ETA)
-    got = icat.solve(levels, n, LAM, TH, ETA)
+    got = path(levels, n, LAM, TH, ETA)
     tol = max(TOL, 10.0 * one_ulp_spread(levels, n, rng))
     np.testing.assert_allclose(got, expected, rtol=0.0, atol=tol)
 
 
+@each_path
 @settings(max_examples=200)
-@given(seeds, st.integers(1, 14))
-def test_solve_equals_reference_to_1e_12_on_well_conditioned_hierarchies(seed, n):
+@given(seed=seeds, n=st.integers(1, 14))
+def test_solve_equals_reference_to_1e_12_on_well_conditioned_hierarchies(path, seed, n):
     """Every level's projected Jacobian has singular values well above RegPinv's damping zone."""
     rng = np.random.default_rng(seed)
     basis = np.linalg.qr(rng.standard_normal((n, n)))[0]
@@ -83,7 +101,9 @@ def test_solve_equals_reference_to_1e_12_on_well_conditioned_hierarchies(seed, n
         a = np.where(rng.random(m) < 0.3, 0.0, 1.0)
         levels.append((a, rows, rng.standard_normal(m)))
         used += m
-    np.testing.assert_allclose(icat.solve(levels, n), ref.solve(levels, n, LAM, TH, ETA), rtol=0.0, atol=TOL)
+    np.testing.assert_allclose(
+        path(levels, n, LAM, TH, ETA), ref.solve(levels, n, LAM, TH, ETA), rtol=0.0, atol=TOL
+    )
 
 
 @settings(max_examples=200)
@@ -118,9 +138,26 @@ def test_zero_activation_level_returns_its_inputs_and_nan_rows_still_count():
     assert np.isnan(rho3).all() and np.isnan(rho_ref).all()
 
 
-def test_residual_damping_of_nothing_is_exactly_zero():
-    assert not icat.solve([(np.zeros(2), np.ones((2, 4)), np.ones(2))], 4).any()
-    np.testing.assert_array_equal(icat.solve([], 3), ref.solve([], 3, LAM, TH, ETA))
+@each_path
+def test_residual_damping_of_nothing_is_exactly_zero(path):
+    assert not path([(np.zeros(2), np.ones((2, 4)), np.ones(2))], 4, LAM, TH, ETA).any()
+    np.testing.assert_array_equal(path([], 3, LAM, TH, ETA), ref.solve([], 3, LAM, TH, ETA))
+
+
+@each_path
+def test_non_finite_jacobian_gives_a_nan_command_not_an_exception(path):
+    """The controller names the task from a NaN command (LAPACK refuses NaN in the kernel)."""
+    J = np.ones((2, 4))
+    J[1, 2] = np.nan
+    with np.errstate(invalid="ignore"):
+        ydot = path([(np.ones(2), J, np.ones(2))], 4, LAM, TH, ETA)
+    assert ydot.shape == (4,) and np.isnan(ydot).any()
+
+
+def test_compiled_path_is_on_when_numba_is_installed():
+    """Without it the numbers are the same but the missions are slower (issue 8)."""
+    pytest.importorskip("numba")
+    assert icat.COMPILED or os.environ.get("TPIK_LAB_NO_NUMBA")
 
 
 # --------------------------------------------------------------------------- the missions' hierarchies
@@ -187,6 +224,6 @@ def _compare_all_action_states(sim, hierarchy, kinematics, agent, steps, params,
 
 
 @pytest.mark.parametrize("name, duration_s", [("ex2", 1.0), ("ex2_stress", 1.0), ("ex1_navigation", 1.0)])
-def test_mission_hierarchies_equal_reference_in_every_action_state(name, duration_s):
+def test_mission_hierarchies_equal_reference_in_every_action_state(name, duration_s, solver_path):
     inputs = _mission_inputs(name, duration_s)
     assert _compare_all_action_states(*inputs) > 50
