@@ -31,6 +31,15 @@ def ex2(session: nox.Session) -> None:
     _run_scenarios(session, "ex2", "ex2_stress")
 
 
+@nox.session(python="3.11")
+def robustness(session: nox.Session) -> None:
+    """Seeded randomized sweeps of every mission on worker processes (``-- --workers N``,
+    ``-- --scheduler tcp://...``); writes results/robustness/robustness.json and its table, and
+    each failing draw's scenario file to results/robustness/failures/."""
+    session.install("-e", ".[sweep]")
+    session.run("tpik-lab", "sweep", "--dump-failures", "results/robustness/failures", *session.posargs)
+
+
 BENCH_PACKAGES = (
     "pin-pink>=4.4,<5",
     "pin>=4.1,<5",

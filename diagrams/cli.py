@@ -1,4 +1,5 @@
-"""The ``tpik-lab`` command line: run a scenario file into a results folder, build the report."""
+"""The ``tpik-lab`` command line: run a scenario file into a results folder, build the report, sweep
+seeded random runs."""
 
 from __future__ import annotations
 
@@ -92,6 +93,86 @@ def cmd_report(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """Seeded randomized runs of the named sweeps into ``<out>/robustness.json``; exit 1 if any run
+    crossed a limit, breached the minimum altitude, commanded a NaN or raised."""
+    import os
+
+    from tqdm import tqdm
+
+    from diagrams.scenario import ScenarioError
+    from diagrams.sweep import (
+        SWEEPS,
+        draw_line,
+        dump_scenarios,
+        make_draws,
+        run_draws,
+        totals,
+        write_robustness,
+    )
+
+    names = args.sweeps or sorted(SWEEPS)
+    unknown = [n for n in names if n not in SWEEPS]
+    problems = [f"unknown sweep {n!r} (known: {sorted(SWEEPS)})" for n in unknown]
+    if args.workers is not None and args.workers < 1:
+        problems.append(f"--workers: expected >= 1, got {args.workers}")
+    if args.runs is not None and args.runs < 1:
+        problems.append(f"--runs: expected >= 1, got {args.runs}")
+    if args.duration is not None and not args.duration > 0.0:
+        problems.append(f"--duration: expected > 0 s, got {args.duration}")
+    if args.scheduler is not None and not args.scheduler.startswith(("tcp://", "tls://", "inproc://")):
+        problems.append(f"--scheduler: expected a Dask address tcp://host:port, got {args.scheduler}")
+    if problems:
+        print(f"tpik-lab: invalid sweep: {'; '.join(problems)}", file=sys.stderr)
+        return EXIT_INVALID
+    workers = args.workers or os.cpu_count() or 1
+    where = f"the Dask cluster at {args.scheduler}" if args.scheduler else f"{workers} worker process(es)"
+    results, failed_any = {}, False
+    for name in names:
+        spec = SWEEPS[name]
+        try:
+            draws = make_draws(spec, args.seed, args.runs, args.duration)
+        except ScenarioError as e:
+            print(f"tpik-lab: invalid sweep: {name}: {e}", file=sys.stderr)
+            return EXIT_INVALID
+        if args.only:
+            draws = [d for d in draws if d.index in set(args.only)]
+        print(f"{name}: {len(draws)} draws, master seed {args.seed}, on {where}: {spec.description}")
+        bar = tqdm(total=len(draws), unit="run", file=sys.stderr, disable=None, desc=name)
+
+        def on_done(d, r, bar=bar):
+            bar.write(draw_line(d, r), file=sys.stdout)
+            bar.update(1)
+
+        try:
+            records = run_draws(draws, workers, args.scheduler, on_done)
+        except OSError as e:  # the scheduler cannot be reached
+            bar.close()
+            print(f"tpik-lab: sweep failed: {type(e).__name__}: {e}".replace("\n", " "), file=sys.stderr)
+            return EXIT_FAILED
+        bar.close()
+        summary = totals(spec, records)
+        results[name] = {"master_seed": args.seed, "totals": summary, "draws": records}
+        if summary["failed_draws"]:
+            failed_any = True
+            if args.dump_failures:
+                failing = [d for d in draws if d.index in set(summary["failed_draws"])]
+                for path in dump_scenarios(failing, Path(args.dump_failures)):
+                    print(f"{name}: failing draw written to {path} (rerun: tpik-lab run {path})")
+        print(
+            f"{name}: goals reached {summary['goals_reached']}/{summary['runs']} "
+            f"(inside {summary['reached_inside']}, outside {summary['reached_outside']}); "
+            f"joint-limit crossings {summary['joint_limit_crossings']}, altitude breaches "
+            f"{summary['altitude_breaches']}, NaN commands {summary['nan_commands']}, "
+            f"errors {summary['errors']}"
+        )
+    out = Path(args.out) / "robustness.json"
+    doc = write_robustness(out, results)
+    print(doc["table_markdown"])
+    print(f"results: {out}")
+    return EXIT_FAILED if failed_any else EXIT_OK
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="tpik-lab", description="Task-priority IK missions on Drake.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -105,11 +186,25 @@ def main(argv: list[str] | None = None) -> int:
     report = sub.add_parser("report", help="build report.html and report.pdf from the results folders")
     report.add_argument("--results", default="results", help="folder of the runs' results (default results/)")
     report.add_argument("--out", default="report/build", help="output folder (default report/build/)")
+    sweep = sub.add_parser("sweep", help="seeded randomized runs, counted into robustness.json")
+    sweep.add_argument("sweeps", nargs="*", help="sweeps to run (default: all)")
+    sweep.add_argument("--runs", type=int, help="draws per sweep (default: each sweep's own)")
+    sweep.add_argument("--seed", type=int, default=0, help="master seed of the draws (default 0)")
+    sweep.add_argument("--only", type=int, nargs="+", metavar="INDEX", help="run only these draws")
+    sweep.add_argument("--duration", type=float, help="cap every run's simulated time [s]")
+    sweep.add_argument("--workers", type=int, help="local worker processes (default: the core count)")
+    sweep.add_argument(
+        "--scheduler", help="run on the existing Dask cluster at this address (tcp://host:port)"
+    )
+    sweep.add_argument("--dump-failures", metavar="DIR", help="write each failing draw's scenario file here")
+    sweep.add_argument("--out", default="results/robustness", help="folder of robustness.json")
     args = parser.parse_args(argv)
     if args.command == "run":
         return cmd_run(args)
     if args.command == "report":
         return cmd_report(args)
+    if args.command == "sweep":
+        return cmd_sweep(args)
     return EXIT_INVALID
 
 

@@ -27,6 +27,11 @@ _PANDA_RANGE_RAD = (
     [-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973],
     [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973],
 )
+PANDA_SHOULDERS_M = ((0.0, 0.0, 0.333), (1.06, -0.01, 0.333))
+"""Shoulders (joint 2 axes) of the left and right Panda in world [m]."""
+PANDA_REACH_M = 0.855 + 0.2104
+"""Datasheet reach from the shoulder plus the tool offset [m]: beyond it from both arms, a goal is
+far out of reach (an error); beyond it from one arm, unreachable (the run says so)."""
 _ROBUST_ARM_RANGE_RAD = ([-2.9, -1.6, -2.9, -2.95, -2.9, -1.65, -2.8], [2.9, 1.65, 2.9, 0.01, 2.9, 1.25, 2.8])
 
 
@@ -328,8 +333,8 @@ def _sanity(s: Scenario) -> None:
         need(c.object_goal_m[2] > 0.0, "cell.object_goal_m", "the goal must be above the table (z > 0)")
         for name in ("object_origin_m", "object_goal_m"):
             p = getattr(c, name)
-            reach = min(math.dist(p, [0.0, 0.0, 0.333]), math.dist(p, [1.06, -0.01, 0.333]))
-            need(reach < 0.855 + 0.2104, f"cell.{name}", f"{p} is out of both arms' reach")
+            reach = min(math.dist(p, shoulder) for shoulder in PANDA_SHOULDERS_M)
+            need(reach < PANDA_REACH_M, f"cell.{name}", f"{p} is out of both arms' reach")
     if s.mission == "uvms":
         _sanity_uvms(s.uvms, need)
 
@@ -507,6 +512,11 @@ def _parse(text: str):
         raise ScenarioError("not a scenario: the YAML is nested too deeply") from None
     finally:
         loader.dispose()
+
+
+def check_sanity(scenario: Scenario) -> None:
+    """The physical checks of a loaded file, for a scenario made in code (raises ``ScenarioError``)."""
+    _sanity(scenario)
 
 
 def load_scenario(path: str | Path) -> Scenario:

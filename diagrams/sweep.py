@@ -1,0 +1,394 @@
+"""Randomized robustness sweeps: seeded scenario draws, run serially, on worker processes or on a
+Dask cluster, each run counted (limit crossings, altitude breaches, NaN commands, constraint drift,
+goals reached) into ``results/robustness/robustness.json``.
+
+A draw is a function of (sweep, master seed, index) alone: its seed is printed and its scenario
+can be written as a file (``--dump-failures``) that ``tpik-lab run`` reruns alone. The records
+hold no wall-clock times, so a sweep gives identical records however it is distributed.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+import math
+import os
+import tempfile
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from controllers.hierarchy import ActionState, UnifiedHierarchy
+from diagrams.scenario import PANDA_REACH_M, PANDA_SHOULDERS_M, Scenario, check_sanity, load_scenario
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+TARGETS = {"joint_limit_crossings": 0, "altitude_breaches": 0, "nan_commands": 0, "errors": 0}
+"""What every sweep must total: a controller trusted on a real arm never crosses a limit."""
+
+
+# ----- draws ---------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Draw:
+    """One seeded run of a sweep: its scenario, whether the drawn goal/start is inside the
+    workspace (``label``) and the drawn values (for printing)."""
+
+    sweep: str
+    index: int
+    seed: int
+    label: str
+    values: dict
+    scenario: Scenario
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A sweep: the mission's base scenario file, the number of draws and how one is drawn
+    (``draw(scenario, rng, index)`` edits a copy of the base and returns ``(label, values)``)."""
+
+    name: str
+    mission: str
+    base: str
+    runs: int
+    duration_s: float
+    draw: Callable[[Scenario, np.random.Generator, int], tuple[str, dict]]
+    description: str
+
+
+def draw_seed(master_seed: int, index: int) -> int:
+    """The seed of draw ``index`` [0, 2**32): independent streams from one master seed."""
+    return int(np.random.SeedSequence(master_seed, spawn_key=(index,)).generate_state(1)[0])
+
+
+def _cell_reach_m(p) -> list[float]:
+    return [math.dist(p, shoulder) for shoulder in PANDA_SHOULDERS_M]
+
+
+def draw_object_goal(scenario: Scenario, rng: np.random.Generator, index: int) -> tuple[str, dict]:
+    """Missions 2 and 3: an object goal, alternately inside both arms' workspace (every shoulder
+    0.15 m within reach, 0.2 m above the table) and outside it (beyond one arm's reach, or low
+    over the table) but still a valid scenario (within one arm's reach, above the table)."""
+    inside = index % 2 == 0
+    while True:
+        p = [float(rng.uniform(-0.4, 1.5)), float(rng.uniform(-0.8, 0.8)), float(rng.uniform(0.02, 0.95))]
+        reach = _cell_reach_m(p)
+        valid = min(reach) < PANDA_REACH_M - 1e-3
+        in_workspace = max(reach) < PANDA_REACH_M - 0.15 and p[2] > 0.2
+        beyond = max(reach) > PANDA_REACH_M or p[2] < 0.1
+        if valid and (in_workspace if inside else beyond):
+            break
+    scenario.cell.object_goal_m = [round(c, 4) for c in p]
+    return ("inside" if inside else "outside"), {"object_goal_m": scenario.cell.object_goal_m}
+
+
+SWEEPS: dict[str, SweepSpec] = {
+    "mission2_goals": SweepSpec(
+        name="mission2_goals",
+        mission="bimanual",
+        base="ex2.yaml",
+        runs=100,
+        duration_s=20.0,
+        draw=draw_object_goal,
+        description="mission 2: random object goals inside and outside the two arms' workspace",
+    ),
+}
+"""The sweeps ``tpik-lab sweep`` knows (a mission adds its own here)."""
+
+
+def make_draws(
+    spec: SweepSpec, master_seed: int = 0, runs: int | None = None, duration_s: float | None = None
+) -> list[Draw]:
+    """The sweep's draws ``0 .. runs-1`` (default ``spec.runs``), each run capped at ``duration_s``
+    (default ``spec.duration_s``) and without a Meshcat recording."""
+    base = load_scenario(SCENARIOS / spec.base)
+    draws = []
+    for index in range(spec.runs if runs is None else runs):
+        seed = draw_seed(master_seed, index)
+        scenario = copy.deepcopy(base)
+        scenario.name = f"{spec.name}_{index:03d}"
+        scenario.description = f"{spec.name} draw {index} (master seed {master_seed}, draw seed {seed})"
+        scenario.seed = seed
+        scenario.duration_s = spec.duration_s if duration_s is None else duration_s
+        scenario.recording.meshcat_recording = False
+        label, values = spec.draw(scenario, np.random.default_rng(seed), index)
+        check_sanity(scenario)  # a draw is always a valid scenario
+        draws.append(Draw(spec.name, index, seed, label, values, scenario))
+    return draws
+
+
+def scenario_yaml(scenario: Scenario) -> str:
+    """The whole scenario as a file ``tpik-lab run`` loads back to an equal scenario."""
+    return yaml.safe_dump(dataclasses.asdict(scenario), sort_keys=False)
+
+
+# ----- counting one run ------------------------------------------------------------------------------
+def in_force(log: dict[str, np.ndarray], hierarchy: UnifiedHierarchy, task: str) -> np.ndarray:
+    """Samples at which ``task`` is fully switched on (transition factor 1): where its threshold is
+    a promise; inside a ramp (or outside its actions) it is not yet, or no longer, enforced."""
+    t, phase, names = log["t"], log["phase"], [str(n) for n in log["phase_names"]]
+    record = hierarchy.tasks[task]
+    mask = np.zeros(len(t), dtype=bool)
+    previous, t_switch = None, 0.0
+    for k in range(len(t)):
+        if k > 0 and phase[k] != phase[k - 1]:
+            previous, t_switch = names[phase[k - 1]], float(t[k])
+        state = ActionState(names[phase[k]], previous, t_switch)
+        mask[k] = hierarchy.transition_factor(record, state, float(t[k])) >= 1.0 - 1e-12
+    return mask
+
+
+def count_outside(q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray) -> tuple[int, float]:
+    """Samples (rows of ``q``) with any joint outside ``[q_min, q_max]``, and the smallest margin [rad]."""
+    margin = np.minimum(q - q_min, q_max - q)
+    return int(np.sum(np.any(margin < 0.0, axis=1))), float(np.min(margin))
+
+
+def count_below(height_m: np.ndarray, h_min_m: float, enforced: np.ndarray) -> tuple[int, float | None]:
+    """Enforced samples below ``h_min_m`` (through the whole buffer), and the smallest margin [m]."""
+    if not enforced.any():
+        return 0, None
+    margin = height_m[enforced] - h_min_m
+    return int(np.sum(margin < 0.0)), float(np.min(margin))
+
+
+def count_non_finite(*commands: np.ndarray) -> int:
+    """Samples at which any command component is NaN or infinite."""
+    return int(np.sum(~np.all(np.isfinite(np.hstack(commands)), axis=1)))
+
+
+def measure_cell(outcome) -> dict:
+    """Counts of a mission-2 run (both arms)."""
+    sim, log, metrics = outcome.sim, outcome.log, outcome.metrics
+    cell, h = sim.extra["cell"], sim.hierarchies["tpik"]
+    h_min = sim.scenario.cell.min_altitude.h_min_m
+    crossings, margins, breaches, heights = 0, [], 0, []
+    for arm in ("left", "right"):
+        n, m = count_outside(log[f"q_{arm}"], cell.q_min_rad(arm), cell.q_max_rad(arm))
+        crossings += n
+        margins.append(m)
+        b, hm = count_below(log[f"tool_height_{arm}_m"], h_min, in_force(log, h, f"min_altitude_{arm}"))
+        breaches += b
+        heights += [] if hm is None else [hm]
+    drift = metrics.get("rigid_grasp", {})
+    return {
+        "joint_limit_crossings": crossings,
+        "min_joint_margin_rad": min(margins),
+        "altitude_breaches": breaches,
+        "min_altitude_margin_m": min(heights) if heights else None,
+        "nan_commands": count_non_finite(log["qdot_left"], log["qdot_right"]),
+        "max_constraint_drift_m": drift.get("max_drift_m"),
+        "max_constraint_drift_rad": drift.get("max_drift_rad"),
+    }
+
+
+def measure_uvms(outcome) -> dict:
+    """Counts of a mission-1 run (arm limits, hull altitude over the true seabed)."""
+    sim, log = outcome.sim, outcome.log
+    uvms, h = sim.extra["uvms"], sim.hierarchies["tpik"]
+    crossings, margin = count_outside(log["q"], uvms.q_min_rad, uvms.q_max_rad)
+    breaches, alt_margin = count_below(
+        log["true_altitude_m"], sim.scenario.uvms.min_altitude.h_min_m, in_force(log, h, "min_altitude")
+    )
+    return {
+        "joint_limit_crossings": crossings,
+        "min_joint_margin_rad": margin,
+        "altitude_breaches": breaches,
+        "min_altitude_margin_m": alt_margin,
+        "nan_commands": count_non_finite(log["qdot"], log["nu"]),
+        "max_constraint_drift_m": None,
+        "max_constraint_drift_rad": None,
+    }
+
+
+MEASURES: dict[str, Callable] = {"bimanual": measure_cell, "uvms": measure_uvms}
+"""Each mission's counts of one run (a mission adds its own here)."""
+
+
+_COUNTED = ("joint_limit_crossings", "altitude_breaches", "nan_commands")
+"""A run with any of these above 0 failed its targets."""
+
+
+def run_draw(draw: Draw) -> dict:
+    """Simulate one draw and count it; a run that raises is recorded (``status: error``), not lost."""
+    from diagrams.run import simulate
+    from diagrams.systems.controller import NonFiniteCommandError
+
+    record = {"index": draw.index, "seed": draw.seed, "label": draw.label, "values": draw.values}
+    try:
+        outcome = simulate(draw.scenario)
+        counts = MEASURES[draw.scenario.mission](outcome)
+    except Exception as e:  # counted, reported, and rerunnable from its dumped scenario
+        record.update(status="error", error=f"{type(e).__name__}: {e}".replace("\n", " "))
+        record["nan_commands"] = 1 if isinstance(e, NonFiniteCommandError) else 0
+        record["failed"] = True
+        return record
+    goal = outcome.metrics.get("goal", {})
+    record.update(
+        status="ok",
+        error=None,
+        ended_by=outcome.stats.ended_by,
+        sim_time_s=outcome.stats.sim_time_s,
+        goal_reached=bool(goal.get("reached")),
+        time_to_reach_s=goal.get("time_to_reach_s"),
+        final_distance_m=goal.get("final_distance_m"),
+        min_velocity_scale=float(np.min(outcome.log["velocity_scale"])),
+        **counts,
+    )
+    record["failed"] = any(record[k] > 0 for k in _COUNTED)
+    return record
+
+
+# ----- running many ----------------------------------------------------------------------------------
+def run_draws(
+    draws: list[Draw],
+    workers: int = 1,
+    scheduler: str | None = None,
+    on_done: Callable[[Draw, dict], None] | None = None,
+) -> list[dict]:
+    """Records of every draw in index order: serially (``workers <= 1``), on ``workers`` local
+    processes, or on the Dask cluster whose scheduler listens at ``scheduler`` (``tcp://host:port``)."""
+    by_index = {d.index: d for d in draws}
+    records: dict[int, dict] = {}
+
+    def done(record: dict) -> None:
+        records[record["index"]] = record
+        if on_done is not None:
+            on_done(by_index[record["index"]], record)
+
+    if scheduler is not None:
+        from dask.distributed import Client, as_completed
+
+        with Client(scheduler, timeout="20s") as client:
+            futures = client.map(run_draw, draws, pure=False)
+            for future in as_completed(futures):
+                done(future.result())
+    elif workers <= 1 or len(draws) <= 1:
+        for d in draws:
+            done(run_draw(d))
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        # spawn: each worker imports Drake afresh (no fork of a process holding Drake's threads).
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=min(workers, len(draws)), mp_context=ctx) as pool:
+            for future in as_completed([pool.submit(run_draw, d) for d in draws]):
+                done(future.result())
+    return [records[i] for i in sorted(records)]
+
+
+def totals(spec: SweepSpec, records: list[dict]) -> dict:
+    """The sweep's counts over its records."""
+    ok = [r for r in records if r["status"] == "ok"]
+    times = [r["time_to_reach_s"] for r in ok if r["goal_reached"]]
+    drifts = [r["max_constraint_drift_m"] for r in ok if r.get("max_constraint_drift_m") is not None]
+
+    def reached(label: str) -> str:
+        of = [r for r in ok if r["label"] == label]
+        return f"{sum(r['goal_reached'] for r in of)}/{len([r for r in records if r['label'] == label])}"
+
+    return {
+        "sweep": spec.name,
+        "mission": spec.mission,
+        "runs": len(records),
+        "goals_reached": sum(r["goal_reached"] for r in ok),
+        "reached_inside": reached("inside"),
+        "reached_outside": reached("outside"),
+        "median_time_to_reach_s": float(np.median(times)) if times else None,
+        "max_time_to_reach_s": max(times) if times else None,
+        "joint_limit_crossings": sum(r["joint_limit_crossings"] for r in ok),
+        "altitude_breaches": sum(r["altitude_breaches"] for r in ok),
+        "nan_commands": sum(r["nan_commands"] for r in records),
+        "max_constraint_drift_m": max(drifts) if drifts else None,
+        "min_joint_margin_rad": min((r["min_joint_margin_rad"] for r in ok), default=None),
+        "min_altitude_margin_m": min(
+            (r["min_altitude_margin_m"] for r in ok if r["min_altitude_margin_m"] is not None), default=None
+        ),
+        "errors": sum(r["status"] == "error" for r in records),
+        "failed_draws": [r["index"] for r in records if r["failed"]],
+    }
+
+
+TABLE_COLUMNS = (
+    ("sweep", "sweep"),
+    ("runs", "runs"),
+    ("reached_inside", "reached (inside)"),
+    ("reached_outside", "reached (outside)"),
+    ("median_time_to_reach_s", "median time to goal [s]"),
+    ("joint_limit_crossings", "joint-limit crossings"),
+    ("altitude_breaches", "altitude breaches"),
+    ("nan_commands", "NaN commands"),
+    ("max_constraint_drift_m", "max constraint drift [m]"),
+    ("errors", "errors"),
+)
+
+
+def table_markdown(rows: Iterable[dict]) -> str:
+    def cell(v) -> str:
+        if v is None:
+            return "-"
+        if isinstance(v, float):
+            return f"{v:.3g}"
+        return str(v)
+
+    lines = ["| " + " | ".join(h for _, h in TABLE_COLUMNS) + " |", "|" + "---|" * len(TABLE_COLUMNS)]
+    lines += ["| " + " | ".join(cell(r.get(k)) for k, _ in TABLE_COLUMNS) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def write_robustness(path: Path, results: dict[str, dict]) -> dict:
+    """Merge ``results`` (sweep name -> ``{"master_seed", "totals", "draws"}``) into the JSON at
+    ``path`` (other sweeps' entries kept), with the table and the targets; written atomically."""
+    path = Path(path)
+    doc = {"sweeps": {}}
+    if path.exists():
+        try:
+            doc = json.loads(path.read_text())
+        except (OSError, ValueError):
+            doc = {"sweeps": {}}
+    doc.setdefault("sweeps", {}).update(results)
+    rows = [doc["sweeps"][name]["totals"] for name in sorted(doc["sweeps"])]
+    doc["targets"] = TARGETS
+    doc["targets_met"] = all(r[k] == v for r in rows for k, v in TARGETS.items())
+    doc["table"] = rows
+    doc["table_markdown"] = table_markdown(rows)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    with os.fdopen(fd, "w") as f:
+        f.write(json.dumps(doc, indent=2, allow_nan=False) + "\n")
+    os.chmod(tmp, 0o644)
+    os.replace(tmp, path)
+    return doc
+
+
+def dump_scenarios(draws: Iterable[Draw], folder: Path) -> list[Path]:
+    """Write each draw's scenario as ``<folder>/<scenario name>.yaml`` (rerun: ``tpik-lab run FILE``)."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for d in draws:
+        p = folder / f"{d.scenario.name}.yaml"
+        header = f"# {d.scenario.description}; drawn {d.values} ({d.label} the workspace)\n"
+        p.write_text(header + scenario_yaml(d.scenario))
+        paths.append(p)
+    return paths
+
+
+def draw_line(d: Draw, r: dict) -> str:
+    """One printed line per draw: its seed and values, and what it counted."""
+    values = ", ".join(f"{k} {v}" for k, v in d.values.items())
+    head = f"{d.sweep} #{d.index:03d} seed {d.seed} {values} ({d.label})"
+    if r["status"] == "error":
+        return f"{head}: ERROR {r['error']}"
+    if r["goal_reached"]:
+        goal = f"reached at {r['time_to_reach_s']:.2f} s"
+    else:
+        goal = f"not reached ({r['final_distance_m']:.3f} m)"
+    flag = "  FAILED" if r["failed"] else ""
+    return (
+        f"{head}: goal {goal}; crossings {r['joint_limit_crossings']}, breaches {r['altitude_breaches']}, "
+        f"NaN {r['nan_commands']}{flag}"
+    )

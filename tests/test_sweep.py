@@ -1,0 +1,223 @@
+"""Randomized sweeps: seeded, reproducible draws; counts that see what they count; the same records
+serially, on worker processes and on a Dask cluster; a 10-run sweep that meets the targets.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import numpy as np
+import pytest
+
+from controllers.hierarchy import ActionState
+from diagrams.cli import EXIT_FAILED, EXIT_INVALID, EXIT_OK, main
+from diagrams.run import simulate
+from diagrams.scenario import PANDA_REACH_M, PANDA_SHOULDERS_M, load_scenario
+from diagrams.sweep import (
+    MEASURES,
+    SWEEPS,
+    count_non_finite,
+    count_outside,
+    draw_seed,
+    dump_scenarios,
+    in_force,
+    make_draws,
+    measure_cell,
+    run_draws,
+    totals,
+)
+
+SPEC = SWEEPS["mission2_goals"]
+SHORT_S = 0.5
+"""Simulated time of the test sweeps' runs [s] (the full sweep: ``nox -s robustness``)."""
+
+
+def reach(p):
+    return [float(np.linalg.norm(np.subtract(p, s))) for s in PANDA_SHOULDERS_M]
+
+
+# ----- draws ---------------------------------------------------------------------------------------
+def test_draws_are_a_function_of_master_seed_and_index():
+    a = make_draws(SPEC, master_seed=7, runs=6)
+    b = make_draws(SPEC, master_seed=7, runs=3)
+    assert [d.scenario for d in a[:3]] == [d.scenario for d in b]
+    assert [d.seed for d in a] == [draw_seed(7, i) for i in range(6)]
+    assert len({d.seed for d in a}) == 6
+    other = make_draws(SPEC, master_seed=8, runs=3)
+    assert all(x.values != y.values for x, y in zip(b, other, strict=True))
+    assert all(d.scenario.seed == d.seed for d in a)
+    assert not any(d.scenario.recording.meshcat_recording for d in a)
+
+
+def test_goals_are_drawn_inside_and_outside_the_workspace():
+    draws = make_draws(SPEC, master_seed=0, runs=SPEC.runs)
+    assert len(draws) == 100
+    inside = [d for d in draws if d.label == "inside"]
+    outside = [d for d in draws if d.label == "outside"]
+    assert len(inside) == len(outside) == 50
+    for d in draws:
+        p = d.scenario.cell.object_goal_m
+        assert d.values["object_goal_m"] == p
+        assert min(reach(p)) < PANDA_REACH_M and p[2] > 0.0  # a valid scenario
+        if d.label == "inside":
+            assert max(reach(p)) < PANDA_REACH_M - 0.15 and p[2] > 0.2
+        else:
+            assert max(reach(p)) > PANDA_REACH_M or p[2] < 0.1
+    spread = np.ptp([d.scenario.cell.object_goal_m for d in draws], axis=0)
+    assert np.all(spread > 0.5)  # not all in one corner
+
+
+def test_a_dumped_draw_loads_back_to_the_same_scenario(tmp_path):
+    draws = make_draws(SPEC, master_seed=3, runs=4)[2:]
+    paths = dump_scenarios(draws, tmp_path / "failures")
+    assert [p.name for p in paths] == ["mission2_goals_002.yaml", "mission2_goals_003.yaml"]
+    for d, p in zip(draws, paths, strict=True):
+        assert load_scenario(p) == d.scenario
+        assert f"draw seed {d.seed}" in p.read_text()
+
+
+# ----- counting ------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def short_cell_run():
+    s = copy.deepcopy(make_draws(SPEC, runs=1)[0].scenario)
+    s.duration_s = 0.5
+    return simulate(s)
+
+
+def test_counters_count_planted_violations(short_cell_run):
+    outcome = copy.copy(short_cell_run)
+    outcome.log = {k: np.array(v, copy=True) for k, v in short_cell_run.log.items()}
+    clean = measure_cell(outcome)
+    assert clean["joint_limit_crossings"] == 0 and clean["altitude_breaches"] == 0
+    assert clean["nan_commands"] == 0
+    cell = outcome.sim.extra["cell"]
+    log = outcome.log
+    log["q_left"][[10, 20, 30], 3] = cell.q_max_rad("left")[3] + 1e-9  # three samples just across
+    log["q_right"][40, 0] = cell.q_min_rad("right")[0] - 1e-9
+    log["tool_height_right_m"][[50, 51]] = outcome.sim.scenario.cell.min_altitude.h_min_m - 1e-6
+    log["qdot_left"][60, 2] = np.nan
+    log["qdot_right"][61, 6] = np.inf
+    planted = measure_cell(outcome)
+    assert planted["joint_limit_crossings"] == 4
+    assert planted["min_joint_margin_rad"] == pytest.approx(-1e-9)
+    assert planted["altitude_breaches"] == 2
+    assert planted["min_altitude_margin_m"] == pytest.approx(-1e-6)
+    assert planted["nan_commands"] == 2
+
+
+def test_count_helpers_against_hand_counts():
+    q = np.array([[0.0, 0.0], [1.1, 0.0], [0.0, -1.2], [1.0, -1.0]])
+    assert count_outside(q, np.array([-1.0, -1.0]), np.array([1.0, 1.0])) == (2, pytest.approx(-0.2))
+    assert count_non_finite(np.array([[0.0], [np.nan]]), np.array([[np.inf], [1.0]])) == 2
+
+
+def test_in_force_follows_the_transitions(short_cell_run):
+    """go_to -> carry at t = 1 s with T = 1 s: a go_to-only task is enforced until the switch, a
+    carry-only task from t = 2 s, a task of both throughout, the binary rigid grasp from the switch."""
+    h = short_cell_run.sim.hierarchies["tpik"]
+    t = np.arange(0.0, 3.0, 0.005)
+    names = np.array(["go_to", "carry", "end"])
+    phase = np.where(t < 1.0, 0, 1)
+    log = {"t": t, "phase": phase, "phase_names": names}
+    k = np.arange(len(t))
+    k_switch = int(np.argmax(phase == 1))
+    t_switch = t[k_switch]
+    assert np.array_equal(in_force(log, h, "tool_pose_left"), k <= k_switch)  # ramps down after it
+    assert np.array_equal(in_force(log, h, "object_pose"), t >= t_switch + 1.0 - 1e-9)
+    assert in_force(log, h, "joint_limits_left").all()
+    assert np.array_equal(in_force(log, h, "rigid_grasp"), k >= k_switch)
+    # mid-ramp the hierarchy's own factor is indeed below 1
+    assert h.transition_factor(h.tasks["object_pose"], ActionState("carry", "go_to", t_switch), 1.5) < 1.0
+
+
+# ----- serial, worker processes and a Dask cluster: identical ------------------------------------
+@pytest.fixture(scope="module")
+def ten_serial():
+    draws = make_draws(SPEC, master_seed=11, runs=10, duration_s=SHORT_S)
+    return draws, run_draws(draws, workers=1)
+
+
+def test_ten_run_sweep_meets_the_targets(ten_serial):
+    draws, records = ten_serial
+    assert [r["index"] for r in records] == list(range(10))
+    assert all(r["status"] == "ok" for r in records), [r.get("error") for r in records]
+    t = totals(SPEC, records)
+    assert t["runs"] == 10
+    assert t["joint_limit_crossings"] == 0 and t["altitude_breaches"] == 0 and t["nan_commands"] == 0
+    assert t["errors"] == 0 and t["failed_draws"] == []
+    assert all(r["sim_time_s"] == pytest.approx(SHORT_S) for r in records)
+    assert t["min_joint_margin_rad"] > 0.0 and t["min_altitude_margin_m"] > 0.0
+
+
+def test_worker_processes_and_dask_give_the_serial_records(ten_serial):
+    from dask.distributed import LocalCluster
+
+    draws, serial = ten_serial
+    assert run_draws(draws, workers=2) == serial
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
+        seen = []
+        address = cluster.scheduler_address
+        dask = run_draws(draws, scheduler=address, on_done=lambda d, r: seen.append(d.index))
+    assert dask == serial
+    assert sorted(seen) == list(range(10))
+
+
+# ----- the command ---------------------------------------------------------------------------------
+def test_sweep_command_prints_seeds_and_writes_the_table(tmp_path, capsys):
+    out = tmp_path / "robustness"
+    argv = ["sweep", "mission2_goals", "--runs", "2", "--duration", "0.3", "--workers", "1"]
+    argv += ["--out", str(out)]
+    assert main(argv + ["--seed", "5"]) == EXIT_OK
+    stdout = capsys.readouterr().out
+    for i in range(2):
+        assert f"mission2_goals #{i:03d} seed {draw_seed(5, i)} object_goal_m" in stdout
+    doc = json.loads((out / "robustness.json").read_text())
+    entry = doc["sweeps"]["mission2_goals"]
+    assert entry["master_seed"] == 5 and len(entry["draws"]) == 2
+    assert doc["targets_met"] is True
+    assert doc["table"][0]["sweep"] == "mission2_goals" and doc["table"][0]["runs"] == 2
+    assert doc["table_markdown"].splitlines()[2].startswith("| mission2_goals | 2 |")
+    # --only reruns one draw alone, with the same record
+    assert main(argv + ["--seed", "5", "--only", "1"]) == EXIT_OK
+    capsys.readouterr()
+    again = json.loads((out / "robustness.json").read_text())["sweeps"]["mission2_goals"]["draws"]
+    assert again == [entry["draws"][1]]
+
+
+def test_failing_draws_are_dumped_and_the_command_fails(tmp_path, capsys, monkeypatch):
+    def crossing(outcome):  # a planted failure: every run reports a limit crossing
+        return {**measure_cell(outcome), "joint_limit_crossings": 1}
+
+    monkeypatch.setitem(MEASURES, "bimanual", crossing)
+    argv = ["sweep", "mission2_goals", "--runs", "2", "--duration", "0.2", "--workers", "1"]
+    dump = tmp_path / "failures"
+    assert main(argv + ["--out", str(tmp_path / "r"), "--dump-failures", str(dump)]) == EXIT_FAILED
+    stdout = capsys.readouterr().out
+    assert "FAILED" in stdout
+    files = sorted(p.name for p in dump.iterdir())
+    assert files == ["mission2_goals_000.yaml", "mission2_goals_001.yaml"]
+    s = load_scenario(dump / files[1])
+    assert s == make_draws(SPEC, master_seed=0, runs=2, duration_s=0.2)[1].scenario
+    doc = json.loads((tmp_path / "r" / "robustness.json").read_text())
+    assert doc["targets_met"] is False
+
+
+@pytest.mark.parametrize(
+    ("args", "why"),
+    [
+        (["swim"], "unknown sweep 'swim'"),
+        (["--workers", "0"], "--workers: expected >= 1"),
+        (["--runs", "0"], "--runs: expected >= 1"),
+        (["--duration", "-1"], "--duration: expected > 0"),
+        (["--scheduler", "localhost:8786"], "--scheduler: expected a Dask address"),
+    ],
+    ids=["unknown", "workers", "runs", "duration", "scheduler"],
+)
+def test_bad_sweep_arguments_exit_2(args, why, capsys, tmp_path):
+    assert main(["sweep", *args, "--out", str(tmp_path)]) == EXIT_INVALID
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and why in err
+    assert not (tmp_path / "robustness.json").exists()
