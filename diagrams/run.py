@@ -76,14 +76,23 @@ def run_scenario(
     realtime_rate: float = 0.0,
     compare_variants: bool = True,
 ) -> RunOutcome:
-    """Simulate and write ``out_dir`` (default ``results/<scenario name>``) atomically."""
+    """Simulate and write ``out_dir`` (default ``results/<scenario name>``) atomically.
+
+    ``compare_variants=False`` skips the comparison runs a scenario asks for
+    (``cell.compare_lab_variant``); without that flag none is run.
+    """
     out = Path(out_dir) if out_dir is not None else Path("results") / scenario.name
     recording = scenario.recording.meshcat_recording
     if recording and meshcat is None:
         meshcat = local_meshcat()
     outcome = simulate(scenario, meshcat if recording or meshcat else None, progress, realtime_rate)
     metrics = outcome.metrics
-    if compare_variants and scenario.mission == "bimanual" and scenario.cell.rigid_grasp_gain_1_s > 0.0:
+    if (
+        compare_variants
+        and scenario.mission == "bimanual"
+        and scenario.cell.compare_lab_variant
+        and scenario.cell.rigid_grasp_gain_1_s > 0.0
+    ):
         metrics["rigid_grasp"]["lab_variant_zero_reference"] = lab_variant_metrics(scenario)
     html = meshcat.StaticHtml() if recording else None
     outcome.out_dir = write_results(out, outcome.sim, outcome.stats, outcome.log, metrics, html)

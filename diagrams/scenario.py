@@ -142,6 +142,9 @@ class CellConfig:
     object_pose: PoseTaskConfig = field(default_factory=PoseTaskConfig)
     rigid_grasp_gain_1_s: float = 20.0
     """Feedback of the two object frames' relative pose error in the rigid grasp (0 = the lab's)."""
+    compare_lab_variant: bool = False
+    """Also simulate the lab's zero-reference grasp (gain 0) and report its drift in the summary
+    (``rigid_grasp.lab_variant_zero_reference``): a second simulation, doubling the run's time."""
     grasp_tolerance: ToleranceConfig = field(default_factory=ToleranceConfig)
     """go_to -> carry when both tools are this close to their grasp poses."""
     goal_tolerance: ToleranceConfig = field(default_factory=ToleranceConfig)

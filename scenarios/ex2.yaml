@@ -8,3 +8,4 @@ cell:
   object_length_m: 0.10
   grasp_tilt_deg: 30.0
   object_goal_m: [0.65, -0.35, 0.28]
+  compare_lab_variant: true  # the summary (and the report) compare with the lab's zero reference

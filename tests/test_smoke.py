@@ -132,7 +132,10 @@ def test_cell_results_folder(cell_run):
     ):
         assert key in m, key
     assert m["joint_limits_respected"] is True
-    assert "lab_variant_zero_reference" in m["rigid_grasp"]  # the CLI compares with the lab's grasp
+    # ex2.yaml asks for the comparison with the lab's zero-reference grasp (cell.compare_lab_variant).
+    assert scenario.cell.compare_lab_variant
+    lab = m["rigid_grasp"]["lab_variant_zero_reference"]
+    assert lab["feedback_gain_1_s"] == 0.0
 
 
 def test_cell_log_agrees_with_the_plant(cell_run):
