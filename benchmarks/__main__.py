@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import os
 import time
 from pathlib import Path
 
@@ -28,6 +29,7 @@ def print_a(a: dict) -> None:
                 fmt(c["step"]["median_us"]),
                 fmt(c["step"]["p95_us"]),
                 fmt(c["step"]["p99_us"]),
+                fmt(c["step"]["cpu_mean_us"]),
                 fmt(solve["median_us"]) if solve else "-",
                 f"{1e3 * c['final_error_m']:.3f}",
                 f"{1e3 * c['max_error_m']:.3f}",
@@ -39,6 +41,7 @@ def print_a(a: dict) -> None:
         "step p50 us",
         "p95 us",
         "p99 us",
+        "cpu us",
         "solve p50 us",
         "final err mm",
         "max err mm",
@@ -56,13 +59,12 @@ def print_b(b: dict) -> None:
     for mission, m in b["missions"].items():
         for ctrl, c in m["controllers"].items():
             for action, t in c["actions"].items():
-                rows.append(
-                    [f"{mission}/{ctrl}/{action} (n={c['n']})", fmt(t["median_us"]), fmt(t["p95_us"])]
-                )
+                name = f"{mission}/{ctrl}/{action} (n={c['n']})"
+                rows.append([name, fmt(t["median_us"]), fmt(t["p95_us"]), fmt(t["cpu_mean_us"])])
         if "cooperative_step_live" in m:
             t = m["cooperative_step_live"]
-            rows.append([f"{mission}: whole step, live", fmt(t["median_us"]), fmt(t["p95_us"])])
-    print(table(rows, ["B: mission/controller/action", "p50 us", "p95 us"]))
+            rows.append([f"{mission}: whole step, live", fmt(t["median_us"]), fmt(t["p95_us"]), "-"])
+    print(table(rows, ["B: mission/controller/action", "p50 us", "p95 us", "cpu us"]))
 
 
 def print_c(c: dict) -> None:
@@ -112,9 +114,15 @@ def main(argv: list[str] | None = None) -> int:
             data["c_main_command_wall_time_s"] = data["C"]["main_command"]["wall_time_s"]
         print_c(data["C"])
     data["bench_wall_time_s"] = time.perf_counter() - started
+    data["load_average_1min_at_end"] = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     write_json(Path(args.out), data)
     m = data["machine"]
-    print(f"{m['cpu_model']}, {m['cpu_cores']} cores; wrote {args.out}")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(
+        f"{m['cpu_model']}, {m['cpu_cores']} cores, load average {m['load_average_1min']:.1f} at the start"
+        f" and {load:.1f} at the end (wall times include waiting for a core; 'cpu us' does not)."
+    )
+    print(f"wrote {args.out}")
     return 0
 
 

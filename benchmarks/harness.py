@@ -16,37 +16,54 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Timing:
-    """Per-step wall times [us] of one measured loop: median, tail percentiles, mean, count."""
+    """Per-step wall times [us] of one measured loop: median, tail percentiles, mean, count, and
+    the process CPU time per step [us] (on a shared machine, wall minus CPU is time spent waiting)."""
 
     median_us: float
     p95_us: float
     p99_us: float
     mean_us: float
     count: int
+    cpu_mean_us: float | None = None
 
     @staticmethod
-    def of(samples_ns) -> Timing:
+    def of(samples_ns, cpu_ns: int | None = None) -> Timing:
         us = np.asarray(samples_ns, dtype=float) / 1e3
         if us.size == 0:
             return Timing(float("nan"), float("nan"), float("nan"), float("nan"), 0)
         p50, p95, p99 = np.percentile(us, [50.0, 95.0, 99.0])
-        return Timing(float(p50), float(p95), float(p99), float(us.mean()), int(us.size))
+        cpu = None if cpu_ns is None else cpu_ns / 1e3 / us.size
+        return Timing(float(p50), float(p95), float(p99), float(us.mean()), int(us.size), cpu)
 
     def as_dict(self) -> dict:
         return asdict(self)
 
 
-def time_steps(step: Callable[[int], None], warmup: int, steps: int) -> np.ndarray:
+class Samples(np.ndarray):
+    """Wall ns per timed step, carrying the process CPU ns of all timed steps (``cpu_ns``)."""
+
+    cpu_ns: int = 0
+
+
+def time_steps(step: Callable[[int], None], warmup: int, steps: int) -> Samples:
     """Call ``step(i)`` for ``warmup`` untimed then ``steps`` timed indices; returns ns per step."""
     for i in range(warmup):
         step(i)
     out = np.empty(steps, dtype=np.int64)
     clock = time.perf_counter_ns
+    cpu0 = time.process_time_ns()
     for k in range(steps):
         t0 = clock()
         step(warmup + k)
         out[k] = clock() - t0
-    return out
+    samples = out.view(Samples)
+    samples.cpu_ns = time.process_time_ns() - cpu0
+    return samples
+
+
+def timing(samples: Samples) -> Timing:
+    """The :class:`Timing` of :func:`time_steps`' samples, CPU time included."""
+    return Timing.of(samples, samples.cpu_ns)
 
 
 class SplitClock:

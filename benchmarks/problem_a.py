@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from benchmarks.harness import SplitClock, Timing, time_steps
+from benchmarks.harness import SplitClock, Timing, time_steps, timing
 from controllers.se3 import pose_error
 from diagrams.plants.panda_cell import PANDA_Q0_RAD, X_EE_TOOL, make_parser, panda_urdf_text
 
@@ -128,9 +128,7 @@ def run_tpik(problem: CircleTracking, targets: np.ndarray) -> ContenderResult:
 
     samples = time_steps(step, problem.warmup_steps, problem.timed_steps)
     qs[-1] = q
-    return ContenderResult(
-        "tpik-lab", Timing.of(samples), Timing.of(solve_clock.last(problem.timed_steps)), qs
-    )
+    return ContenderResult("tpik-lab", timing(samples), Timing.of(solve_clock.last(problem.timed_steps)), qs)
 
 
 def run_pink(problem: CircleTracking, targets: np.ndarray, solver: str) -> ContenderResult:
@@ -170,7 +168,7 @@ def run_pink(problem: CircleTracking, targets: np.ndarray, solver: str) -> Conte
     samples = time_steps(step, problem.warmup_steps, problem.timed_steps)
     qs[-1] = configuration.q
     return ContenderResult(
-        f"pink_{solver}", Timing.of(samples), Timing.of(solve_clock.last(problem.timed_steps)), qs
+        f"pink_{solver}", timing(samples), Timing.of(solve_clock.last(problem.timed_steps)), qs
     )
 
 
@@ -207,7 +205,7 @@ def run_drake(problem: CircleTracking, targets: np.ndarray) -> ContenderResult:
 
     samples = time_steps(step, problem.warmup_steps, problem.timed_steps)
     qs[-1] = q
-    return ContenderResult("drake_diffik", Timing.of(samples), None, qs, failures=failures)
+    return ContenderResult("drake_diffik", timing(samples), None, qs, failures=failures)
 
 
 def tracking_errors(

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from benchmarks.harness import Timing, time_steps
+from benchmarks.harness import Timing, time_steps, timing
 from benchmarks.missions import nominal_scenarios
 
 
@@ -63,7 +63,7 @@ def replay(recorder: _Recorder, action: str, problem: MissionSteps) -> Timing:
         s, state, params, _ = calls[order[i]]
         solve(s, state, params)
 
-    return Timing.of(time_steps(step, problem.warmup_steps, problem.timed_steps))
+    return timing(time_steps(step, problem.warmup_steps, problem.timed_steps))
 
 
 def run(problem: MissionSteps | None = None) -> dict:

@@ -37,9 +37,9 @@ def run(problem: MissionRuns | None = None, main_command: bool = True) -> dict:
             scenario = copy.deepcopy(scenario)
             scenario.dt_s = problem.dt_s
             scenario.recording.meshcat_recording = True
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), time.process_time()
             outcome = run_scenario(scenario, Path(tmp) / path.stem)
-            total = time.perf_counter() - start
+            total, cpu = time.perf_counter() - start, time.process_time() - cpu
             st = outcome.stats
             out["missions"][mission] = {
                 "scenario": path.name,
@@ -50,6 +50,8 @@ def run(problem: MissionRuns | None = None, main_command: bool = True) -> dict:
                 "loop_us_per_step": 1e6 * st.wall_time_s / max(st.steps, 1),
                 "run_wall_time_s": total,
                 "run_real_time_factor": st.sim_time_s / total,
+                "run_cpu_time_s": cpu,
+                "lab_variant": scenario.mission == "bimanual" and scenario.cell.compare_lab_variant,
             }
         if main_command:
             runs = {}

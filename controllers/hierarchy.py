@@ -132,22 +132,20 @@ class UnifiedHierarchy:
         params = params or SolverParams()
         n = s.n
         records: dict[str, TaskRecord] = {}
-        levels: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        levels: list[list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = []
         for level in self.levels:
-            parts: list[TaskRecord] = []
+            parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
             for task in level:
                 factor = self.transition_factor(task, state, s.t)
                 if factor <= 0.0:
                     continue
                 value = task.evaluate(s)
-                record = TaskRecord(value.a * factor, value.J, value.xdot)
-                records[task.name] = record
-                parts.append(record)
-            if len(parts) == 1:
-                levels.append((parts[0].a, parts[0].J, parts[0].xdot))
-            elif parts:
-                levels.append(icat.stack_levels([(p.a, p.J, p.xdot) for p in parts]))
-        rho = icat.solve(levels, n, params.lam, params.threshold, params.eta)
+                a = value.a * factor
+                records[task.name] = TaskRecord(a, value.J, value.xdot)
+                parts.append((a, value.J, value.xdot))
+            if parts:
+                levels.append(parts)
+        rho = icat.solve_levels(levels, n, params.lam, params.threshold, params.eta)
         return Solution(rho, records)
 
     def table(self, actions: Sequence[str] | None = None) -> list[HierarchyRow]:

@@ -266,28 +266,62 @@ if COMPILED:
         return rho - Q @ (Rp2 @ (Q.T @ (Q @ (Rp1 @ (Q.T @ rho)))))
 
 
-def _solve_compiled(levels, n: int, lam: float, threshold: float, eta: float) -> np.ndarray:
-    """The hierarchy in one call of the compiled kernel (levels stacked, with their row ranges)."""
-    a_parts, J_parts, x_parts, starts = [], [], [], [0]
-    for A, J, xdot in levels:
+def _part(A, J, xdot, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One task's ``(a, J, xdot)`` as float arrays of consistent shapes (m, m x n, m)."""
+    if not (isinstance(J, np.ndarray) and J.ndim == 2 and J.dtype == np.float64):
         J = np.atleast_2d(np.asarray(J, dtype=float))
-        m = J.shape[0]
-        if J.shape[1] != n:
-            raise ValueError(f"a level's Jacobian has {J.shape[1]} columns, expected n = {n}")
-        a_parts.append(_activation_vector(A, m))
-        J_parts.append(J)
-        x_parts.append(np.asarray(xdot, dtype=float).reshape(m))
-        starts.append(starts[-1] + m)
-    if len(starts) == 1:
-        a_all, J_all, x_all = np.zeros(0), np.zeros((0, n)), np.zeros(0)
-    else:
-        a_all = np.concatenate(a_parts)
-        J_all = np.ascontiguousarray(np.vstack(J_parts))
-        x_all = np.concatenate(x_parts)
+    m = J.shape[0]
+    if J.shape[1] != n:
+        raise ValueError(f"a task's Jacobian has {J.shape[1]} columns, expected n = {n}")
+    a = _activation_vector(A, m)
+    if not (isinstance(xdot, np.ndarray) and xdot.shape == (m,) and xdot.dtype == np.float64):
+        xdot = np.asarray(xdot, dtype=float).reshape(m)
+    return a, J, xdot
+
+
+def _solve_compiled(level_parts, n: int, lam: float, threshold: float, eta: float) -> np.ndarray:
+    """The hierarchy in one call of the compiled kernel: every task's rows stacked once, with the
+    row range of each level."""
+    a_parts, J_parts, x_parts, starts = [], [], [], [0]
+    rows = 0
+    for parts in level_parts:
+        for A, J, xdot in parts:
+            a, J, xdot = _part(A, J, xdot, n)
+            a_parts.append(a)
+            J_parts.append(J)
+            x_parts.append(xdot)
+            rows += J.shape[0]
+        starts.append(rows)
+    if not rows:
+        return np.zeros(n)
     try:
-        return _solve_nb(a_all, J_all, x_all, np.array(starts, dtype=np.int64), n, lam, threshold, eta)
+        return _solve_nb(
+            np.concatenate(a_parts),
+            np.vstack(J_parts),
+            np.concatenate(x_parts),
+            np.array(starts, dtype=np.int64),
+            n,
+            lam,
+            threshold,
+            eta,
+        )
     except np.linalg.LinAlgError:  # LAPACK refuses non-finite input: the command is NaN, as in numpy
         return np.full(n, np.nan)
+
+
+def solve_levels(
+    level_parts: Iterable[Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]]],
+    n: int,
+    lam: float = DEFAULT_LAMBDA,
+    threshold: float = DEFAULT_THRESHOLD,
+    eta: float = DEFAULT_ETA,
+) -> np.ndarray:
+    """``solve`` with each level given as the ``(A, J, xdot)`` of the tasks it stacks (in order);
+    an empty level is skipped. Returns the command ``ydot`` (n)."""
+    if COMPILED:
+        return _solve_compiled(level_parts, n, lam, threshold, eta)
+    levels = [parts[0] if len(parts) == 1 else stack_levels(parts) for parts in level_parts if parts]
+    return _solve_numpy(levels, n, lam, threshold, eta)
 
 
 def solve(
@@ -305,7 +339,7 @@ def solve(
     numbers of ``icat_level`` applied level by level.
     """
     if COMPILED:
-        return _solve_compiled(levels, n, lam, threshold, eta)
+        return _solve_compiled([(level,) for level in levels], n, lam, threshold, eta)
     return _solve_numpy(levels, n, lam, threshold, eta)
 
 

@@ -29,7 +29,11 @@ seeds = st.integers(min_value=0, max_value=2**32 - 1)
 
 PATHS = {"numpy": icat._solve_numpy}
 if icat.COMPILED:
-    PATHS["compiled"] = icat._solve_compiled
+
+    def _compiled(levels, n, lam, threshold, eta):
+        return icat._solve_compiled([(level,) for level in levels], n, lam, threshold, eta)
+
+    PATHS["compiled"] = _compiled
 
 
 each_path = pytest.mark.parametrize("path", list(PATHS.values()), ids=list(PATHS))
@@ -122,6 +126,35 @@ def test_each_level_equals_reference(seed, n):
     tol = max(TOL, 10.0 * one_ulp_spread(levels, n, rng))
     np.testing.assert_allclose(Q_new, Q_ref, rtol=0.0, atol=tol)
     np.testing.assert_allclose(rho_new, rho_ref, rtol=0.0, atol=tol)
+
+
+@pytest.mark.parametrize("compiled", [False, True] if icat.COMPILED else [False])
+@settings(max_examples=150)
+@given(seed=seeds, n=st.integers(1, 14))
+def test_levels_given_as_their_tasks_equal_the_stacked_reference(compiled, seed, n):
+    """``solve_levels`` (what the hierarchy calls: each level as its tasks' rows) stacks like the
+    reference's ``stack_levels``; empty levels are skipped."""
+    rng = np.random.default_rng(seed)
+    levels = random_levels(rng, n)
+    level_parts = []
+    for a, J, x in levels:
+        cuts = (
+            sorted(rng.choice(np.arange(1, len(a)), size=min(2, len(a) - 1), replace=False))
+            if len(a) > 1
+            else []
+        )
+        bounds = [0, *cuts, len(a)]
+        level_parts.append([(a[i:j], J[i:j], x[i:j]) for i, j in zip(bounds[:-1], bounds[1:], strict=True)])
+        if rng.random() < 0.2:
+            level_parts.append([])
+    original = icat.COMPILED
+    try:
+        icat.COMPILED = compiled
+        got = icat.solve_levels(level_parts, n, LAM, TH, ETA)
+    finally:
+        icat.COMPILED = original
+    expected = ref.solve(levels, n, LAM, TH, ETA)
+    np.testing.assert_allclose(got, expected, rtol=0.0, atol=max(TOL, 10.0 * one_ulp_spread(levels, n, rng)))
 
 
 def test_zero_activation_level_returns_its_inputs_and_nan_rows_still_count():
