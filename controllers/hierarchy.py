@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from controllers import icat
-from controllers.activation import decreasing_bell, increasing_bell
 from controllers.snapshot import Snapshot
 from controllers.task import Task
 
@@ -23,11 +23,28 @@ class Action:
 
 @dataclass(frozen=True)
 class ActionState:
-    """The current action, the one before it (None at the start), and when the switch happened [s]."""
+    """The current action, the one before it (None at the start), when the switch happened [s],
+    and ``before``, the state that held until the switch.
+
+    A ramp starts from the factor its task had at the switch, which ``before`` determines; with
+    ``before = None`` the previous action is taken as settled (factor 1 in it, 0 outside).
+    """
 
     current: str
     previous: str | None = None
     t_switch_s: float = 0.0
+    before: ActionState | None = None
+
+    def __post_init__(self):
+        if self.before is not None and self.before.current != self.previous:
+            raise ValueError(
+                f"action state: previous {self.previous!r} is not the current action "
+                f"{self.before.current!r} of the state before the switch"
+            )
+
+    def switched_to(self, action: str, t_s: float) -> ActionState:
+        """The state after switching from this one to ``action`` at ``t_s`` [s]."""
+        return ActionState(action, self.current, float(t_s), self)
 
 
 @dataclass(frozen=True)
@@ -105,6 +122,8 @@ class UnifiedHierarchy:
             raise ValueError(f"transition_time_s must be > 0, got {transition_time_s}")
         self.transition_time_s = float(transition_time_s)
         self._members = {name: frozenset(a.tasks) for name, a in self.actions.items()}
+        # Start factors per action state (id -> (state, task -> factor)): fixed at its switch.
+        self._starts: dict[int, tuple[ActionState, dict[str, float]]] = {}
 
     def action(self, name: str) -> Action:
         try:
@@ -113,19 +132,42 @@ class UnifiedHierarchy:
             raise KeyError(f"unknown action {name!r}; the hierarchy has {list(self.actions)}") from None
 
     def transition_factor(self, task: Task, state: ActionState, t: float) -> float:
-        """The external activation of ``task`` at time ``t`` [s] under ``state``."""
+        """The external activation of ``task`` at time ``t`` [s] under ``state``.
+
+        Over ``[t0, t0 + T]`` after a switch a task ramps by a bell from ``f0``, the factor it
+        had at the switch, to 1 if it is in the current action (``f0 + (1 - f0) inc``) or to 0
+        if not (``f0 dec``): factors are continuous, with slope at most ``pi / (2 T)``, for any
+        sequence of switches. A constraint (binary) is 1 from the switch into an action that
+        holds it; leaving, it keeps its factor at the switch until the transition ends, then
+        drops to 0 in one step: it holds while the tasks it constrains fade out.
+        """
         in_current = task.name in self._members[state.current]
-        in_previous = state.previous is not None and task.name in self._members[state.previous]
-        if task.kind.binary or state.previous is None:
+        if state.previous is None:
             return 1.0 if in_current else 0.0
-        if in_current and in_previous:
+        if task.kind.binary and in_current:
             return 1.0
-        t1 = state.t_switch_s + self.transition_time_s
-        if in_current:
-            return float(increasing_bell(t, state.t_switch_s, t1, check=False))
-        if in_previous:
-            return float(decreasing_bell(t, state.t_switch_s, t1, check=False))
-        return 0.0
+        if t >= state.t_switch_s + self.transition_time_s:
+            return 1.0 if in_current else 0.0
+        f0 = self._start_factor(task, state)
+        x = (t - state.t_switch_s) / self.transition_time_s
+        if task.kind.binary or x <= 0.0:
+            return f0
+        bell = 0.5 * (1.0 - math.cos(math.pi * x))  # increasing bell over the transition
+        return f0 + (1.0 - f0) * bell if in_current else f0 * (1.0 - bell)
+
+    def _start_factor(self, task: Task, state: ActionState) -> float:
+        """The factor ``task`` had at the switch into ``state`` (where its ramp starts)."""
+        if state.before is None:
+            return 1.0 if task.name in self._members[state.previous] else 0.0
+        entry = self._starts.get(id(state))
+        if entry is None or entry[0] is not state:
+            if len(self._starts) > 64:
+                self._starts.clear()
+            entry = self._starts[id(state)] = (state, {})
+        f0 = entry[1].get(task.name)
+        if f0 is None:
+            f0 = entry[1][task.name] = self.transition_factor(task, state.before, state.t_switch_s)
+        return f0
 
     def solve(self, s: Snapshot, state: ActionState, params: SolverParams | None = None) -> Solution:
         """Evaluate the tasks with a non-zero transition factor and run iCAT over the levels."""

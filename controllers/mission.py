@@ -66,7 +66,7 @@ class MissionPlan:
                 memory = dict(state.memory)
                 if sw.capture is not None:
                     memory.update(sw.capture(s, state.memory))
-                return MissionState(ActionState(sw.target, current, s.t), memory, state.version + 1)
+                return MissionState(state.action.switched_to(sw.target, s.t), memory, state.version + 1)
         return state
 
     def phase_index(self, action: str) -> int:

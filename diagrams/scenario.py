@@ -95,6 +95,8 @@ class JointLimitsConfig:
     """Width of the activation buffer inside each limit [rad]."""
     gain_1_s: float = 1.0
     max_rate_rad_s: float = 0.5
+    aim_beyond_rad: float = 0.05
+    """The reference aims this far past the buffer's safe edge, out of the buffer [rad]."""
 
 
 @dataclass
@@ -105,6 +107,8 @@ class MinAltitudeConfig:
     """The task activates over [h_min, h_min + buffer] [m]."""
     gain_1_s: float = 1.0
     max_speed_m_s: float = 0.2
+    aim_beyond_m: float = 0.02
+    """The reference aims this far above the buffer's safe edge ``h_min + buffer`` [m]."""
 
 
 @dataclass
@@ -419,6 +423,13 @@ def _check_joint_limits(cfg: JointLimitsConfig, ranges, where: str, need) -> Non
     )
     need(cfg.gain_1_s > 0.0, f"{where}.gain_1_s", f"must be > 0, got {cfg.gain_1_s}")
     need(cfg.max_rate_rad_s > 0.0, f"{where}.max_rate_rad_s", f"must be > 0, got {cfg.max_rate_rad_s}")
+    need(cfg.aim_beyond_rad >= 0.0, f"{where}.aim_beyond_rad", f"must be >= 0, got {cfg.aim_beyond_rad}")
+    need(
+        2.0 * (cfg.buffer_rad + cfg.aim_beyond_rad) < width[j],
+        f"{where}.aim_beyond_rad",
+        f"expected buffer + aim_beyond < {width[j] / 2:.4f} rad (half of joint {j + 1}'s range), "
+        f"got {cfg.buffer_rad} + {cfg.aim_beyond_rad}",
+    )
 
 
 def _check_min_altitude(cfg: MinAltitudeConfig, where: str, need) -> None:
@@ -426,6 +437,7 @@ def _check_min_altitude(cfg: MinAltitudeConfig, where: str, need) -> None:
     need(cfg.buffer_m > 0.0, f"{where}.buffer_m", f"must be > 0 (an empty buffer), got {cfg.buffer_m}")
     need(cfg.gain_1_s > 0.0, f"{where}.gain_1_s", f"must be > 0, got {cfg.gain_1_s}")
     need(cfg.max_speed_m_s > 0.0, f"{where}.max_speed_m_s", f"must be > 0, got {cfg.max_speed_m_s}")
+    need(cfg.aim_beyond_m >= 0.0, f"{where}.aim_beyond_m", f"must be >= 0, got {cfg.aim_beyond_m}")
 
 
 MAX_SCENARIO_BYTES = 1_000_000

@@ -13,3 +13,8 @@ cell:
     gain_1_s: 0.25
   min_altitude:
     gain_1_s: 0.5
+  # The left arm passes close to a singular configuration on the way: at the default 0.2 m/s
+  # its joints accelerate up to 3.7 rad/s^2 (0.019 rad/s per step); 0.12 m/s keeps every
+  # step's command change within 0.01 rad/s.
+  object_pose:
+    max_linear_m_s: 0.12

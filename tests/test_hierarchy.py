@@ -152,10 +152,15 @@ def test_factor_is_zero_in_neither_action(four_kinds):
 
 
 def test_constraint_switches_in_one_step(four_kinds):
+    """Entering: on from the switch. Leaving: it holds while the other tasks fade, and drops in
+    one step when the transition ends."""
     h, tasks = four_kinds
     state = ActionState("b", "a", T0)
     enter, leave = tasks["enter_constraint"], tasks["leave_constraint"]
-    for t in (T0, T0 + 1e-9, T0 + 0.01, T0 + T / 2, T0 + T):
+    for t in (T0, T0 + 1e-9, T0 + 0.01, T0 + T / 2, T0 + T - 1e-9):
+        assert h.transition_factor(enter, state, t) == 1.0
+        assert h.transition_factor(leave, state, t) == 1.0
+    for t in (T0 + T, T0 + T + 1e-9, T0 + 3 * T):
         assert h.transition_factor(enter, state, t) == 1.0
         assert h.transition_factor(leave, state, t) == 0.0
 
@@ -271,8 +276,11 @@ def test_command_jumps_at_a_constraint_switch_only_by_what_the_constraint_asks(c
     np.testing.assert_allclose(y_after - y_before, expected_jump, atol=1e-6)
     if not consistent:
         assert np.linalg.norm(expected_jump) > 0.1
-    # Leaving: the very next step after the switch back, the constraint is gone.
-    y_left = h.solve(snap(n, T0 + 1e-6), ActionState("free", "held", T0)).ydot
+    # Leaving: it holds through the transition, and is gone in one step when it ends.
+    leaving = ActionState("free", "held", T0)
+    y_held = h.solve(snap(n, T0 + h.transition_time_s - 1e-6), leaving).ydot
+    np.testing.assert_allclose(J_c @ y_held, x_c, atol=1e-6)
+    y_left = h.solve(snap(n, T0 + h.transition_time_s), leaving).ydot
     np.testing.assert_allclose(y_left, r, atol=1e-6)
 
 
@@ -384,10 +392,12 @@ def bimanual_params(**over):
         joint_buffer_rad=0.1,
         joint_gain_1_s=1.0,
         joint_max_rate_rad_s=0.5,
+        joint_aim_beyond_rad=0.05,
         h_min_m=0.15,
         h_buffer_m=0.05,
         h_gain_1_s=1.0,
         h_max_speed_m_s=0.2,
+        h_aim_beyond_m=0.02,
         tool_gain_1_s=1.0,
         tool_max_linear_m_s=0.2,
         tool_max_angular_rad_s=0.5,
@@ -423,9 +433,9 @@ EXPECTED_TABLE = [
     ("joint_limits_right", "I", 1, 2, None),
     ("min_altitude_left", "I", 2, 3, 1),
     ("min_altitude_right", "I", 2, 3, 1),
+    ("object_pose", "E", None, 4, None),  # above the tool tasks: they fade out in its null space
     ("tool_pose_left", "E", 3, None, None),
     ("tool_pose_right", "E", 3, None, None),
-    ("object_pose", "E", None, 4, None),
     ("stop", "E", None, None, 2),
 ]
 
@@ -514,12 +524,12 @@ def test_mission_plan_switches_only_from_their_source_and_at_most_one_per_step()
     assert s0 == MissionState(ActionState("a", None, 0.0)) and s0.version == 0 and dict(s0.memory) == {}
     s1 = plan.step(s0, snap(2, t=1.5))
     # One switch only, although b -> c also holds at this instant.
-    assert s1.action == ActionState("b", "a", 1.5)
+    assert s1.action == ActionState("b", "a", 1.5, before=s0.action)
     assert s1.version == 1
     np.testing.assert_array_equal(s1.memory["grabbed"], [1.5])
     assert "grabbed" not in s0.memory  # the old state is not mutated
     s2 = plan.step(s1, snap(2, t=1.505))
-    assert s2.action == ActionState("c", "b", 1.505) and s2.version == 2
+    assert s2.action == ActionState("c", "b", 1.505, before=s1.action) and s2.version == 2
     np.testing.assert_array_equal(s2.memory["grabbed"], [1.5])  # memory is kept across switches
     s3 = plan.step(s2, snap(2, t=2.0))
     assert s3 is s2  # no switch leaves "c": nothing changes, not even the version
@@ -589,15 +599,16 @@ def test_mission2_plan_grasp_switch_captures_the_offsets(mission2):
         for arm, X in goals.items()
     }
     s_grasp = tool_snapshot(near, t=4.2)
+    start = state
     state = plan.step(state, s_grasp)
-    assert state.action == ActionState("carry", "go_to", 4.2) and state.version == 1
+    assert state.action == ActionState("carry", "go_to", 4.2, before=start.action) and state.version == 1
     for arm in ("left", "right"):
         X_TO = state.memory[f"X_TO_{arm}"]
         np.testing.assert_allclose(near[arm] @ X_TO, X_WO, atol=1e-12)
     # carry -> end only when the object (as carried by the left tool) is at its goal.
     assert plan.step(state, tool_snapshot(near, {"left": X_WO}, t=5.0)) is state
     done = plan.step(state, tool_snapshot(near, {"left": X_WO_GOAL}, t=9.0))
-    assert done.action == ActionState("end", "carry", 9.0) and done.version == 2
+    assert done.action == ActionState("end", "carry", 9.0, before=state.action) and done.version == 2
     # From go_to, even with the object already at its goal, only one switch happens in a step.
     first = plan.step(plan.initial_state(), tool_snapshot(near, {"left": X_WO_GOAL}, t=1.0))
     assert first.action.current == "carry"

@@ -57,14 +57,23 @@ def test_grasp_goals_come_from_the_object_geometry(nominal):
         np.testing.assert_allclose(rotation_log(R_rel), [0, np.deg2rad(c.grasp_tilt_deg), 0], atol=1e-12)
 
 
-def test_tools_reach_the_grasp_poses_before_carrying(nominal):
-    log = nominal.log
-    k = np.flatnonzero(_mask(log, "carry"))[0]
-    tol = nominal.sim.scenario.cell.grasp_tolerance
+def _tools_within(outcome, k) -> bool:
+    """Both tools within the grasp tolerances at row ``k``."""
+    log, tol = outcome.log, outcome.sim.scenario.cell.grasp_tolerance
     for arm in ("left", "right"):
-        X, G = log[f"X_WT_{arm}"][k], nominal.sim.extra["tool_goals"][arm]
-        assert np.linalg.norm(X[:3, 3] - G[:3, 3]) <= tol.position_m + 1e-3
-        assert np.linalg.norm(rotation_log(G[:3, :3] @ X[:3, :3].T)) <= tol.orientation_rad + 1e-2
+        X, G = log[f"X_WT_{arm}"][k], outcome.sim.extra["tool_goals"][arm]
+        e_m = np.linalg.norm(X[:3, 3] - G[:3, 3])
+        e_rad = np.linalg.norm(rotation_log(G[:3, :3] @ X[:3, :3].T))
+        if not (e_m <= tol.position_m and e_rad <= tol.orientation_rad):
+            return False
+    return True
+
+
+def test_tools_reach_the_grasp_poses_before_carrying(nominal):
+    """The switch happens on the first step where both tools are within the tolerances: at the
+    switch row both are (exactly, no slack), one step before at least one was not."""
+    k = np.flatnonzero(_mask(nominal.log, "carry"))[0]
+    assert _tools_within(nominal, k) and not _tools_within(nominal, k - 1)
 
 
 def test_nominal_object_ends_at_its_goal(nominal):
@@ -87,6 +96,42 @@ def test_end_phase_holds_the_arms_still(nominal):
     assert np.all(ydot[still] == 0.0), (
         "joint velocities must be exactly zero where minimum altitude is inactive"
     )
+    # The end metrics cover the whole end phase, its transition included, against the log.
+    m = nominal.metrics["end"]
+    assert m["t_start_s"] == t_end
+    assert m["max_joint_speed_rad_s"] == np.max(np.abs(ydot[end])) > 0.0  # the transition moves
+    k_still = np.flatnonzero(log["t"] == m["still_from_s"])[0]
+    assert np.all(ydot[k_still:] == 0.0) and np.any(ydot[k_still - 1] != 0.0)
+    assert m["still_from_s"] <= t_end + scenario.transition_time_s + 1e-9
+
+
+@pytest.mark.parametrize("run", ["nominal", "stress"])
+def test_command_changes_little_between_steps(run, request):
+    """No jump at the switches nor anywhere else: the largest change of the sent command
+    between two steps is within 0.01 rad/s, and the summary reports it (value, time, action)."""
+    outcome = request.getfixturevalue(run)
+    log = outcome.log
+    ydot = np.hstack([log["qdot_left"], log["qdot_right"]])
+    per_step = np.abs(np.diff(ydot, axis=0)).max(axis=1)
+    k = int(np.argmax(per_step))
+    m = outcome.metrics["command_continuity"]
+    assert m["max_step_change_rad_s"] == per_step[k] <= 0.01
+    assert m["t_s"] == log["t"][k + 1]
+    assert m["action"] == log["phase_names"][log["phase"][k + 1]]
+
+
+@pytest.mark.parametrize("run", ["nominal", "stress"])
+def test_tools_hold_their_relative_pose_from_grasp_to_the_end(run, request):
+    """Carry and the release at carry -> end: the arms never move relative to each other."""
+    outcome = request.getfixturevalue(run)
+    log = outcome.log
+    k0 = np.flatnonzero(_mask(log, "carry"))[0]
+    X_LR = np.einsum("nij,njk->nik", np.linalg.inv(log["X_WT_left"][k0:]), log["X_WT_right"][k0:])
+    change_m = np.linalg.norm(X_LR[:, :3, 3] - X_LR[0, :3, 3], axis=1)
+    assert change_m.max() <= RIGID_TOL_M
+    assert outcome.metrics["rigid_grasp"]["max_drift_to_run_end_m"] <= RIGID_TOL_M
+    d = log["tool_distance_m"][k0:]
+    assert np.ptp(d) <= RIGID_TOL_M
 
 
 @pytest.mark.parametrize("run", ["nominal", "stress"])
@@ -139,11 +184,28 @@ def test_tool_height_never_below_minimum(run, request):
 
 
 def test_stress_drives_one_arm_into_several_safety_tasks(stress):
-    rows = [r for r in stress.metrics["safety_during_carry"] if r["max_activation"] > 0.5]
+    # Activation above 0.25: the joint is over a third into its buffer (with references aimed
+    # beyond the buffer's edge, the joints no longer settle deep inside it).
+    rows = [r for r in stress.metrics["safety_during_carry"] if r["max_activation"] > 0.25]
     per_arm = {arm: [r for r in rows if r["task"].endswith(arm)] for arm in ("left", "right")}
     assert max(len(v) for v in per_arm.values()) >= 2, stress.metrics["safety_during_carry"]
-    for r in rows:
-        assert r["time_above_half_s"] > 0.0
+    # The report's numbers are the log's.
+    log, carry = stress.log, _mask(stress.log, "carry")
+    labels = {name: task.row_labels for name, task in stress.sim.hierarchies["tpik"].tasks.items()}
+    for r in stress.metrics["safety_during_carry"]:
+        A = log[f"A/{r['task']}"][carry][:, labels[r["task"]].index(r["row"])]
+        assert r["max_activation"] == A.max()
+        assert r["time_above_half_s"] == pytest.approx(np.sum(A > 0.5) * stress.sim.scenario.dt_s, abs=1e-12)
+
+
+def test_stress_joint_limit_margin_does_not_shrink(stress):
+    """Inequality references aim beyond the buffer's safe edge: the smallest margin of the
+    stress run stays above the 0.0351 rad it had when they aimed at the edge itself."""
+    cell = stress.sim.extra["cell"]
+    q = stress.log["q_right"]
+    margin = np.min(np.minimum(q - cell.q_min_rad("right"), cell.q_max_rad("right") - q))
+    assert stress.metrics["joint_limit_margin_rad"]["right"] == margin
+    assert margin >= 0.0351
 
 
 def test_stress_object_velocity_differs_from_desired(stress):

@@ -125,8 +125,8 @@ def test_min_altitude_jacobian_predicts_the_height_rate():
 
 @pytest.mark.parametrize("floor", [0.0, -40.0])
 def test_min_altitude_activation_and_reference(floor):
-    h_min, buf, gain, vmax = 0.15, 0.05, 2.0, 0.3
-    task = MinAltitudeTask("min_alt", "F", h_min, buf, floor, gain, vmax)
+    h_min, buf, gain, vmax, aim = 0.15, 0.05, 2.0, 0.3, 0.02
+    task = MinAltitudeTask("min_alt", "F", h_min, buf, floor, gain, vmax, aim_beyond_m=aim)
     assert task.kind is TaskKind.INEQUALITY and task.dim == 1
     for h_nominal in np.linspace(-0.2, 0.4, 121):
         s = height_snapshot(floor + h_nominal)
@@ -142,15 +142,18 @@ def test_min_altitude_activation_and_reference(floor):
         elif h_min + 1e-9 < h < h_min + buf - 1e-9:
             assert 0.0 < a < 1.0
         assert a == pytest.approx(spec_decreasing(h, h_min, h_min + buf), abs=1e-12)
-        # The reference points to the top of the buffer: positive inside it and below.
-        assert x == pytest.approx(np.clip(gain * (h_min + buf - h), -vmax, vmax), abs=1e-12)
-        if h < h_min + buf - 1e-12:
+        # The reference points beyond the top of the buffer: positive inside it, below and at its edge.
+        assert x == pytest.approx(np.clip(gain * (h_min + buf + aim - h), -vmax, vmax), abs=1e-12)
+        if h < h_min + buf + aim - 1e-12:
             assert x > 0.0
         assert abs(x) <= vmax + 1e-15
     # Halfway through the buffer the activation is one half.
     assert task.evaluate(height_snapshot(floor + h_min + buf / 2)).a[0] == pytest.approx(0.5)
     # At the threshold itself the reference still pushes up (not "pull to the threshold").
-    assert task.evaluate(height_snapshot(floor + h_min)).xdot[0] == pytest.approx(gain * buf)
+    assert task.evaluate(height_snapshot(floor + h_min)).xdot[0] == pytest.approx(gain * (buf + aim))
+    # At the buffer's safe edge the activation vanishes but the reference still points out.
+    edge = task.evaluate(height_snapshot(floor + h_min + buf))
+    assert edge.a[0] == pytest.approx(0.0, abs=1e-15) and edge.xdot[0] == pytest.approx(gain * aim)
 
 
 @pytest.mark.parametrize("buf", [0.0, -0.01])
@@ -167,9 +170,21 @@ def test_min_altitude_missing_frame_names_the_frame():
 # --------------------------------------------------------------------------- JointLimitsTask
 
 
-def panda_task(n=7, offset=0, buffer=0.1, gain=1.0, max_rate=10.0):
+AIM = 0.04
+"""How far past the buffer's safe edge the joint-limit references aim in these tests [rad]."""
+
+
+def panda_task(n=7, offset=0, buffer=0.1, gain=1.0, max_rate=10.0, aim=AIM):
     return JointLimitsTask(
-        "joint_limits", np.arange(7) + offset, PANDA_Q_MIN, PANDA_Q_MAX, n, buffer, gain, max_rate
+        "joint_limits",
+        np.arange(7) + offset,
+        PANDA_Q_MIN,
+        PANDA_Q_MAX,
+        n,
+        buffer,
+        gain,
+        max_rate,
+        aim_beyond_rad=aim,
     )
 
 
@@ -218,11 +233,11 @@ def test_joint_limits_reference_points_inside_near_each_limit():
     near_max = PANDA_Q_MAX - 0.03
     v = task.evaluate(q_snapshot(near_max))
     assert np.all(v.xdot < 0.0)
-    np.testing.assert_allclose(v.xdot, gain * ((PANDA_Q_MAX - buf) - near_max), atol=1e-12)  # = -0.07
+    np.testing.assert_allclose(v.xdot, gain * ((PANDA_Q_MAX - buf - AIM) - near_max), atol=1e-12)
     near_min = PANDA_Q_MIN + 0.03
     v = task.evaluate(q_snapshot(near_min))
     assert np.all(v.xdot > 0.0)
-    np.testing.assert_allclose(v.xdot, gain * ((PANDA_Q_MIN + buf) - near_min), atol=1e-12)  # = +0.07
+    np.testing.assert_allclose(v.xdot, gain * ((PANDA_Q_MIN + buf + AIM) - near_min), atol=1e-12)
 
 
 def test_joint_limits_side_is_decided_by_the_middle_for_asymmetric_panda_joints():
@@ -233,22 +248,24 @@ def test_joint_limits_side_is_decided_by_the_middle_for_asymmetric_panda_joints(
     j4, j6 = 3, 5
     q = 0.5 * (PANDA_Q_MIN + PANDA_Q_MAX)
     # Joint 4 in its upper buffer: the lab's middle (1.501 > q_max) would pick the lower side and
-    # ask q_min + buffer - q = -2.9 rad/s; the right reference is q_max - buffer - q = -0.05.
+    # ask q_min + buffer + aim - q = -2.9 rad/s; the right one is q_max - buffer - aim - q = -0.05 - aim.
     q[j4] = PANDA_Q_MAX[j4] - 0.05
     # Joint 6 between the true middle 1.8675 and the lab's 1.885: upper side (q > middle), so the
     # reference is toward q_max - buffer (> 0); the lab's would be toward q_min + buffer (< 0).
     q[j6] = 1.876
     v = task.evaluate(q_snapshot(q))
-    assert v.xdot[j4] == pytest.approx(-0.05, abs=1e-12)
+    assert v.xdot[j4] == pytest.approx(-0.05 - AIM, abs=1e-12)
     assert v.a[j4] == pytest.approx(0.5, abs=1e-9)
-    assert v.xdot[j6] == pytest.approx(PANDA_Q_MAX[j6] - buf - 1.876, abs=1e-12)
+    assert v.xdot[j6] == pytest.approx(PANDA_Q_MAX[j6] - buf - AIM - 1.876, abs=1e-12)
     assert v.xdot[j6] > 0.0
     # Joint 6 just below the true middle: lower side.
     q[j6] = 1.860
-    assert task.evaluate(q_snapshot(q)).xdot[j6] == pytest.approx(PANDA_Q_MIN[j6] + buf - 1.860, abs=1e-12)
-    # Joint 4 in its lower buffer: toward q_min + buffer (> 0).
+    assert task.evaluate(q_snapshot(q)).xdot[j6] == pytest.approx(
+        PANDA_Q_MIN[j6] + buf + AIM - 1.860, abs=1e-12
+    )
+    # Joint 4 in its lower buffer: toward q_min + buffer + aim (> 0).
     q[j4] = PANDA_Q_MIN[j4] + 0.02
-    assert task.evaluate(q_snapshot(q)).xdot[j4] == pytest.approx(0.08, abs=1e-12)
+    assert task.evaluate(q_snapshot(q)).xdot[j4] == pytest.approx(0.08 + AIM, abs=1e-12)
 
 
 @given(seeds, st.floats(min_value=0.05, max_value=0.3), st.floats(min_value=0.1, max_value=5.0))
@@ -270,13 +287,28 @@ def test_joint_limits_random_configurations_against_an_independent_computation(s
         a = spec_increasing(q[j], hi - buf, hi) + spec_decreasing(q[j], lo, lo + buf)
         assert v.a[j] == pytest.approx(a, abs=1e-12)
         nearer_upper = abs(hi - q[j]) < abs(q[j] - lo)  # same as q > (q_max + q_min)/2
-        target = hi - buf if nearer_upper else lo + buf
+        target = hi - buf - AIM if nearer_upper else lo + buf + AIM
         assert v.xdot[j] == pytest.approx(np.clip(gain * (target - q[j]), -max_rate, max_rate), abs=1e-12)
         assert abs(v.xdot[j]) <= max_rate
         if q[j] > hi - buf:
             assert v.xdot[j] < 0.0  # out of the upper buffer
         if q[j] < lo + buf:
             assert v.xdot[j] > 0.0  # out of the lower buffer
+
+
+def test_joint_limits_reference_aims_past_the_safe_edge():
+    """At the buffer's safe edge the activation vanishes; the reference still points out of the
+    buffer, by ``gain * aim`` (with no aim it would vanish there too, and a joint held by a
+    partial activation creeps on toward its limit)."""
+    edge = PANDA_Q_MAX - 0.1
+    for aim in (0.0, 0.03, 0.08):
+        v = panda_task(buffer=0.1, gain=2.0, aim=aim).evaluate(q_snapshot(edge))
+        np.testing.assert_allclose(v.a, 0.0, atol=1e-15)
+        np.testing.assert_allclose(v.xdot, -2.0 * aim, atol=1e-12)
+    with pytest.raises(ValueError, match="aim_beyond_rad"):
+        panda_task(aim=-0.01)
+    with pytest.raises(ValueError, match="aim_beyond"):
+        JointLimitsTask("wide_aim", [0], [-1.0], [1.0], 1, buffer_rad=0.4, aim_beyond_rad=0.6)
 
 
 def test_joint_limits_reference_saturates():

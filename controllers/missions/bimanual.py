@@ -37,10 +37,12 @@ class BimanualParams:
     joint_buffer_rad: float
     joint_gain_1_s: float
     joint_max_rate_rad_s: float
+    joint_aim_beyond_rad: float
     h_min_m: float
     h_buffer_m: float
     h_gain_1_s: float
     h_max_speed_m_s: float
+    h_aim_beyond_m: float
     tool_gain_1_s: float
     tool_max_linear_m_s: float
     tool_max_angular_rad_s: float
@@ -84,6 +86,7 @@ def build_bimanual(
             p.joint_gain_1_s,
             p.joint_max_rate_rad_s,
             tuple(f"{arm}_q{j + 1}" for j in range(7)),
+            aim_beyond_rad=p.joint_aim_beyond_rad,
         )
         for i, arm in enumerate(ARMS)
     ]
@@ -96,6 +99,7 @@ def build_bimanual(
             0.0,
             p.h_gain_1_s,
             p.h_max_speed_m_s,
+            aim_beyond_m=p.h_aim_beyond_m,
         )
         for arm in ARMS
     ]
@@ -125,7 +129,9 @@ def build_bimanual(
     def names(tasks):
         return tuple(t.name for t in tasks)
 
-    levels = [[rigid], joint_limits, min_altitude, tool_pose, [object_pose], [stop]]
+    # The object task ranks above the tool tasks: through go_to -> carry the fading tool tasks
+    # act in its null space instead of holding the object back and letting go at the end.
+    levels = [[rigid], joint_limits, min_altitude, [object_pose], tool_pose, [stop]]
     actions = [
         Action("go_to", names(joint_limits) + names(min_altitude) + names(tool_pose)),
         Action("carry", ("rigid_grasp",) + names(joint_limits) + names(min_altitude) + ("object_pose",)),

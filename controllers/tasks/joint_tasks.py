@@ -15,9 +15,11 @@ class JointLimitsTask(Task):
     One row per joint, ``J = e_i^T`` on the joint's command column. Activation: an
     increasing bell over ``[q_max - buffer, q_max]`` plus a decreasing one over
     ``[q_min, q_min + buffer]`` (disjoint when the range exceeds twice the buffer).
-    Reference [rad/s]: ``gain (q_safe - q)``, saturated at ``max_rate``, where ``q_safe`` is
-    the safe edge of the buffer on the side of the nearer limit (the side is decided by the
-    middle ``(q_max + q_min) / 2``), so the reference points out of the buffer, not at a limit.
+    Reference [rad/s]: ``gain (q_aim - q)``, saturated at ``max_rate``, where ``q_aim`` lies
+    ``aim_beyond_rad`` past the buffer's safe edge (``q_max - buffer - aim_beyond`` or
+    ``q_min + buffer + aim_beyond``) on the side of the nearer limit (the side is decided by the
+    middle ``(q_max + q_min) / 2``): the reference points out of the buffer, beyond its edge,
+    so that it still pushes where the activation fades instead of vanishing with it.
     """
 
     kind = TaskKind.INEQUALITY
@@ -34,6 +36,7 @@ class JointLimitsTask(Task):
         max_rate_rad_s: float = 0.5,
         joint_labels: tuple[str, ...] | None = None,
         columns=None,
+        aim_beyond_rad: float = 0.05,
     ):
         self.joint_indices = np.asarray(joint_indices, dtype=int)
         self.columns = self.joint_indices if columns is None else np.asarray(columns, dtype=int)
@@ -52,12 +55,22 @@ class JointLimitsTask(Task):
             raise ValueError(
                 f"task {name!r}: every joint range must exceed twice the buffer {buffer_rad} rad"
             )
+        if not aim_beyond_rad >= 0.0:
+            raise ValueError(f"task {name!r}: aim_beyond_rad must be >= 0, got {aim_beyond_rad}")
+        if np.any(self.q_max - self.q_min <= 2.0 * (buffer_rad + aim_beyond_rad)):
+            raise ValueError(
+                f"task {name!r}: every joint range must exceed twice buffer + aim_beyond "
+                f"({buffer_rad} + {aim_beyond_rad} rad)"
+            )
         self.buffer = float(buffer_rad)
+        self.aim_beyond = float(aim_beyond_rad)
         self.gain = float(gain_1_s)
         self.max_rate = float(max_rate_rad_s)
         self.q_mid = 0.5 * (self.q_max + self.q_min)
         self._upper_safe = self.q_max - self.buffer
         self._lower_safe = self.q_min + self.buffer
+        self._upper_aim = self._upper_safe - self.aim_beyond
+        self._lower_aim = self._lower_safe + self.aim_beyond
         self._J = np.zeros((m, n))
         self._J[np.arange(m), self.columns] = 1.0
 
@@ -66,8 +79,8 @@ class JointLimitsTask(Task):
         a = increasing_bell(q, self._upper_safe, self.q_max, check=False) + decreasing_bell(
             q, self.q_min, self._lower_safe, check=False
         )
-        q_safe = np.where(q > self.q_mid, self._upper_safe, self._lower_safe)
-        xdot = np.minimum(np.maximum(self.gain * (q_safe - q), -self.max_rate), self.max_rate)
+        q_aim = np.where(q > self.q_mid, self._upper_aim, self._lower_aim)
+        xdot = np.minimum(np.maximum(self.gain * (q_aim - q), -self.max_rate), self.max_rate)
         return TaskValue(self._J, xdot, a)
 
 

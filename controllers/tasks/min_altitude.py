@@ -17,7 +17,8 @@ class MinAltitudeTask(Task):
 
     ``J`` = the linear z row of ``J_WF`` (row 5 of ``[omega; v]``, not an angular row).
     Activation: decreasing bell over ``[h_min, h_min + buffer]``. Reference [m/s]:
-    ``gain (h_min + buffer - h)``, saturated at ``max_speed``: it points above the buffer.
+    ``gain (h_min + buffer + aim_beyond - h)``, saturated at ``max_speed``: it points
+    ``aim_beyond_m`` above the buffer's safe edge, so it still pushes where the activation fades.
     """
 
     kind = TaskKind.INEQUALITY
@@ -32,10 +33,14 @@ class MinAltitudeTask(Task):
         gain_1_s: float = 1.0,
         max_speed_m_s: float = 0.2,
         altitude_value: str | None = None,
+        aim_beyond_m: float = 0.02,
     ):
         super().__init__(name, 1, ("h",))
         if buffer_m <= 0.0:
             raise ValueError(f"task {name!r}: buffer_m must be > 0, got {buffer_m}")
+        if not aim_beyond_m >= 0.0:
+            raise ValueError(f"task {name!r}: aim_beyond_m must be >= 0, got {aim_beyond_m}")
+        self.aim_beyond = float(aim_beyond_m)
         self.frame = frame
         self.h_min = float(h_min_m)
         self.buffer = float(buffer_m)
@@ -43,6 +48,8 @@ class MinAltitudeTask(Task):
         self.gain = float(gain_1_s)
         self.max_speed = float(max_speed_m_s)
         self.altitude_value = altitude_value
+        self.h_aim = self.h_min + self.buffer + self.aim_beyond
+        """Where the reference points [m]: ``aim_beyond`` above the buffer's safe edge."""
 
     def height_m(self, s: Snapshot) -> float:
         if self.altitude_value is not None:
@@ -53,7 +60,5 @@ class MinAltitudeTask(Task):
         f = s.frame(self.frame)
         h = self.height_m(s)
         a = np.atleast_1d(decreasing_bell(h, self.h_min, self.h_min + self.buffer))
-        xdot = np.array(
-            [np.clip(self.gain * (self.h_min + self.buffer - h), -self.max_speed, self.max_speed)]
-        )
+        xdot = np.array([np.clip(self.gain * (self.h_aim - h), -self.max_speed, self.max_speed)])
         return TaskValue(f.J_WF[_VZ : _VZ + 1], xdot, a)

@@ -35,10 +35,12 @@ def bimanual_params(scenario: Scenario, cell: PandaCell) -> BimanualParams:
         joint_buffer_rad=c.joint_limits.buffer_rad,
         joint_gain_1_s=c.joint_limits.gain_1_s,
         joint_max_rate_rad_s=c.joint_limits.max_rate_rad_s,
+        joint_aim_beyond_rad=c.joint_limits.aim_beyond_rad,
         h_min_m=c.min_altitude.h_min_m,
         h_buffer_m=c.min_altitude.buffer_m,
         h_gain_1_s=c.min_altitude.gain_1_s,
         h_max_speed_m_s=c.min_altitude.max_speed_m_s,
+        h_aim_beyond_m=c.min_altitude.aim_beyond_m,
         tool_gain_1_s=c.tool_pose.gain_1_s,
         tool_max_linear_m_s=c.tool_pose.max_linear_m_s,
         tool_max_angular_rad_s=c.tool_pose.max_angular_rad_s,
@@ -214,8 +216,58 @@ def safety_report(
     return rows
 
 
+def command_continuity(log: dict[str, np.ndarray], ydot: np.ndarray, labels: tuple[str, ...]) -> dict:
+    """The largest change of the sent command between two steps [rad/s]: how large, when (the
+    time of the step that sent the new command), in which action and joint; and the median."""
+    names = list(log["phase_names"])
+    if len(ydot) < 2:
+        return {"max_step_change_rad_s": 0.0, "t_s": None, "action": None, "joint": None}
+    change = np.abs(np.diff(ydot, axis=0))
+    per_step = change.max(axis=1)
+    k = int(np.argmax(per_step))
+    return {
+        "max_step_change_rad_s": float(per_step[k]),
+        "t_s": float(log["t"][k + 1]),
+        "action": names[int(log["phase"][k + 1])],
+        "joint": labels[int(np.argmax(change[k]))],
+        "median_step_change_rad_s": float(np.median(per_step)),
+    }
+
+
+def end_phase(log: dict[str, np.ndarray], ydot: np.ndarray) -> dict | None:
+    """Over the whole end phase, its transition included: the largest joint speed [rad/s] and
+    from when every joint is still (every command exactly 0 to the end of the run) [s]."""
+    end = _phase_mask(log, "end")
+    if not end.any():
+        return None
+    moving = np.flatnonzero(np.any(ydot != 0.0, axis=1))
+    k_end = int(np.flatnonzero(end)[0])
+    if moving.size == 0 or moving[-1] + 1 < len(ydot):
+        k_still = max(k_end, int(moving[-1]) + 1 if moving.size else 0)
+        still_from = float(log["t"][k_still])
+    else:
+        still_from = None
+    return {
+        "t_start_s": float(log["t"][k_end]),
+        "max_joint_speed_rad_s": float(np.max(np.abs(ydot[end]))),
+        "still_from_s": still_from,
+    }
+
+
+def joint_limit_margins(log: dict[str, np.ndarray], cell) -> dict:
+    """Per arm, the smallest distance of any joint to its nearer limit over the run [rad]
+    (negative if a limit was crossed), which joint, and when."""
+    out = {}
+    for arm in ARMS:
+        q = log[f"q_{arm}"]
+        margin = np.minimum(q - cell.q_min_rad(arm), cell.q_max_rad(arm) - q)
+        k, j = np.unravel_index(int(np.argmin(margin)), margin.shape)
+        out[arm] = {"margin_rad": float(margin[k, j]), "joint": f"{arm}_q{j + 1}", "t_s": float(log["t"][k])}
+    return out
+
+
 def bimanual_metrics(sim: Simulation, log: dict[str, np.ndarray]) -> dict:
-    """Mission 2's numbers: goal accuracy, rigid-grasp drift, limits, heights, stop, safety."""
+    """Mission 2's numbers: goal accuracy, rigid-grasp drift, limits, heights, continuity, stop, safety."""
     scenario = sim.scenario
     cell = sim.extra["cell"]
     dt = scenario.dt_s
@@ -224,31 +276,32 @@ def bimanual_metrics(sim: Simulation, log: dict[str, np.ndarray]) -> dict:
     X_end = log["X_WO"][-1]
     carry = _phase_mask(log, "carry")
     end = _phase_mask(log, "end")
+    ydot = np.hstack([log["qdot_left"], log["qdot_right"]])
     m: dict = {"reached": {"carry": bool(carry.any()), "end": bool(end.any())}}
     m["object_final_error_m"] = float(np.linalg.norm(X_end[:3, 3] - X_goal[:3, 3]))
     m["object_final_error_rad"] = float(np.linalg.norm(rotation_log(X_goal[:3, :3] @ X_end[:3, :3].T)))
     m["goal"] = goal_report(log, m["object_final_error_m"], m["object_final_error_rad"])
+    grasped = ~np.isnan(log["rigid_error_m"])
     m["rigid_grasp"] = {
         "feedback_gain_1_s": scenario.cell.rigid_grasp_gain_1_s,
         "max_drift_m": float(np.nanmax(log["rigid_error_m"][carry])) if carry.any() else None,
         "max_drift_rad": float(np.nanmax(log["rigid_error_rad"][carry])) if carry.any() else None,
+        # From the grasp to the end of the run, the release at carry -> end included.
+        "max_drift_to_run_end_m": float(np.max(log["rigid_error_m"][grasped])) if grasped.any() else None,
+        "max_drift_to_run_end_rad": float(np.max(log["rigid_error_rad"][grasped])) if grasped.any() else None,
     }
-    margins = {}
-    for arm in ("left", "right"):
-        q = log[f"q_{arm}"]
-        margins[arm] = float(np.min(np.minimum(q - cell.q_min_rad(arm), cell.q_max_rad(arm) - q)))
-    m["joint_limit_margin_rad"] = margins
-    m["joint_limits_respected"] = all(v >= 0.0 for v in margins.values())
-    m["min_tool_height_m"] = {arm: float(np.min(log[f"tool_height_{arm}_m"])) for arm in ("left", "right")}
-    if end.any():
-        t_end = log["t"][end][0]
-        settled = end & (log["t"] >= t_end + scenario.transition_time_s)
-        ydot = np.hstack([log["qdot_left"], log["qdot_right"]])[settled]
-        m["end_max_joint_speed_rad_s"] = float(np.max(np.abs(ydot))) if ydot.size else None
+    margins = joint_limit_margins(log, cell)
+    m["joint_limit_margin_rad"] = {arm: v["margin_rad"] for arm, v in margins.items()}
+    m["joint_limit_margin_where"] = {a: {"joint": v["joint"], "t_s": v["t_s"]} for a, v in margins.items()}
+    m["joint_limits_respected"] = all(v["margin_rad"] >= 0.0 for v in margins.values())
+    m["min_tool_height_m"] = {arm: float(np.min(log[f"tool_height_{arm}_m"])) for arm in ARMS}
+    m["command_continuity"] = command_continuity(log, ydot, sim.hierarchies["tpik"].tasks["stop"].row_labels)
+    m["end"] = end_phase(log, ydot)
+    m["end_max_joint_speed_rad_s"] = m["end"]["max_joint_speed_rad_s"] if m["end"] else None
     labels = {name: task.row_labels for name, task in h.tasks.items()}
     m["safety_during_carry"] = safety_report(log, carry, dt, labels)
     m["min_velocity_scale"] = float(np.min(log["velocity_scale"]))
     m["max_tool_speed_m_s"] = {
-        arm: float(np.nanmax(np.linalg.norm(log[f"V_WT_{arm}"][:, 3:], axis=1))) for arm in ("left", "right")
+        arm: float(np.nanmax(np.linalg.norm(log[f"V_WT_{arm}"][:, 3:], axis=1))) for arm in ARMS
     }
     return m
