@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -24,3 +26,9 @@ def increasing_bell(x, xmin, xmax, check: bool = True) -> np.ndarray:
 def decreasing_bell(x, xmin, xmax, check: bool = True) -> np.ndarray:
     """1 for ``x <= xmin``, 0 for ``x >= xmax``, ``(1 + cos(pi s)) / 2`` between (vectorised)."""
     return 0.5 * (1.0 + np.cos(np.pi * _unit(x, xmin, xmax, check)))
+
+
+def decreasing_bell_scalar(x: float, xmin: float, xmax: float) -> float:
+    """:func:`decreasing_bell` of one value (bounds not checked), in plain floats."""
+    u = min(max((x - xmin) / (xmax - xmin), 0.0), 1.0)
+    return 0.5 * (1.0 + math.cos(math.pi * u))

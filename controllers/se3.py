@@ -6,6 +6,8 @@ Poses are 4 x 4 homogeneous matrices ``X_AB`` (pose of B in A).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -16,15 +18,20 @@ def skew(w: np.ndarray) -> np.ndarray:
 
 def rotation_log(R: np.ndarray) -> np.ndarray:
     """Rotation vector ``theta * axis`` [rad] of a rotation matrix, robust near 0 and pi."""
-    axial = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    cos_theta = float(np.clip((np.trace(R) - 1.0) * 0.5, -1.0, 1.0))
-    sin_theta = 0.5 * float(np.linalg.norm(axial))
-    theta = float(np.arctan2(sin_theta, cos_theta))
+    # Plain floats: this runs several times per control step, where numpy's per-call overhead
+    # on 3-vectors costs more than the arithmetic.
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+    ax, ay, az = r21 - r12, r02 - r20, r10 - r01
+    cos_theta = min(max((r00 + r11 + r22 - 1.0) * 0.5, -1.0), 1.0)
+    sin_theta = 0.5 * math.sqrt(ax * ax + ay * ay + az * az)
+    theta = math.atan2(sin_theta, cos_theta)
     if theta < 1e-6:
-        return 0.5 * axial
+        return np.array([0.5 * ax, 0.5 * ay, 0.5 * az])
     if cos_theta > -0.9:
-        return theta / (2.0 * sin_theta) * axial
+        k = theta / (2.0 * sin_theta)
+        return np.array([k * ax, k * ay, k * az])
     # Near pi the axial part vanishes: the symmetric part is a a^T scaled, read the axis there.
+    axial = np.array([ax, ay, az])
     B = (0.5 * (R + R.T) - cos_theta * np.eye(3)) / (1.0 - cos_theta)
     k = int(np.argmax(np.diagonal(B)))
     axis = B[:, k] / np.sqrt(B[k, k])

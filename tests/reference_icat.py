@@ -161,3 +161,21 @@ def hierarchy_solve(hierarchy, s, state, params) -> tuple[np.ndarray, dict]:
         Q, rho = icat_level(a, J, Q, rho, xdot, params.lam, params.threshold, params.eta)
     _, rho = icat_level(np.ones(n), np.eye(n), Q, rho, np.zeros(n), params.lam, params.threshold, params.eta)
     return rho, records
+
+
+def rotation_log(R: np.ndarray) -> np.ndarray:
+    """``controllers.se3.rotation_log`` as it was (numpy on 3-vectors), for the equality test."""
+    axial = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    cos_theta = float(np.clip((np.trace(R) - 1.0) * 0.5, -1.0, 1.0))
+    sin_theta = 0.5 * float(np.linalg.norm(axial))
+    theta = float(np.arctan2(sin_theta, cos_theta))
+    if theta < 1e-6:
+        return 0.5 * axial
+    if cos_theta > -0.9:
+        return theta / (2.0 * sin_theta) * axial
+    B = (0.5 * (R + R.T) - cos_theta * np.eye(3)) / (1.0 - cos_theta)
+    k = int(np.argmax(np.diagonal(B)))
+    axis = B[:, k] / np.sqrt(B[k, k])
+    if axial @ axis < 0.0:
+        axis = -axis
+    return theta * axis / np.linalg.norm(axis)

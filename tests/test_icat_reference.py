@@ -19,8 +19,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from controllers import icat
+from controllers.activation import decreasing_bell, increasing_bell
 from controllers.hierarchy import ActionState, SolverParams
+from controllers.se3 import rotation_exp, rotation_log
+from controllers.snapshot import FrameState, Snapshot
+from controllers.tasks import JointLimitsTask, MinAltitudeTask
 from tests import reference_icat as ref
+from tests.reference import PANDA_Q_MAX, PANDA_Q_MIN
 
 LAM, TH, ETA = icat.DEFAULT_LAMBDA, icat.DEFAULT_THRESHOLD, icat.DEFAULT_ETA
 TOL = 1e-12
@@ -260,3 +265,45 @@ def _compare_all_action_states(sim, hierarchy, kinematics, agent, steps, params,
 def test_mission_hierarchies_equal_reference_in_every_action_state(name, duration_s, solver_path):
     inputs = _mission_inputs(name, duration_s)
     assert _compare_all_action_states(*inputs) > 50
+
+
+# --------------------------------------------------------------------------- the tasks' hot path
+
+
+@settings(max_examples=300)
+@given(seed=seeds, angle=st.sampled_from([0.0, 1e-9, 1e-6, 1e-3, 0.5, 2.0, 2.8, 3.1, np.pi - 1e-7, np.pi]))
+def test_rotation_log_equals_reference(seed, angle):
+    rng = np.random.default_rng(seed)
+    w = rng.standard_normal(3)
+    R = rotation_exp(angle * w / np.linalg.norm(w))
+    np.testing.assert_allclose(rotation_log(R), ref.rotation_log(R), rtol=0.0, atol=1e-15)
+
+
+@settings(max_examples=200)
+@given(seed=seeds)
+def test_joint_limit_activation_equals_the_bells_inside_and_outside_the_buffers(seed):
+    """The shortcut (every joint outside its buffers gives exactly 0) changes no number; NaN stays NaN."""
+    rng = np.random.default_rng(seed)
+    task = JointLimitsTask("jl", np.arange(7), PANDA_Q_MIN, PANDA_Q_MAX, 7, 0.1)
+    q = rng.uniform(PANDA_Q_MIN + 0.1, PANDA_Q_MAX - 0.1)
+    for j in rng.choice(7, int(rng.integers(0, 3)), replace=False):
+        q[j] = rng.choice([PANDA_Q_MIN[j] + rng.uniform(0, 0.1), PANDA_Q_MAX[j] - rng.uniform(0, 0.1)])
+    if rng.random() < 0.1:
+        q[int(rng.integers(7))] = np.nan
+    a = task.evaluate(Snapshot(0.0, 7, q)).a
+    expected = increasing_bell(q, PANDA_Q_MAX - 0.1, PANDA_Q_MAX) + decreasing_bell(
+        q, PANDA_Q_MIN, PANDA_Q_MIN + 0.1
+    )
+    np.testing.assert_array_equal(a, expected)
+
+
+@settings(max_examples=200)
+@given(h=st.one_of(st.floats(-1.0, 1.0), st.just(0.15), st.just(0.2), st.just(float("nan"))))
+def test_min_altitude_activation_equals_the_bell(h):
+    task = MinAltitudeTask("ma", "tool", 0.15, 0.05, altitude_value="h")
+    J = np.arange(18.0).reshape(6, 3)
+    s = Snapshot(0.0, 3, np.zeros(3), {"tool": FrameState(np.eye(4), J)}, {"h": np.array([h])})
+    v = task.evaluate(s)
+    np.testing.assert_allclose(v.a, [decreasing_bell(h, 0.15, 0.2)], rtol=0.0, atol=1e-15)
+    np.testing.assert_array_equal(v.xdot, [np.clip(task.h_aim - h, -0.2, 0.2)])
+    np.testing.assert_array_equal(v.J, J[5:6])

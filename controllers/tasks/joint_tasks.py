@@ -76,9 +76,13 @@ class JointLimitsTask(Task):
 
     def evaluate(self, s: Snapshot) -> TaskValue:
         q = s.q[self.joint_indices]
-        a = increasing_bell(q, self._upper_safe, self.q_max, check=False) + decreasing_bell(
-            q, self.q_min, self._lower_safe, check=False
-        )
+        if ((q >= self._lower_safe) & (q <= self._upper_safe)).all():
+            # Outside every buffer both bells are exactly 0 (NaN fails the test and is computed).
+            a = np.zeros(self.dim)
+        else:
+            a = increasing_bell(q, self._upper_safe, self.q_max, check=False) + decreasing_bell(
+                q, self.q_min, self._lower_safe, check=False
+            )
         q_aim = np.where(q > self.q_mid, self._upper_aim, self._lower_aim)
         xdot = np.minimum(np.maximum(self.gain * (q_aim - q), -self.max_rate), self.max_rate)
         return TaskValue(self._J, xdot, a)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.activation import decreasing_bell
+from controllers.activation import decreasing_bell_scalar
 from controllers.snapshot import Snapshot
 from controllers.task import Task, TaskKind, TaskValue
 
@@ -59,6 +59,8 @@ class MinAltitudeTask(Task):
     def evaluate(self, s: Snapshot) -> TaskValue:
         f = s.frame(self.frame)
         h = self.height_m(s)
-        a = np.atleast_1d(decreasing_bell(h, self.h_min, self.h_min + self.buffer))
-        xdot = np.array([np.clip(self.gain * (self.h_aim - h), -self.max_speed, self.max_speed)])
+        # Scalars in plain floats (numpy's overhead on 0-d values is most of this task's time);
+        # the bounds were checked in the constructor.
+        a = np.array([decreasing_bell_scalar(h, self.h_min, self.h_min + self.buffer)])
+        xdot = np.array([min(max(self.gain * (self.h_aim - h), -self.max_speed), self.max_speed)])
         return TaskValue(f.J_WF[_VZ : _VZ + 1], xdot, a)
