@@ -40,6 +40,15 @@ def robustness(session: nox.Session) -> None:
     session.run("tpik-lab", "sweep", "--dump-failures", "results/robustness/failures", *session.posargs)
 
 
+@nox.session
+def ex1(session: nox.Session) -> None:
+    """Mission 1 (UVMS): the nominal mission, Q4 (alignment gains 0.001, 0.1, 1.0 with the lab's
+    and the gated landing) and Q6 (workspace task off/on); writes results/ex1*/ and prints a
+    line per run."""
+    session.install("-e", ".")
+    session.run("python", "-m", "report.ex1_runs", "--run")
+
+
 BENCH_PACKAGES = (
     "pin-pink>=4.4,<5",
     "pin>=4.1,<5",

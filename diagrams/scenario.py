@@ -163,6 +163,74 @@ class AltimeterConfig:
 
 
 @dataclass
+class HorizontalAttitudeConfig:
+    max_rad: float = 0.2
+    """Largest angle between the vehicle's z axis and world z [rad]."""
+    buffer_rad: float = 0.1
+    """The task activates over [max - buffer, max] [rad]."""
+    gain_1_s: float = 0.5
+    max_rate_rad_s: float = 0.2
+    beyond_rad: float = 0.02
+    """The reference aims this far past the buffer's safe edge [rad]."""
+
+
+@dataclass
+class AlignmentConfig:
+    gain_1_s: float = 0.1
+    """Gain of the misalignment reference [1/s] (Q4: 0.001, 0.1, 1.0)."""
+    max_rate_rad_s: float = 0.3
+    min_rate_rad_s: float = 0.05
+    """Floor of the reference's magnitude [rad/s] (0 = the lab's plain proportional law)."""
+    floor_full_rad: float = 0.0175
+    """The floor rises (bell) from 0 at zero misalignment to ``min_rate_rad_s`` here [rad]."""
+
+
+@dataclass
+class LandingConfig:
+    gated: bool = True
+    """Descent gated by the misalignment (and by the reach, with the workspace task); false:
+    the lab's landing, independent of the alignment."""
+    contact_altitude_m: float = 0.02
+    """Altimeter altitude the landing task brings the hull bottom to [m]."""
+    gain_1_s: float = 0.5
+    max_speed_m_s: float = 0.3
+    gate_open_rad: float = 0.00873
+    """Misalignment below which the descent is free [rad] (0.5 deg)."""
+    gate_closed_rad: float = 0.0262
+    """Misalignment above which the descent stops [rad] (1.5 deg)."""
+    landed_tolerance_m: float = 0.01
+    """landing -> fixed_base_manipulation once the altitude is within this of contact [m] ..."""
+    aligned_tolerance_rad: float = 0.0349
+    """... and the misalignment is below this [rad] (2 deg)."""
+    hold_gain_1_s: float = 0.5
+    """Horizontal position hold at the waypoint's x, y while descending [1/s]."""
+    hold_max_speed_m_s: float = 0.3
+
+
+@dataclass
+class WorkspaceConfig:
+    enabled: bool = True
+    """Q6: keep the nodule within the arm's reach during the landing."""
+    max_distance_m: float = 0.7
+    """Largest horizontal distance from the arm base to the nodule [m] (reach minus a margin)."""
+    buffer_m: float = 0.1
+    gain_1_s: float = 0.5
+    max_speed_m_s: float = 0.3
+    beyond_m: float = 0.05
+    gate_band_m: float = 0.1
+    """With a gated landing the descent stops beyond max_distance_m + gate_band_m [m]."""
+
+
+@dataclass
+class DriftObserverConfig:
+    enabled: bool = True
+    """Estimate the vehicle's drift (the sea current) from its positions and commands; the vehicle
+    tasks' references compensate it. false: the current is an unmodelled disturbance."""
+    time_constant_s: float = 0.5
+    """Low-pass filter of the estimate [s]."""
+
+
+@dataclass
 class UvmsConfig:
     """The vehicle-manipulator system of mission 1."""
 
@@ -183,6 +251,18 @@ class UvmsConfig:
     """Sea current, a constant world-frame velocity added to the vehicle's while not landed [m/s]."""
     landed_altitude_m: float = 0.05
     """Below this true altitude of the hull bottom the vehicle rests on the seabed [m]."""
+    plan: str = "complete"
+    """``complete`` (safe_navigation -> landing -> fixed_base_manipulation -> end) or
+    ``navigation`` (safe_navigation -> end)."""
+    horizontal_attitude: HorizontalAttitudeConfig = field(default_factory=HorizontalAttitudeConfig)
+    alignment: AlignmentConfig = field(default_factory=AlignmentConfig)
+    landing: LandingConfig = field(default_factory=LandingConfig)
+    workspace: WorkspaceConfig = field(default_factory=WorkspaceConfig)
+    drift_observer: DriftObserverConfig = field(default_factory=DriftObserverConfig)
+    tool_pose: PoseTaskConfig = field(default_factory=lambda: PoseTaskConfig(0.5, 0.2, 0.3))
+    """Tool to the nodule (position) and tool z axis down (gain, linear and angular saturations)."""
+    tool_tolerance: ToleranceConfig = field(default_factory=lambda: ToleranceConfig(0.005, 0.0349))
+    """fixed_base_manipulation -> end when the tool is this close to the nodule, axis down."""
 
 
 @dataclass
@@ -376,6 +456,49 @@ def _sanity_uvms(u: UvmsConfig, need) -> None:
     _check_joint_limits(u.joint_limits, _ROBUST_ARM_RANGE_RAD, "uvms.joint_limits", need)
     need(u.vehicle_pose.gain_1_s > 0.0, "uvms.vehicle_pose.gain_1_s", "must be > 0")
     need(u.landed_altitude_m >= 0.0, "uvms.landed_altitude_m", "must be >= 0")
+    need(
+        u.plan in ("complete", "navigation"), "uvms.plan", f"expected complete or navigation, got {u.plan!r}"
+    )
+    ha = u.horizontal_attitude
+    need(
+        0.0 < ha.buffer_rad <= ha.max_rad, "uvms.horizontal_attitude.buffer_rad", "need 0 < buffer <= max_rad"
+    )
+    need(ha.beyond_rad >= 0.0, "uvms.horizontal_attitude.beyond_rad", "must be >= 0")
+    need(
+        math.acos(math.cos(u.navigation_goal[3]) * math.cos(u.navigation_goal[4]))
+        < ha.max_rad - ha.buffer_rad,
+        "uvms.navigation_goal",
+        "the waypoint's roll and pitch must keep the tilt below horizontal_attitude.max_rad - buffer_rad",
+    )
+    al = u.alignment
+    need(al.gain_1_s >= 0.0, "uvms.alignment.gain_1_s", "must be >= 0")
+    need(al.max_rate_rad_s > 0.0, "uvms.alignment.max_rate_rad_s", "must be > 0")
+    need(al.min_rate_rad_s >= 0.0, "uvms.alignment.min_rate_rad_s", "must be >= 0")
+    need(al.floor_full_rad > 0.0, "uvms.alignment.floor_full_rad", "must be > 0")
+    la = u.landing
+    need(la.contact_altitude_m >= 0.0, "uvms.landing.contact_altitude_m", "must be >= 0")
+    need(la.gain_1_s > 0.0, "uvms.landing.gain_1_s", "must be > 0")
+    need(la.max_speed_m_s > 0.0, "uvms.landing.max_speed_m_s", "must be > 0")
+    need(
+        la.gate_closed_rad > la.gate_open_rad >= 0.0,
+        "uvms.landing.gate_closed_rad",
+        "need gate_closed_rad > gate_open_rad >= 0",
+    )
+    need(la.landed_tolerance_m > 0.0, "uvms.landing.landed_tolerance_m", "must be > 0")
+    need(la.aligned_tolerance_rad > 0.0, "uvms.landing.aligned_tolerance_rad", "must be > 0")
+    need(la.hold_gain_1_s > 0.0, "uvms.landing.hold_gain_1_s", "must be > 0")
+    ws = u.workspace
+    need(
+        0.0 < ws.buffer_m < ws.max_distance_m, "uvms.workspace.buffer_m", "need 0 < buffer_m < max_distance_m"
+    )
+    need(ws.max_distance_m < 1.29, "uvms.workspace.max_distance_m", "must be below the arm's reach, 1.29 m")
+    need(ws.beyond_m >= 0.0, "uvms.workspace.beyond_m", "must be >= 0")
+    need(ws.gate_band_m > 0.0, "uvms.workspace.gate_band_m", "must be > 0")
+    need(u.drift_observer.time_constant_s > 0.0, "uvms.drift_observer.time_constant_s", "must be > 0")
+    need(u.tool_pose.gain_1_s > 0.0, "uvms.tool_pose.gain_1_s", "must be > 0")
+    need(u.tool_pose.max_linear_m_s > 0.0, "uvms.tool_pose.max_linear_m_s", "must be > 0")
+    need(u.tool_tolerance.position_m > 0.0, "uvms.tool_tolerance.position_m", "must be > 0")
+    need(u.tool_tolerance.orientation_rad > 0.0, "uvms.tool_tolerance.orientation_rad", "must be > 0")
     for name in ("eta0", "navigation_goal"):
         eta = getattr(u, name)
         need(

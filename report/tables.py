@@ -9,7 +9,10 @@ from pathlib import Path
 from diagrams.run import build
 from diagrams.scenario import load_scenario
 
-MARKER = re.compile(r"<!-- hierarchy:(?P<name>[\w-]+) -->\n(?P<table>.*?)\n<!-- /hierarchy -->", re.S)
+MARKER = re.compile(
+    r"<!-- hierarchy:(?P<name>[\w-]+) -->\n(?P<table>(?:(?!<!-- hierarchy:).)*?)\n?<!-- /hierarchy -->", re.S
+)
+"""A marked table; an empty block (no line between the markers) never reaches into the next one."""
 
 
 def scenario_table(scenario_path: str | Path, controller: str = "tpik") -> str:

@@ -435,7 +435,9 @@ def test_reached_goal_says_so_with_its_time(tmp_path, capsys):
     summary, log, stdout = run_through_cli(
         tmp_path,
         capsys,
-        U + "duration_s: 12.0\nhold_s: 0.2\nuvms:\n  navigation_goal: [8.6, 38.5, -36.1, 0.0, -0.06, 0.5]\n",
+        U
+        + "duration_s: 12.0\nhold_s: 0.2\nuvms:\n  plan: navigation\n"
+        + "  navigation_goal: [8.6, 38.5, -36.1, 0.0, -0.06, 0.5]\n",
     )
     goal = summary["goal"]
     assert goal["reached"] is True and goal["status"] == "goal reached"

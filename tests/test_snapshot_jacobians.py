@@ -186,6 +186,7 @@ def test_uvms_jacobians_match_finite_differences(uvms_sim, k):
     fk = {
         "vehicle": lambda qq: frame_pose(plant, ctx, uvms.vehicle_body.body_frame(), qq),
         "tool": lambda qq: frame_pose(plant, ctx, uvms.tool_frame, qq),
+        "arm_base": lambda qq: frame_pose(plant, ctx, uvms.arm_base_frame, qq),
     }
     s = check_against_fd(uvms_sim, "uvms", q, {}, fk, 13)
     np.testing.assert_array_equal(s.q, q[uvms.arm_position_indices])

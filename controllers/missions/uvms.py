@@ -1,23 +1,48 @@
 """Mission 1: the UVMS (vehicle + 7-DOF ROBUST arm) as one 13-DOF robot.
 
 The command is ``ydot = [qdot (7) [rad/s]; omega_V [rad/s]; v_V [m/s]]`` with the vehicle
-twist in the vehicle frame. Snapshot frames: ``vehicle`` and ``tool``; snapshot value
-``altitude_m`` is the altimeter's held reading.
+twist in the vehicle frame. Snapshot frames: ``vehicle``, ``arm_base`` and ``tool``; snapshot
+values ``altitude_m`` (the altimeter's held reading) and ``drift_m_s`` (the observed drift of the
+vehicle, world [m/s]: the sea current, which the vehicle tasks' references compensate).
+
+Actions: ``safe_navigation`` (waypoint, minimum altitude, horizontal attitude) -> ``landing``
+(align to the nodule, descend to contact, hold x, y; optionally keep the nodule within reach)
+-> ``fixed_base_manipulation`` (vehicle frozen, tool to the nodule, tool z axis down) -> ``end``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from controllers.hierarchy import Action, UnifiedHierarchy
 from controllers.mission import MissionPlan, Switch
 from controllers.se3 import pose_error
-from controllers.tasks import FramePoseTask, JointLimitsTask, JointVelocityZeroTask, MinAltitudeTask
+from controllers.snapshot import Snapshot
+from controllers.tasks import (
+    AlignmentTask,
+    AttitudeTask,
+    DescentGate,
+    FrameAxisTask,
+    FramePositionTask,
+    HeadingTask,
+    HorizontalAttitudeTask,
+    JointLimitsTask,
+    JointVelocityZeroTask,
+    LandingTask,
+    MinAltitudeTask,
+    VehicleFrozenTask,
+    WorkspaceTask,
+)
+from controllers.tasks.vehicle_tasks import roll_pitch_rad, yaw_rad
 
 N_DOF = 13
-ACTIONS = ("navigate", "end")
+VEHICLE_COLUMNS = np.arange(7, 13)
+ACTIONS = ("safe_navigation", "landing", "fixed_base_manipulation", "end")
+NAVIGATION_ACTIONS = ("safe_navigation", "end")
+TOOL_DOWN_W = np.array([0.0, 0.0, -1.0])
+PLANS = ("complete", "navigation")
 
 
 @dataclass(frozen=True)
@@ -39,20 +64,54 @@ class UvmsParams:
     waypoint_tolerance_m: float
     waypoint_tolerance_rad: float
     transition_time_s: float
+    tilt_max_rad: float = 0.2
+    tilt_buffer_rad: float = 0.1
+    tilt_gain_1_s: float = 0.5
+    tilt_max_rate_rad_s: float = 0.2
+    tilt_beyond_rad: float = 0.02
+    align_gain_1_s: float = 0.1
+    align_max_rate_rad_s: float = 0.3
+    align_min_rate_rad_s: float = 0.05
+    align_floor_full_rad: float = 0.0175
+    landing_contact_m: float = 0.02
+    landing_gain_1_s: float = 0.5
+    landing_max_speed_m_s: float = 0.3
+    landing_gated: bool = True
+    gate_open_rad: float = 0.00873
+    gate_closed_rad: float = 0.0262
+    landed_tolerance_m: float = 0.01
+    aligned_tolerance_rad: float = 0.0349
+    hold_gain_1_s: float = 0.5
+    hold_max_speed_m_s: float = 0.3
+    workspace: bool = True
+    workspace_max_m: float = 0.7
+    workspace_buffer_m: float = 0.1
+    workspace_gain_1_s: float = 0.5
+    workspace_max_speed_m_s: float = 0.3
+    workspace_beyond_m: float = 0.05
+    workspace_gate_band_m: float = 0.1
+    tool_gain_1_s: float = 0.5
+    tool_max_linear_m_s: float = 0.2
+    tool_max_angular_rad_s: float = 0.3
+    tool_tolerance_m: float = 0.005
+    tool_tolerance_rad: float = 0.0349
+    drift_compensation: bool = True
+    plan: str = "complete"
 
 
-def build_navigation(p: UvmsParams, X_WV_goal: np.ndarray) -> tuple[UnifiedHierarchy, MissionPlan]:
-    """Safe waypoint navigation to ``X_WV_goal``, then stop: the hierarchy and the plan."""
-    min_altitude = MinAltitudeTask(
-        "min_altitude",
-        "vehicle",
-        p.h_min_m,
-        p.h_buffer_m,
-        0.0,
-        p.h_gain_1_s,
-        p.h_max_speed_m_s,
-        altitude_value="altitude_m",
-    )
+def build_mission(
+    p: UvmsParams, X_WV_goal: np.ndarray, p_WN: np.ndarray
+) -> tuple[UnifiedHierarchy, MissionPlan]:
+    """The unified hierarchy and the plan of mission 1: waypoint ``X_WV_goal`` (4 x 4), nodule
+    ``p_WN`` [m]. ``p.plan == "navigation"`` stops at the waypoint (safe_navigation -> end)."""
+    if p.plan not in PLANS:
+        raise ValueError(f"plan must be one of {PLANS}, got {p.plan!r}")
+    X_WV_goal = np.asarray(X_WV_goal, dtype=float)
+    p_WN = np.asarray(p_WN, dtype=float).reshape(3)
+    drift = "drift_m_s" if p.drift_compensation else None
+    R_goal = X_WV_goal[:3, :3]
+    roll_goal, pitch_goal = roll_pitch_rad(R_goal)
+
     joint_limits = JointLimitsTask(
         "joint_limits",
         np.arange(7),
@@ -63,30 +122,175 @@ def build_navigation(p: UvmsParams, X_WV_goal: np.ndarray) -> tuple[UnifiedHiera
         p.joint_gain_1_s,
         p.joint_max_rate_rad_s,
     )
-    vehicle_pose = FramePoseTask(
-        "vehicle_pose",
+    min_altitude = MinAltitudeTask(
+        "min_altitude",
         "vehicle",
-        X_WV_goal,
+        p.h_min_m,
+        p.h_buffer_m,
+        0.0,
+        p.h_gain_1_s,
+        p.h_max_speed_m_s,
+        altitude_value="altitude_m",
+    )
+    horizontal_attitude = HorizontalAttitudeTask(
+        "horizontal_attitude",
+        "vehicle",
+        p.tilt_max_rad,
+        p.tilt_buffer_rad,
+        p.tilt_gain_1_s,
+        p.tilt_max_rate_rad_s,
+        p.tilt_beyond_rad,
+    )
+    workspace = WorkspaceTask(
+        "workspace",
+        "arm_base",
+        p_WN,
+        p.workspace_max_m,
+        p.workspace_buffer_m,
+        p.workspace_gain_1_s,
+        p.workspace_max_speed_m_s,
+        p.workspace_beyond_m,
+        drift,
+    )
+    alignment = AlignmentTask(
+        "alignment",
+        "vehicle",
+        p_WN,
+        p.align_gain_1_s,
+        p.align_max_rate_rad_s,
+        p.align_min_rate_rad_s,
+        p.align_floor_full_rad,
+        drift,
+    )
+    heading = HeadingTask(
+        "vehicle_heading", "vehicle", yaw_rad(R_goal), p.vehicle_gain_1_s, p.vehicle_max_angular_rad_s
+    )
+    gates = []
+    if p.landing_gated:
+        gates.append(
+            DescentGate(
+                "aligned", lambda s: abs(alignment.misalignment_rad(s)), p.gate_open_rad, p.gate_closed_rad
+            )
+        )
+        if p.workspace:
+            gates.append(
+                DescentGate(
+                    "in_reach",
+                    workspace.distance_m,
+                    p.workspace_max_m,
+                    p.workspace_max_m + p.workspace_gate_band_m,
+                )
+            )
+    landing = LandingTask(
+        "landing",
+        "vehicle",
+        "altitude_m",
+        p.landing_contact_m,
+        p.landing_gain_1_s,
+        p.landing_max_speed_m_s,
+        gates,
+        drift,
+    )
+    position = FramePositionTask(
+        "vehicle_position",
+        "vehicle",
+        X_WV_goal[:3, 3],
         p.vehicle_gain_1_s,
         p.vehicle_max_linear_m_s,
-        p.vehicle_max_angular_rad_s,
+        drift_value=drift,
+    )
+    hold = FramePositionTask(
+        "position_hold",
+        "vehicle",
+        X_WV_goal[:3, 3],
+        p.hold_gain_1_s,
+        p.hold_max_speed_m_s,
+        axes=(0, 1),
+        drift_value=drift,
+    )
+    attitude = AttitudeTask(
+        "vehicle_attitude", "vehicle", roll_goal, pitch_goal, p.vehicle_gain_1_s, p.vehicle_max_angular_rad_s
+    )
+    # The arm base hangs below the vehicle origin: without this the workspace task would reach
+    # the nodule by pitching the hull; it keeps the waypoint's roll and pitch while landing.
+    landing_attitude = AttitudeTask(
+        "landing_attitude", "vehicle", roll_goal, pitch_goal, p.vehicle_gain_1_s, p.vehicle_max_angular_rad_s
+    )
+    frozen = VehicleFrozenTask("vehicle_frozen", N_DOF, VEHICLE_COLUMNS)
+    tool_position = FramePositionTask("tool_position", "tool", p_WN, p.tool_gain_1_s, p.tool_max_linear_m_s)
+    tool_axis = FrameAxisTask(
+        "tool_axis_down", "tool", 2, TOOL_DOWN_W, p.tool_gain_1_s, p.tool_max_angular_rad_s
     )
     stop = JointVelocityZeroTask("stop", N_DOF)
-    hierarchy = UnifiedHierarchy(
-        [[min_altitude], [joint_limits], [vehicle_pose], [stop]],
-        [
-            Action("navigate", ("min_altitude", "joint_limits", "vehicle_pose")),
-            Action("end", ("min_altitude", "stop")),
-        ],
-        p.transition_time_s,
+
+    levels = [[frozen], [joint_limits], [min_altitude], [horizontal_attitude], [landing_attitude]]
+    levels += [[workspace]] if p.workspace else []
+    # The hold sits above the alignment: the alignment's Jacobian includes the vehicle's linear
+    # velocity, and below the hold it turns the vehicle rather than strafing it sideways.
+    levels += [[hold], [alignment], [heading], [landing], [position], [attitude], [tool_position, tool_axis]]
+    levels += [[stop]]
+    navigation = Action(
+        "safe_navigation",
+        (
+            "joint_limits",
+            "min_altitude",
+            "horizontal_attitude",
+            "vehicle_heading",
+            "vehicle_position",
+            "vehicle_attitude",
+        ),
     )
 
-    def at_waypoint(s, memory) -> bool:
+    def at_waypoint(s: Snapshot, memory) -> bool:
         e = pose_error(s.frame("vehicle").X_WF, X_WV_goal)
         return bool(
             np.linalg.norm(e[3:]) <= p.waypoint_tolerance_m
             and np.linalg.norm(e[:3]) <= p.waypoint_tolerance_rad
         )
 
-    plan = MissionPlan(ACTIONS, [Switch("navigate", "end", at_waypoint, "vehicle at the waypoint")])
-    return hierarchy, plan
+    if p.plan == "navigation":
+        actions = [navigation, Action("end", ("min_altitude", "horizontal_attitude", "stop"))]
+        plan = MissionPlan(
+            NAVIGATION_ACTIONS, [Switch("safe_navigation", "end", at_waypoint, "vehicle at the waypoint")]
+        )
+        return UnifiedHierarchy(levels, actions, p.transition_time_s), plan
+
+    landing_tasks = ("joint_limits", "horizontal_attitude", "landing_attitude")
+    landing_tasks += ("workspace",) if p.workspace else ()
+    actions = [
+        navigation,
+        Action("landing", landing_tasks + ("position_hold", "alignment", "landing")),
+        Action(
+            "fixed_base_manipulation",
+            ("vehicle_frozen", "joint_limits", "horizontal_attitude", "tool_position", "tool_axis_down"),
+        ),
+        Action("end", ("vehicle_frozen", "stop")),
+    ]
+
+    def landed_and_aligned(s: Snapshot, memory) -> bool:
+        h = float(s.value("altitude_m")[0])
+        return bool(
+            h <= p.landing_contact_m + p.landed_tolerance_m
+            and abs(alignment.misalignment_rad(s)) <= p.aligned_tolerance_rad
+        )
+
+    def tool_at_nodule(s: Snapshot, memory) -> bool:
+        return bool(
+            np.linalg.norm(tool_position.error_m(s)) <= p.tool_tolerance_m
+            and tool_axis.angle_rad(s) <= p.tool_tolerance_rad
+        )
+
+    plan = MissionPlan(
+        ACTIONS,
+        [
+            Switch("safe_navigation", "landing", at_waypoint, "vehicle at the waypoint"),
+            Switch("landing", "fixed_base_manipulation", landed_and_aligned, "landed and aligned"),
+            Switch("fixed_base_manipulation", "end", tool_at_nodule, "tool at the nodule, axis down"),
+        ],
+    )
+    return UnifiedHierarchy(levels, actions, p.transition_time_s), plan
+
+
+def build_navigation(p: UvmsParams, X_WV_goal: np.ndarray) -> tuple[UnifiedHierarchy, MissionPlan]:
+    """Safe waypoint navigation to ``X_WV_goal``, then stop (the navigation-only plan)."""
+    return build_mission(replace(p, plan="navigation"), X_WV_goal, np.zeros(3))

@@ -16,7 +16,8 @@ class FramePositionTask(Task):
 
     ``axes``: world axes controlled (``(0, 1, 2)``: x, y, z; ``(0, 1)``: the horizontal position
     hold). ``J``: those linear rows of ``J_WF``. Reference [m/s]: ``gain (p_WG - p_WF)`` on
-    those axes, saturated in norm at ``max_speed_m_s``.
+    those axes, saturated in norm at ``max_speed_m_s``, minus, when ``drift_value`` names a
+    snapshot value, that estimated drift of the frame [m/s, world] (the command adds to it).
     """
 
     kind = TaskKind.EQUALITY
@@ -29,6 +30,7 @@ class FramePositionTask(Task):
         gain_1_s: float = 1.0,
         max_speed_m_s: float = 0.2,
         axes=(0, 1, 2),
+        drift_value: str | None = None,
     ):
         self.axes = np.asarray(axes, dtype=int)
         if (
@@ -44,6 +46,7 @@ class FramePositionTask(Task):
             raise ValueError(f"task {name!r}: gain_1_s and max_speed_m_s must be > 0")
         self.gain = float(gain_1_s)
         self.max_speed = float(max_speed_m_s)
+        self.drift_value = drift_value
         self._rows = 3 + self.axes
         self._ones = np.ones(self.axes.size)
 
@@ -54,6 +57,8 @@ class FramePositionTask(Task):
     def evaluate(self, s: Snapshot) -> TaskValue:
         f = s.frame(self.frame)
         xdot = saturate(self.gain * (self.p_WG - f.p_WF)[self.axes], self.max_speed)
+        if self.drift_value is not None:
+            xdot = xdot - np.asarray(s.value(self.drift_value), dtype=float)[self.axes]
         return TaskValue(f.J_WF[self._rows], xdot, self._ones)
 
 

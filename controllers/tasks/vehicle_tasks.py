@@ -192,7 +192,10 @@ class AlignmentTask(Task):
     :class:`HeadingTask`). Reference [rad/s]: ``-sign(theta) min(max(gain |theta|,
     min_rate bell(|theta|)), max_rate)`` where ``bell`` increases from 0 at ``theta = 0`` to 1 at
     ``floor_full_rad``: ``min_rate_rad_s = 0`` is the plain proportional law (the lab's); a
-    positive floor makes the alignment finish in bounded time whatever the gain.
+    positive floor makes the alignment finish in bounded time whatever the gain. With
+    ``drift_value`` (a snapshot value: the vehicle's estimated drift ``c`` [m/s, world], e.g. the
+    sea current) the reference is reduced by the bearing rate the drift alone causes,
+    ``[d_y, -d_x, 0] c / |d_h|^2``, so that the command plus the drift turns as asked.
     """
 
     kind = TaskKind.EQUALITY
@@ -206,6 +209,7 @@ class AlignmentTask(Task):
         max_rate_rad_s: float = 0.3,
         min_rate_rad_s: float = 0.0,
         floor_full_rad: float = 0.0175,
+        drift_value: str | None = None,
     ):
         super().__init__(name, 1, ("theta",))
         if gain_1_s < 0.0 or min_rate_rad_s < 0.0 or not max_rate_rad_s > 0.0 or not floor_full_rad > 0.0:
@@ -219,6 +223,7 @@ class AlignmentTask(Task):
         self.max_rate = float(max_rate_rad_s)
         self.min_rate = float(min_rate_rad_s)
         self.floor_full = float(floor_full_rad)
+        self.drift_value = drift_value
 
     def misalignment_rad(self, s: Snapshot) -> float:
         return misalignment_rad(s.frame(self.frame).X_WF, self.p_WN)
@@ -237,9 +242,12 @@ class AlignmentTask(Task):
         dh2 = d[0] * d[0] + d[1] * d[1]
         if dh2 < 1e-12:  # straight above the target: no bearing to align to
             return TaskValue(np.zeros((1, s.n)), np.zeros(1), _ONE)
-        J = (np.array([d[1], -d[0], 0.0]) / dh2) @ f.J_WF[3:] - _yaw_rate_row(f.R_WF) @ f.J_WF[:3]
-        theta = misalignment_rad(f.X_WF, self.p_WN)
-        return TaskValue(J[None, :], np.array([self.rate_rad_s(theta)]), _ONE)
+        bearing = np.array([d[1], -d[0], 0.0]) / dh2
+        J = bearing @ f.J_WF[3:] - _yaw_rate_row(f.R_WF) @ f.J_WF[:3]
+        xdot = self.rate_rad_s(misalignment_rad(f.X_WF, self.p_WN))
+        if self.drift_value is not None:
+            xdot -= float(bearing @ np.asarray(s.value(self.drift_value), dtype=float))
+        return TaskValue(J[None, :], np.array([xdot]), _ONE)
 
 
 @dataclass(frozen=True)
@@ -263,7 +271,8 @@ class LandingTask(Task):
     ``J`` = the linear z row of ``J_WV`` (with a horizontal vehicle over a locally flat seabed
     the altitude changes as the vehicle's height). Reference [m/s]:
     ``g(s) clip(gain (contact - h), -max_speed, max_speed)`` with ``g`` the product of the
-    gates' factors (1 without gates: the lab's landing, independent of the alignment).
+    gates' factors (1 without gates: the lab's landing, independent of the alignment), minus
+    the vertical drift when ``drift_value`` names one [m/s].
     """
 
     kind = TaskKind.EQUALITY
@@ -277,6 +286,7 @@ class LandingTask(Task):
         gain_1_s: float = 0.5,
         max_speed_m_s: float = 0.3,
         gates: Sequence[DescentGate] = (),
+        drift_value: str | None = None,
     ):
         super().__init__(name, 1, ("h",))
         for g in gates:
@@ -288,6 +298,7 @@ class LandingTask(Task):
         self.gain = float(gain_1_s)
         self.max_speed = float(max_speed_m_s)
         self.gates = tuple(gates)
+        self.drift_value = drift_value
 
     def gate(self, s: Snapshot) -> float:
         g = 1.0
@@ -298,8 +309,10 @@ class LandingTask(Task):
     def evaluate(self, s: Snapshot) -> TaskValue:
         f = s.frame(self.frame)
         h = float(s.value(self.altitude_value)[0])
-        v = _saturate(self.gain * (self.contact - h), self.max_speed)
-        return TaskValue(f.J_WF[_VZ : _VZ + 1], np.array([self.gate(s) * v]), _ONE)
+        v = self.gate(s) * _saturate(self.gain * (self.contact - h), self.max_speed)
+        if self.drift_value is not None:
+            v -= float(s.value(self.drift_value)[2])
+        return TaskValue(f.J_WF[_VZ : _VZ + 1], np.array([v]), _ONE)
 
 
 class VehicleFrozenTask(Task):
@@ -325,7 +338,8 @@ class WorkspaceTask(Task):
 
     With ``u`` the horizontal unit vector from B to the target, ``d' = -u . v_WB``, so
     ``J = -u^T J_WB[v]``. Activation: increasing bell over ``[max - buffer, max]``. Reference
-    [m/s]: ``gain ((max - buffer - beyond) - d)``, saturated at ``max_speed``.
+    [m/s]: ``gain ((max - buffer - beyond) - d)``, saturated at ``max_speed``, plus ``u . c`` with
+    ``c`` the drift [m/s, world] when ``drift_value`` names it (the drift alone changes ``d`` by ``-u . c``).
     """
 
     kind = TaskKind.INEQUALITY
@@ -340,6 +354,7 @@ class WorkspaceTask(Task):
         gain_1_s: float = 0.5,
         max_speed_m_s: float = 0.3,
         beyond_m: float = 0.0,
+        drift_value: str | None = None,
     ):
         super().__init__(name, 1, ("d",))
         if not 0.0 < buffer_m < max_m:
@@ -351,6 +366,7 @@ class WorkspaceTask(Task):
         self.gain = float(gain_1_s)
         self.max_speed = float(max_speed_m_s)
         self.target = self.max - self.buffer - float(beyond_m)
+        self.drift_value = drift_value
 
     def distance_m(self, s: Snapshot) -> float:
         return horizontal_distance_m(s.frame(self.frame).p_WF, self.p_WN)
@@ -362,4 +378,7 @@ class WorkspaceTask(Task):
         u = np.array([r[0], r[1], 0.0]) / d if d > 1e-12 else np.zeros(3)
         J = -(u @ f.J_WF[3:])[None, :]
         a = np.atleast_1d(increasing_bell(d, self.max - self.buffer, self.max, check=False))
-        return TaskValue(J, np.array([_saturate(self.gain * (self.target - d), self.max_speed)]), a)
+        xdot = _saturate(self.gain * (self.target - d), self.max_speed)
+        if self.drift_value is not None:
+            xdot += float(u @ np.asarray(s.value(self.drift_value), dtype=float))
+        return TaskValue(J, np.array([xdot]), a)

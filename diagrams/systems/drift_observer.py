@@ -1,0 +1,48 @@
+"""An observer of a body's drift: the part of its measured velocity that the command did not ask for."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+
+
+class DriftObserver(LeafSystem):
+    """Estimates the world velocity [m/s] of ``body``'s origin that its command does not explain
+    (the sea current on the vehicle, from successive position fixes).
+
+    Inputs ``q`` (plant positions) and ``ydot`` (the command); output ``drift`` (3) [m/s], discrete
+    state. Every ``dt`` [s]: ``measured = (p_k - p_{k-1}) / dt``, ``drift_k = measured - v_cmd_{k-1}``
+    (``v_cmd`` the origin's world velocity that ``command_map`` gives the command), low-pass filtered
+    with time constant ``time_constant_s``. The first step only records ``p`` and ``v_cmd``.
+    """
+
+    def __init__(self, plant, command_map, body, velocity_indices, dt: float, time_constant_s: float = 0.5):
+        super().__init__()
+        if not dt > 0.0 or not time_constant_s > 0.0:
+            raise ValueError(f"need dt > 0 and time_constant_s > 0, got {dt}, {time_constant_s}")
+        self._plant = plant
+        self._ctx = plant.CreateDefaultContext()
+        self._map = command_map
+        self._body = body
+        self._v_idx = np.asarray(velocity_indices, dtype=int)
+        self._dt = float(dt)
+        self._alpha = min(1.0, self._dt / float(time_constant_s))
+        self._q = self.DeclareVectorInputPort("q", plant.num_positions())
+        self._ydot = self.DeclareVectorInputPort("ydot", command_map.n)
+        self._memory = self.DeclareDiscreteState(BasicVector(np.zeros(7)))  # p_prev, v_cmd_prev, started
+        self._drift = self.DeclareDiscreteState(BasicVector(np.zeros(3)))
+        self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
+        self.DeclareStateOutputPort("drift", self._drift)
+
+    def _update(self, context: Context, state: DiscreteValues) -> None:
+        self._plant.SetPositions(self._ctx, self._q.Eval(context))
+        p = self._plant.EvalBodyPoseInWorld(self._ctx, self._body).translation()
+        v_cmd = (self._map.velocity_matrix(self._ctx) @ self._ydot.Eval(context))[self._v_idx]
+        memory = context.get_discrete_state(self._memory).get_value()
+        if memory[6] > 0.0:
+            measured = (p - memory[:3]) / self._dt
+            drift = context.get_discrete_state(self._drift).get_value()
+            state.get_mutable_vector(self._drift).SetFromVector(
+                drift + self._alpha * (measured - memory[3:6] - drift)
+            )
+        state.get_mutable_vector(self._memory).SetFromVector(np.concatenate([p, v_cmd, [1.0]]))
