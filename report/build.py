@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import datetime
+import multiprocessing
 import os
 import sys
 import time
@@ -56,8 +58,32 @@ def _recording_link(out_dir: Path):
     return link
 
 
+def _start_screenshots(results_dir: Path, names: list[str], out_dir: Path, enabled: bool):
+    """Render the screenshots in a worker process (Drake's VTK renderer and the figures then share the
+    two cores); returns a function that waits for them: name -> shots or the reason there are none."""
+    from report.screenshots import render_runs
+
+    if not enabled or not names:
+        return lambda: {}
+    pool = concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+    future = pool.submit(render_runs, str(results_dir), names, str(out_dir))
+
+    def wait() -> dict:
+        try:
+            return future.result()
+        except Exception as e:  # the worker died: say so in the report
+            return dict.fromkeys(names, f"{type(e).__name__}: {e}")
+        finally:
+            pool.shutdown()
+
+    return wait
+
+
 def build_report(
-    results_dir: str | Path = "results", out_dir: str | Path = "report/build", pdf: bool = True
+    results_dir: str | Path = "results",
+    out_dir: str | Path = "report/build",
+    pdf: bool = True,
+    screenshots: bool = True,
 ) -> Report:
     """Write ``out_dir/report.html`` (and ``report.pdf``) from every run under ``results_dir``."""
     from report import mission1, mission2, mission3
@@ -67,6 +93,8 @@ def build_report(
     results_dir, out_dir = Path(results_dir), Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     runs = load_runs(results_dir)
+    wanted = [n for mod in (mission1, mission2, mission3) for n in mod.SCREENSHOTS if n in runs]
+    job = _start_screenshots(results_dir, wanted, out_dir, screenshots)
     book = FigureBook()
     links = _recording_link(out_dir.resolve())
     sections = {}
@@ -75,9 +103,14 @@ def build_report(
         sections[key] = module.section(runs, book, links)
         timings[key] = time.perf_counter() - t
     t = time.perf_counter()
-    book.render()
+    book.render(out_dir)
     timings["svg"] = time.perf_counter() - t
+    t = time.perf_counter()
+    shots = job() if wanted else {}
+    timings["screenshots_wait"] = time.perf_counter() - t
     context = {
+        "screenshots": {n: v for n, v in shots.items() if not isinstance(v, str)},
+        "screenshot_errors": {n: v for n, v in shots.items() if isinstance(v, str)},
         **sections,
         "figures": book.figures,
         "results_dir": os.path.relpath(results_dir.resolve(), out_dir.resolve()),

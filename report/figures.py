@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 import re
 from dataclasses import dataclass
+from pathlib import Path
 
 import matplotlib as mpl
 import numpy as np
@@ -18,8 +19,7 @@ COMPONENT_COLOURS = ("tab:red", "tab:green", "tab:blue")
 THRESHOLD_STYLE = {"color": "black", "linestyle": "--", "linewidth": 0.9}
 BUFFER_STYLE = {"color": "grey", "linestyle": ":", "linewidth": 0.9}
 
-_SVG_PROLOGUE = re.compile(r"^.*?(?=<svg)", re.S)
-_SVG_METADATA = re.compile(r"<metadata>.*?</metadata>\s*", re.S)
+_SVG_METADATA = re.compile(r"<metadata>.*?</metadata>\s*|<!DOCTYPE[^>]*>\s*", re.S)
 
 
 @dataclass
@@ -31,6 +31,7 @@ class ReportFigure:
     caption: str
     number: int = 0
     svg: str = ""
+    path: str = ""
 
 
 def new_figure(nrows: int = 1, ncols: int = 1, height_in: float = 2.6, sharex: bool = True):
@@ -41,13 +42,12 @@ def new_figure(nrows: int = 1, ncols: int = 1, height_in: float = 2.6, sharex: b
 
 
 def to_svg(fig: Figure, salt: str) -> str:
-    """The figure as an ``<svg>`` element to inline in HTML: no XML prologue, no metadata, and
-    ids salted by ``salt`` so that several figures in one page never share an id."""
+    """The figure as an SVG document: no metadata (it names external URLs), fonts as text
+    (DejaVu Sans, present wherever matplotlib is), ids salted by ``salt``."""
     buf = io.StringIO()
     with mpl.rc_context({"svg.hashsalt": salt, "svg.fonttype": "none", "font.family": "DejaVu Sans"}):
         fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None})
-    text = _SVG_PROLOGUE.sub("", buf.getvalue(), count=1)
-    return _SVG_METADATA.sub("", text)
+    return _SVG_METADATA.sub("", buf.getvalue())
 
 
 class FigureBook:
@@ -63,9 +63,17 @@ class FigureBook:
         self.figures.append(rf)
         return rf
 
-    def render(self) -> None:
+    def render(self, out_dir: Path) -> None:
+        """Write each figure to ``out_dir/figures/<key>.svg`` (the report links them: weasyprint
+        lays out an ``<img>`` SVG much faster than the same SVG inlined in the HTML)."""
+        folder = Path(out_dir) / "figures"
+        folder.mkdir(parents=True, exist_ok=True)
+        for old in folder.glob("*.svg"):
+            old.unlink()
         for f in self.figures:
             f.svg = to_svg(f.figure, f.key)
+            (folder / f"{f.key}.svg").write_text(f.svg)
+            f.path = f"figures/{f.key}.svg"
 
 
 def mark_switches(ax: Axes, switches: list[dict], label: bool = True) -> None:

@@ -7,6 +7,9 @@ from report.results import Run
 
 NOMINAL = "ex1"
 
+SCREENSHOTS = [NOMINAL]
+"""Runs whose scene is rendered at the key instants."""
+
 
 def section(runs: dict[str, Run], book: FigureBook, links) -> dict:
     nominal = runs.get(NOMINAL)

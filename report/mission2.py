@@ -13,6 +13,9 @@ NOMINAL, STRESS = "ex2", "ex2_stress"
 ARMS = ("left", "right")
 EQUALITY_TASKS = ("tool_pose_left", "rigid_grasp", "object_pose", "stop")
 
+SCREENSHOTS = [NOMINAL, STRESS]
+"""Runs whose scene is rendered at the key instants."""
+
 
 def _switch_lines(run: Run):
     return run.switches

@@ -7,6 +7,9 @@ from report.results import Run
 
 NOMINAL, STRESS, LOSSY = "ex3", "ex3_stress", "ex3_lossy"
 
+SCREENSHOTS = [NOMINAL, STRESS]
+"""Runs whose scene is rendered at the key instants."""
+
 
 def section(runs: dict[str, Run], book: FigureBook, links) -> dict:
     nominal = runs.get(NOMINAL)

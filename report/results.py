@@ -12,7 +12,7 @@ import yaml
 
 RESULT_FILES = ("summary.json", "log.npz")
 """A results folder holds at least these (``recording.html`` is optional)."""
-PLOT_POINTS = 800
+PLOT_POINTS = 600
 """Samples per plotted line: a 5 ms log of 30 s has 6000; the figures (and the PDF) need far fewer."""
 
 

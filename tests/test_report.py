@@ -148,7 +148,8 @@ def test_every_figure_has_units_on_both_axes_and_legends(report):
                 shown = {t.get_text() for t in ax.get_legend().get_texts()}
                 data = [ln.get_label() for ln in ax.get_lines() if not ln.get_label().startswith("_")]
                 assert shown == set(data), f"{f.key}: legend {shown} vs lines {data}"
-        assert f.svg.startswith("<svg") and f'id="{f.key}"' not in f.svg
+        svg = (report.html_path.parent / f.path).read_text()
+        assert svg == f.svg and "<svg" in svg and svg.rstrip().endswith("</svg>")
     for f in report.book.figures:
         assert f'<figure id="{f.key}">' in report.html_path.read_text()
 
@@ -164,7 +165,9 @@ def test_thresholds_are_drawn_where_a_task_has_one(report, results):
     )
 
 
-def test_no_external_url(html):
+def test_no_external_url(html, report):
+    for f in report.book.figures:  # the figures' SVG files: namespace declarations only
+        assert not re.findall(r"https?://", re.sub(r'xmlns(:\w+)?="[^"]*"', "", f.svg)), f.key
     p = parse(html)
     external = [u for u in p.urls if re.match(r"^(https?:)?//", u.strip())]
     assert not external, external

@@ -11,7 +11,13 @@ from controllers.hierarchy import SolverParams
 from controllers.missions.bimanual import ARMS, BimanualParams, build_bimanual
 from controllers.missions.cell import GraspGeometry
 from controllers.se3 import inverse, pose, rotation_log
-from diagrams.plants.panda_cell import PANDA_QDOT_MAX_RAD_S, PandaCell, make_panda_cell
+from diagrams.plants.panda_cell import (
+    CELL_CAMERA_EYE_M,
+    CELL_CAMERA_TARGET_M,
+    PANDA_QDOT_MAX_RAD_S,
+    PandaCell,
+    make_panda_cell,
+)
 from diagrams.results import goal_report, loop_log
 from diagrams.scenario import Scenario, ScenarioError
 from diagrams.simulation import Simulation, add_visualization, connect_tpik_loop, log_loop_signals
@@ -114,7 +120,7 @@ def build_bimanual_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -
     diagram = builder.Build()
     diagram.set_name(f"mission_{scenario.mission}")
     if meshcat is not None:
-        meshcat.SetCameraPose([1.9, -1.7, 1.3], [0.55, 0.0, 0.35])
+        meshcat.SetCameraPose(CELL_CAMERA_EYE_M, CELL_CAMERA_TARGET_M)
     return Simulation(
         scenario=scenario,
         diagram=diagram,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import os
+import re
 import site
 import sysconfig
 import xml.etree.ElementTree as ET
@@ -16,6 +17,8 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import FixedOffsetFrame, Frame, ModelInstanceIndex, RigidBody, SpatialInertia
+
+from diagrams.plants.meshes import converted_meshes
 
 # --- Franka Emika Panda datasheet --------------------------------------------------------------------
 
@@ -39,6 +42,11 @@ RIGHT_BASE_POSE = RigidTransform(RotationMatrix.MakeZRotation(np.pi), [1.06, -0.
 """X_W_right_base: rotated pi about world z, at [1.06, -0.01, 0] m."""
 X_EE_TOOL = RigidTransform(RotationMatrix.MakeZRotation(np.deg2rad(-44.9949)), [0.0, 0.0, 0.2104])
 """X_link7_tool: 0.2104 m along ``panda_link7`` z (the hand's TCP), rotated -44.9949 deg about z."""
+
+CELL_CAMERA_EYE_M = np.array([1.55, -1.35, 1.05])
+"""Opening camera of the cell (Meshcat and the report's screenshots): in front of and above both arms [m]."""
+CELL_CAMERA_TARGET_M = np.array([0.53, -0.05, 0.3])
+"""Where the cell camera looks: between the two bases, at the height of the carried bar [m]."""
 
 TABLE_SIZE_M = np.array([1.6, 1.2, 0.04])
 """Table box (visual only); its top face is the plane z = 0."""
@@ -145,6 +153,23 @@ def panda_urdf_text(robot_name: str = "panda", finger_opening_m: float = FINGER_
     return _clean_panda_urdf(panda_urdf_path().read_text(), robot_name, finger_opening_m)
 
 
+_VISUAL_DAE = re.compile(
+    r'filename="package://example-robot-data/(robots/panda_description/meshes/visual)/(\w+)\.dae"'
+)
+
+
+@functools.cache
+def panda_visual_urdf_text(robot_name: str = "panda", finger_opening_m: float = FINGER_OPENING_M) -> str:
+    """The cleaned URDF with the ``.dae`` visuals replaced by their cached glTF conversions
+    (:mod:`diagrams.plants.meshes`): RenderEngineVtk can render them and recordings shrink."""
+    text = panda_urdf_text(robot_name, finger_opening_m)
+    folders = {m[1] for m in _VISUAL_DAE.finditer(text)}
+    if len(folders) != 1:
+        raise ValueError(f"panda.urdf: expected the visual meshes in one folder, found {sorted(folders)}")
+    gltf_dir = converted_meshes(example_robot_data_share_dir() / folders.pop())
+    return _VISUAL_DAE.sub(lambda m: f'filename="{(gltf_dir / m[2]).as_uri()}.gltf"', text)
+
+
 def _check_mesh_uris(parser: Parser, text: str) -> None:
     """Every mesh URI of the URDF must resolve to an existing file (fail early and clearly)."""
     root = ET.fromstring(text)
@@ -241,7 +266,7 @@ class PandaCell:
 
 def _add_arm(plant: MultibodyPlant, parser: Parser, arm: str, X_W_base: RigidTransform):
     name = ARM_MODEL_NAMES[arm]
-    text = panda_urdf_text(name)
+    text = panda_visual_urdf_text(name)
     (instance,) = parser.AddModelsFromString(text, "urdf")
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("panda_link0", instance), X_W_base)
     ee = plant.GetFrameByName("panda_link7", instance)
@@ -267,7 +292,7 @@ def make_panda_cell(
     if scene_graph is not None:
         plant.RegisterAsSourceForSceneGraph(scene_graph)
     parser = make_parser(plant)
-    _check_mesh_uris(parser, panda_urdf_text(ARM_MODEL_NAMES["left"]))
+    _check_mesh_uris(parser, panda_visual_urdf_text(ARM_MODEL_NAMES["left"]))
 
     arms, ee_frames, tool_frames = {}, {}, {}
     for arm, X_W_base in (("left", LEFT_BASE_POSE), ("right", RIGHT_BASE_POSE)):
