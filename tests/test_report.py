@@ -5,7 +5,10 @@ units and legends (checked on the matplotlib objects), numbers from summary.json
 from __future__ import annotations
 
 import json
+import os
 import re
+import shutil
+import subprocess
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -228,3 +231,105 @@ def test_cli_report_subcommand(tmp_path, capsys):
     assert main(["report", "--results", str(tmp_path / "none"), "--out", str(tmp_path / "out")]) == EXIT_OK
     assert (tmp_path / "out" / "report.html").is_file() and (tmp_path / "out" / "report.pdf").is_file()
     assert "report:" in capsys.readouterr().out
+
+
+# --- in a browser and as PDF pages (Debian's chromium driven by Playwright; pdftoppm) ------------------
+
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--enable-unsafe-swiftshader",
+]
+
+
+def _need(tool_missing: list[str]) -> None:
+    """Skip with a clear message outside CI; in CI a missing tool is a failure (.ci/run installs them)."""
+    if tool_missing:
+        message = "the browser/PDF test needs " + ", ".join(tool_missing)
+        if os.environ.get("CI"):
+            pytest.fail(message + " (.ci/run installs them)")
+        pytest.skip(message + ": apt-get install chromium poppler-utils; pip install playwright")
+
+
+@pytest.fixture(scope="module")
+def browser():
+    missing = [] if CHROMIUM.is_file() else [str(CHROMIUM)]
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        missing.append("the playwright Python package")
+    _need(missing)
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+def _visit(browser, url: str, shot: Path, settle_ms: int = 0) -> dict:
+    """Load ``url``; return console errors, page errors, failed and non-local requests; screenshot."""
+    seen = {"console": [], "pageerror": [], "failed": [], "external": []}
+    page = browser.new_page(viewport={"width": 1200, "height": 900})
+    page.on("console", lambda m: m.type == "error" and seen["console"].append(m.text))
+    page.on("pageerror", lambda e: seen["pageerror"].append(str(e)))
+    page.on("requestfailed", lambda r: seen["failed"].append(f"{r.url} {r.failure}"))
+
+    def route(r):
+        if r.request.url.startswith(("file:", "data:", "blob:")):
+            r.continue_()
+        else:
+            seen["external"].append(r.request.url)
+            r.abort()
+
+    page.route("**/*", route)
+    page.goto(url, wait_until="load", timeout=120_000)
+    page.wait_for_load_state("networkidle", timeout=120_000)
+    if settle_ms:
+        page.wait_for_timeout(settle_ms)
+    seen["images_ok"] = page.evaluate("Array.from(document.images).every(i => i.complete && i.naturalWidth > 0)")
+    seen["images"] = page.evaluate("document.images.length")
+    page.screenshot(path=str(shot), full_page=False)
+    page.close()
+    return seen
+
+
+def _not_blank(png: Path, min_fraction: float = 0.005) -> float:
+    """Fraction of pixels that differ from the image's most common colour (the background)."""
+    from PIL import Image
+
+    a = np.asarray(Image.open(png).convert("RGB")).reshape(-1, 3).astype(int)
+    colours, counts = np.unique(a, axis=0, return_counts=True)
+    background = colours[np.argmax(counts)]
+    fraction = float(np.mean(np.any(np.abs(a - background) > 16, axis=1)))
+    assert fraction > min_fraction, f"{png.name} is blank ({fraction:.4f} of the pixels differ)"
+    return fraction
+
+
+def test_report_loads_in_chromium_without_errors(browser, report, tmp_path):
+    seen = _visit(browser, report.html_path.resolve().as_uri(), tmp_path / "report.png")
+    assert not seen["console"] and not seen["pageerror"], seen
+    assert not seen["failed"] and not seen["external"], seen
+    assert seen["images_ok"] and seen["images"] >= len(report.book.figures), seen
+    _not_blank(tmp_path / "report.png")
+
+
+def test_recording_loads_in_chromium_without_errors(browser, results, tmp_path):
+    recording = results / "ex2" / "recording.html"
+    seen = _visit(browser, recording.resolve().as_uri(), tmp_path / "recording.png", settle_ms=3000)
+    assert not seen["console"] and not seen["pageerror"], seen
+    assert not seen["failed"] and not seen["external"], seen
+    _not_blank(tmp_path / "recording.png")
+
+
+def test_pdf_pages_are_not_blank(report, tmp_path):
+    _need([] if shutil.which("pdftoppm") else ["pdftoppm"])
+    subprocess.run(["pdftoppm", "-r", "40", "-png", str(report.pdf_path), str(tmp_path / "page")], check=True)
+    pages = sorted(tmp_path.glob("page-*.png"))
+    assert len(pages) >= 10
+    for page in pages:
+        _not_blank(page, 0.002)
