@@ -17,16 +17,16 @@ SCREENSHOTS = [NOMINAL, STRESS]
 """Runs whose scene is rendered at the key instants."""
 
 
-def _switch_lines(run: Run):
-    return run.switches
-
-
-def joints_figure(run: Run) -> F.Figure:
-    """Joint positions of both arms [rad], each joint's nearer limit and buffer edge dashed."""
-    log, h = run.plot_log, run.sim.hierarchies["tpik"]
+def joints_figure(run: Run, limit_tasks: dict | None = None) -> F.Figure:
+    """Joint positions of both arms [rad], each joint's nearer limit and buffer edge dashed
+    (``limit_tasks``: arm -> its JointLimitsTask; default mission 2's)."""
+    log = run.plot_log
+    if limit_tasks is None:
+        h = run.sim.hierarchies["tpik"]
+        limit_tasks = {arm: h.tasks[f"joint_limits_{arm}"] for arm in ARMS}
     fig, axes = F.new_figure(2, 1, 2.4)
     for ax, arm in zip(axes, ARMS, strict=True):
-        task = h.tasks[f"joint_limits_{arm}"]
+        task = limit_tasks[arm]
         q = log[f"q_{arm}"]
         for j in range(q.shape[1]):
             (line,) = ax.plot(log["t"], q[:, j], linewidth=1.1, label=f"q{j + 1}")
@@ -85,10 +85,11 @@ def activations_figure(run: Run) -> F.Figure:
     return fig
 
 
-def heights_figure(run: Run) -> F.Figure:
-    """Tool heights above the table [m] with the minimum-altitude threshold and its buffer."""
-    log, h = run.plot_log, run.sim.hierarchies["tpik"]
-    task = h.tasks["min_altitude_left"]
+def heights_figure(run: Run, task=None) -> F.Figure:
+    """Tool heights above the table [m] with the minimum-altitude threshold and its buffer
+    (``task``: a MinAltitudeTask; default mission 2's left one, both arms share its numbers)."""
+    log = run.plot_log
+    task = task or run.sim.hierarchies["tpik"].tasks["min_altitude_left"]
     fig, (ax,) = F.new_figure(1, 1, 2.3)
     for arm in ARMS:
         ax.plot(log["t"], log[f"tool_height_{arm}_m"], label=f"tool {arm}")
@@ -102,17 +103,20 @@ def heights_figure(run: Run) -> F.Figure:
     return fig
 
 
-def twists_figure(run: Run) -> F.Figure:
-    """During carry: desired object twist vs the object twist as carried by each tool."""
+TWIST_SOURCES = (
+    ("V_WO_desired", "desired", "-", 2.2),
+    ("V_WO", "via left tool", "--", 1.2),
+    ("V_WO_right", "via right tool", ":", 1.2),
+)
+"""Mission 2's object twists: log key, legend, line style, width."""
+
+
+def twists_figure(run: Run, action: str = "carry", sources=TWIST_SOURCES) -> F.Figure:
+    """During ``action``: the object twists of ``sources`` (desired vs achieved), by component."""
     log = run.plot_log
-    carry = run.plot_mask("carry")
+    carry = run.plot_mask(action)
     t = log["t"][carry]
     fig, axes = F.new_figure(2, 1, 2.4)
-    sources = (
-        ("V_WO_desired", "desired", "-", 2.2),
-        ("V_WO", "via left tool", "--", 1.2),
-        ("V_WO_right", "via right tool", ":", 1.2),
-    )
     for ax, rows, unit, sym in ((axes[0], slice(0, 3), "rad/s", "omega"), (axes[1], slice(3, 6), "m/s", "v")):
         for key, what, style, width in sources:
             V = log[key][carry][:, rows]

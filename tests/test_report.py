@@ -291,7 +291,9 @@ def _visit(browser, url: str, shot: Path, settle_ms: int = 0) -> dict:
     page.wait_for_load_state("networkidle", timeout=120_000)
     if settle_ms:
         page.wait_for_timeout(settle_ms)
-    seen["images_ok"] = page.evaluate("Array.from(document.images).every(i => i.complete && i.naturalWidth > 0)")
+    seen["images_ok"] = page.evaluate(
+        "Array.from(document.images).every(i => i.complete && i.naturalWidth > 0)"
+    )
     seen["images"] = page.evaluate("document.images.length")
     page.screenshot(path=str(shot), full_page=False)
     page.close()
