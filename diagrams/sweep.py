@@ -26,7 +26,13 @@ from controllers.hierarchy import ActionState, UnifiedHierarchy
 from diagrams.scenario import PANDA_REACH_M, PANDA_SHOULDERS_M, Scenario, check_sanity, load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
-TARGETS = {"joint_limit_crossings": 0, "altitude_breaches": 0, "nan_commands": 0, "errors": 0}
+TARGETS = {
+    "joint_limit_crossings": 0,
+    "altitude_breaches": 0,
+    "nan_commands": 0,
+    "speed_limit_exceedances": 0,
+    "errors": 0,
+}
 """What every sweep must total: a controller trusted on a real arm never crosses a limit."""
 
 
@@ -84,6 +90,41 @@ def draw_object_goal(scenario: Scenario, rng: np.random.Generator, index: int) -
     return ("inside" if inside else "outside"), {"object_goal_m": scenario.cell.object_goal_m}
 
 
+_PANDA_Q0 = (0.0167305, -0.762614, -0.0207622, -2.34352, -0.0305686, 1.53975, 0.753872)
+PANDA_SINGULAR_CASES = (
+    ("left elbow stretched: q4 at its upper limit", {"q0_left_rad": {3: -0.0708}}, None),
+    ("left wrist: axes 5 and 7 parallel, q6 = 0", {"q0_left_rad": {5: 0.0}}, None),
+    (
+        "left shoulder, elbow and wrist together: q2 = 0, q4 = -0.075, q6 = 0",
+        {"q0_left_rad": {1: 0.0, 3: -0.075, 5: 0.0}},
+        None,
+    ),
+    ("right wrist and elbow: q4 = -0.075, q6 = 0", {"q0_right_rad": {3: -0.075, 5: 0.0}}, None),
+    ("right arm stretched to its reach: goal beyond it", {}, [-0.35, 0.0, 0.5]),
+    ("left arm stretched to its reach: goal beyond it", {}, [1.45, -0.05, 0.45]),
+)
+"""Mission 2 started at (near-)singular configurations of a Panda, or driven to its reach.
+The Panda's 6 x 7 tool Jacobian keeps rank 6 at any one alignment inside its joint limits
+(q4 = 0, the stretched elbow, is just beyond the range): its smallest singular value drops from
+0.22 (the lab's start) to 0.04-0.06 in these cases."""
+
+
+def draw_singular_cell(scenario: Scenario, rng: np.random.Generator, index: int) -> tuple[str, dict]:
+    """Case ``index`` of ``PANDA_SINGULAR_CASES`` (no randomness: the seed only names the draw)."""
+    name, joints, goal = PANDA_SINGULAR_CASES[index % len(PANDA_SINGULAR_CASES)]
+    values: dict = {"case": name}
+    for field_name, changes in joints.items():
+        q = list(_PANDA_Q0)
+        for j, v in changes.items():
+            q[j] = v
+        setattr(scenario.cell, field_name, q)
+        values[field_name] = q
+    if goal is not None:
+        scenario.cell.object_goal_m = list(goal)
+        values["object_goal_m"] = list(goal)
+    return "singular", values
+
+
 SWEEPS: dict[str, SweepSpec] = {
     "mission2_goals": SweepSpec(
         name="mission2_goals",
@@ -93,6 +134,15 @@ SWEEPS: dict[str, SweepSpec] = {
         duration_s=20.0,
         draw=draw_object_goal,
         description="mission 2: random object goals inside and outside the two arms' workspace",
+    ),
+    "mission2_singular": SweepSpec(
+        name="mission2_singular",
+        mission="bimanual",
+        base="ex2.yaml",
+        runs=len(PANDA_SINGULAR_CASES),
+        duration_s=20.0,
+        draw=draw_singular_cell,
+        description="mission 2 from the Panda's wrist and elbow singularities; arms stretched to their reach",
     ),
 }
 """The sweeps ``tpik-lab sweep`` knows (a mission adds its own here)."""
@@ -159,6 +209,42 @@ def count_non_finite(*commands: np.ndarray) -> int:
     return int(np.sum(~np.all(np.isfinite(np.hstack(commands)), axis=1)))
 
 
+def command_steps(
+    log: dict[str, np.ndarray], ydot: np.ndarray, ydot_max: np.ndarray, dt_s: float, T_s: float
+) -> dict:
+    """Speed-limit exceedances and the largest change of the command between two steps.
+
+    ``ydot`` (N x n) against ``ydot_max`` (n); steps across an action switch are told apart (a
+    binary task switches there in one step). ``bell_bound`` is what a smooth transition alone
+    allows per step: the steepest slope of a bell over ``T_s``, ``pi / (2 T)``, times ``dt`` and a
+    full reversal ``2 ydot_max``, as a fraction of ``ydot_max``.
+    """
+    ratio = np.abs(ydot) / ydot_max
+    finite = np.all(np.isfinite(ydot), axis=1)
+    out = {
+        "speed_limit_exceedances": int(np.sum(np.any(ratio[finite] > 1.0 + 1e-9, axis=1))),
+        "max_speed_ratio": float(np.max(ratio[finite])) if finite.any() else None,
+        "bell_bound_ratio": math.pi / (2.0 * T_s) * dt_s * 2.0,
+    }
+    both = finite[1:] & finite[:-1]
+    steps = np.abs(np.diff(ydot, axis=0)) / ydot_max
+    steps[~both] = 0.0
+    if steps.size == 0:
+        return {**out, "max_command_step_ratio": None}
+    k, j = np.unravel_index(int(np.argmax(steps)), steps.shape)
+    at_switch = np.diff(log["phase"]) != 0
+    steady = steps[~at_switch]
+    out.update(
+        max_command_step_ratio=float(steps[k, j]),
+        max_command_step=float(steps[k, j] * ydot_max[j]),
+        max_command_step_t_s=float(log["t"][k + 1]),
+        max_command_step_component=int(j),
+        max_command_step_at_switch=bool(at_switch[k]),
+        max_command_step_outside_switches_ratio=float(np.max(steady)) if steady.size else None,
+    )
+    return out
+
+
 def measure_cell(outcome) -> dict:
     """Counts of a mission-2 run (both arms)."""
     sim, log, metrics = outcome.sim, outcome.log, outcome.metrics
@@ -173,7 +259,11 @@ def measure_cell(outcome) -> dict:
         breaches += b
         heights += [] if hm is None else [hm]
     drift = metrics.get("rigid_grasp", {})
+    s = sim.scenario
+    ydot = np.hstack([log["qdot_left"], log["qdot_right"]])
+    steps = command_steps(log, ydot, sim.extra["ydot_max"], s.dt_s, s.transition_time_s)
     return {
+        **steps,
         "joint_limit_crossings": crossings,
         "min_joint_margin_rad": min(margins),
         "altitude_breaches": breaches,
@@ -192,7 +282,11 @@ def measure_uvms(outcome) -> dict:
     breaches, alt_margin = count_below(
         log["true_altitude_m"], sim.scenario.uvms.min_altitude.h_min_m, in_force(log, h, "min_altitude")
     )
+    s = sim.scenario
+    ydot = np.hstack([log["qdot"], log["nu"]])
+    steps = command_steps(log, ydot, sim.extra["ydot_max"], s.dt_s, s.transition_time_s)
     return {
+        **steps,
         "joint_limit_crossings": crossings,
         "min_joint_margin_rad": margin,
         "altitude_breaches": breaches,
@@ -207,7 +301,7 @@ MEASURES: dict[str, Callable] = {"bimanual": measure_cell, "uvms": measure_uvms}
 """Each mission's counts of one run (a mission adds its own here)."""
 
 
-_COUNTED = ("joint_limit_crossings", "altitude_breaches", "nan_commands")
+_COUNTED = ("joint_limit_crossings", "altitude_breaches", "nan_commands", "speed_limit_exceedances")
 """A run with any of these above 0 failed its targets."""
 
 
@@ -235,6 +329,7 @@ def run_draw(draw: Draw) -> dict:
         time_to_reach_s=goal.get("time_to_reach_s"),
         final_distance_m=goal.get("final_distance_m"),
         min_velocity_scale=float(np.min(outcome.log["velocity_scale"])),
+        action_switches=int(np.sum(np.diff(outcome.log["phase"]) != 0)),
         **counts,
     )
     record["failed"] = any(record[k] > 0 for k in _COUNTED)
@@ -295,6 +390,7 @@ def totals(spec: SweepSpec, records: list[dict]) -> dict:
         "mission": spec.mission,
         "runs": len(records),
         "goals_reached": sum(r["goal_reached"] for r in ok),
+        "reached": f"{sum(r['goal_reached'] for r in ok)}/{len(records)}",
         "reached_inside": reached("inside"),
         "reached_outside": reached("outside"),
         "median_time_to_reach_s": float(np.median(times)) if times else None,
@@ -302,6 +398,22 @@ def totals(spec: SweepSpec, records: list[dict]) -> dict:
         "joint_limit_crossings": sum(r["joint_limit_crossings"] for r in ok),
         "altitude_breaches": sum(r["altitude_breaches"] for r in ok),
         "nan_commands": sum(r["nan_commands"] for r in records),
+        "speed_limit_exceedances": sum(r["speed_limit_exceedances"] for r in ok),
+        "max_speed_ratio": max(
+            (r["max_speed_ratio"] for r in ok if r["max_speed_ratio"] is not None), default=None
+        ),
+        "max_command_step_ratio": max(
+            (r["max_command_step_ratio"] for r in ok if r["max_command_step_ratio"] is not None), default=None
+        ),
+        "max_command_step_outside_switches_ratio": max(
+            (
+                r["max_command_step_outside_switches_ratio"]
+                for r in ok
+                if r.get("max_command_step_outside_switches_ratio") is not None
+            ),
+            default=None,
+        ),
+        "bell_bound_ratio": ok[0]["bell_bound_ratio"] if ok else None,
         "max_constraint_drift_m": max(drifts) if drifts else None,
         "min_joint_margin_rad": min((r["min_joint_margin_rad"] for r in ok), default=None),
         "min_altitude_margin_m": min(
@@ -315,12 +427,15 @@ def totals(spec: SweepSpec, records: list[dict]) -> dict:
 TABLE_COLUMNS = (
     ("sweep", "sweep"),
     ("runs", "runs"),
+    ("reached", "goals reached"),
     ("reached_inside", "reached (inside)"),
     ("reached_outside", "reached (outside)"),
     ("median_time_to_reach_s", "median time to goal [s]"),
     ("joint_limit_crossings", "joint-limit crossings"),
     ("altitude_breaches", "altitude breaches"),
     ("nan_commands", "NaN commands"),
+    ("speed_limit_exceedances", "speed-limit exceedances"),
+    ("max_command_step_ratio", "largest command step [x limit]"),
     ("max_constraint_drift_m", "max constraint drift [m]"),
     ("errors", "errors"),
 )

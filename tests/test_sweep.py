@@ -17,6 +17,7 @@ from diagrams.scenario import PANDA_REACH_M, PANDA_SHOULDERS_M, load_scenario
 from diagrams.sweep import (
     MEASURES,
     SWEEPS,
+    command_steps,
     count_non_finite,
     count_outside,
     draw_seed,
@@ -24,6 +25,7 @@ from diagrams.sweep import (
     in_force,
     make_draws,
     measure_cell,
+    run_draw,
     run_draws,
     totals,
 )
@@ -221,3 +223,52 @@ def test_bad_sweep_arguments_exit_2(args, why, capsys, tmp_path):
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and why in err
     assert not (tmp_path / "robustness.json").exists()
+
+
+# ----- command continuity and singular configurations ---------------------------------------------
+def test_command_steps_against_a_hand_made_command():
+    t = np.arange(6) * 0.005
+    phase = np.array([0, 0, 0, 1, 1, 1])
+    ydot = np.array([[0.0, 0.0], [0.01, 0.0], [0.03, 0.0], [0.03, 0.5], [0.03, 0.52], [2.5, 0.52]])
+    ydot_max = np.array([2.0, 1.0])
+    out = command_steps({"t": t, "phase": phase}, ydot, ydot_max, 0.005, 1.0)
+    assert out["speed_limit_exceedances"] == 1  # 2.5 > 2.0 at the last sample
+    assert out["max_speed_ratio"] == pytest.approx(1.25)
+    assert out["max_command_step_ratio"] == pytest.approx((2.5 - 0.03) / 2.0)
+    assert out["max_command_step_t_s"] == pytest.approx(t[5])
+    assert out["max_command_step_component"] == 0
+    assert out["max_command_step_at_switch"] is False
+    assert out["bell_bound_ratio"] == pytest.approx(np.pi / 2 * 0.005 * 2)
+    ydot[5, 0] = 0.03  # now the largest step is the switch step 2 -> 3 (0.5 on joint 2)
+    out = command_steps({"t": t, "phase": phase}, ydot, ydot_max, 0.005, 1.0)
+    assert out["max_command_step_ratio"] == pytest.approx(0.5)
+    assert out["max_command_step_at_switch"] is True
+    assert out["max_command_step_outside_switches_ratio"] == pytest.approx(0.02)  # 0.02 / 1.0 on joint 2
+
+
+def test_singular_cases_are_singular_and_valid():
+    from diagrams.sweep import PANDA_SINGULAR_CASES
+
+    draws = make_draws(SWEEPS["mission2_singular"])
+    assert len(draws) == len(PANDA_SINGULAR_CASES) >= 5
+    assert [d.values["case"] for d in draws] == [c[0] for c in PANDA_SINGULAR_CASES]
+    assert draws[2].scenario.cell.q0_left_rad[1] == 0.0 and draws[2].scenario.cell.q0_left_rad[5] == 0.0
+
+
+@pytest.mark.parametrize(
+    ("case", "duration_s"), [(2, 2.5), (4, 6.0)], ids=["shoulder_elbow_wrist_start", "right_arm_stretched"]
+)
+def test_near_singular_the_command_stays_bounded_and_smooth(case, duration_s):
+    """Case 2 starts where the left tool Jacobian's smallest singular value is 0.044 (q2 = 0,
+    q4 = -0.075, q6 = 0); case 4 stretches the right arm toward a goal beyond its reach, through
+    the go_to -> carry switch. Speeds within the datasheet limits, no NaN, and no step changes the
+    command by more than 5 % of a joint's speed limit (the sweep reports the largest step)."""
+    draw = make_draws(SWEEPS["mission2_singular"], duration_s=duration_s)[case]
+    record = run_draw(draw)
+    assert record["status"] == "ok", record.get("error")
+    assert record["nan_commands"] == 0 and record["speed_limit_exceedances"] == 0
+    assert record["joint_limit_crossings"] == 0
+    assert record["max_speed_ratio"] <= 1.0
+    assert 0.0 < record["max_command_step_ratio"] < 0.05
+    if case == 4:  # the go_to -> carry transition is inside the run
+        assert record["action_switches"] == 1
