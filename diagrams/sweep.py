@@ -181,11 +181,10 @@ def in_force(log: dict[str, np.ndarray], hierarchy: UnifiedHierarchy, task: str)
     t, phase, names = log["t"], log["phase"], [str(n) for n in log["phase_names"]]
     record = hierarchy.tasks[task]
     mask = np.zeros(len(t), dtype=bool)
-    previous, t_switch = None, 0.0
+    state = ActionState(names[phase[0]]) if len(t) else None
     for k in range(len(t)):
         if k > 0 and phase[k] != phase[k - 1]:
-            previous, t_switch = names[phase[k - 1]], float(t[k])
-        state = ActionState(names[phase[k]], previous, t_switch)
+            state = state.switched_to(names[phase[k]], float(t[k]))
         mask[k] = hierarchy.transition_factor(record, state, float(t[k])) >= 1.0 - 1e-12
     return mask
 
