@@ -190,6 +190,59 @@ class UnifiedHierarchy:
         rho = icat.solve_levels(levels, n, params.lam, params.threshold, params.eta)
         return Solution(rho, records)
 
+    def solve_with_map(
+        self, s: Snapshot, state: ActionState, task: str, params: SolverParams | None = None
+    ) -> tuple[Solution, np.ndarray]:
+        """:meth:`solve`, and ``K = d ydot / d xdot_task`` (n x dim): the linear map from the
+        reference of ``task`` to the command that the hierarchy applies at this step, with every
+        level above it acting (the iCAT recursion is affine in each reference, and ``K`` is its
+        exact linear part: ``G`` of the task's level, then ``I - G J`` of each level below).
+        ``K`` is zero when the task is not evaluated (outside its actions)."""
+        params = params or SolverParams()
+        n = s.n
+        if task not in self.tasks:
+            raise KeyError(f"unknown task {task!r}; the hierarchy has {list(self.tasks)}")
+        Q = np.eye(n)
+        rho = np.zeros(n)
+        K = np.zeros((n, self.tasks[task].dim))
+        found = False
+        records: dict[str, TaskRecord] = {}
+        for level in self.levels:
+            parts: list[TaskValue] = []
+            rows = None
+            m = 0
+            for t in level:
+                factor = self.transition_factor(t, state, s.t)
+                if factor <= 0.0:
+                    continue
+                value = t.evaluate(s)
+                record = TaskRecord(value.a * factor, value.J, value.xdot)
+                records[t.name] = record
+                parts.append(record)
+                if t.name == task:
+                    rows = slice(m, m + t.dim)
+                m += t.dim
+            if not parts:
+                continue
+            if len(parts) == 1:
+                a, J, xdot = parts[0].a, parts[0].J, parts[0].xdot
+            else:
+                a, J, xdot = icat.stack_levels([(p.a, p.J, p.xdot) for p in parts])
+            if not found and rows is None:
+                Q, rho = icat.icat_level(a, J, Q, rho, xdot, params.lam, params.threshold, params.eta)
+                continue
+            Q, G = icat.icat_level_gain(a, J, Q, params.lam, params.threshold, params.eta)
+            rho = rho + G @ (xdot - J @ rho)
+            if found:
+                K = K - G @ (J @ K)
+            else:
+                K = G[:, rows].copy()
+                found = True
+        Q, G = icat.icat_level_gain(np.ones(n), np.eye(n), Q, params.lam, params.threshold, params.eta)
+        rho = rho - G @ rho
+        K = K - G @ K
+        return Solution(rho, records), K
+
     def table(self, actions: Sequence[str] | None = None) -> list[HierarchyRow]:
         """The lab's hierarchy table, in unified order: a task's priority in an action is the
         rank, among the levels holding a task of that action, of the level that holds it."""

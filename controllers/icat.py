@@ -351,3 +351,24 @@ def stack_levels(
     J = np.vstack([np.atleast_2d(p[1]) for p in parts])
     xdot = np.concatenate([np.asarray(p[2], dtype=float).reshape(-1) for p in parts])
     return a, J, xdot
+
+
+def icat_level_gain(
+    A: np.ndarray,
+    J: np.ndarray,
+    Q: np.ndarray,
+    lam: float = DEFAULT_LAMBDA,
+    threshold: float = DEFAULT_THRESHOLD,
+    eta: float = DEFAULT_ETA,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One level of iCAT as linear maps: returns ``(Q_new, G)`` with ``G = Q P2 W`` (n x m), so
+    that :func:`icat_level` gives ``rho_new = rho + G (xdot - J rho)``. ``G`` does not depend on
+    the reference: it is what propagates a reference map through the levels below."""
+    J = np.atleast_2d(np.asarray(J, dtype=float))
+    m, n = J.shape
+    a = _activation_vector(A, m)
+    X = J @ Q
+    R = _identity(n) - Q
+    P2 = _weighted_pinv(X, a, None, lam, threshold, eta)
+    P1 = P2 if not R.any() else _weighted_pinv(X, a, R, lam, threshold, eta)
+    return Q - Q @ (P2 @ X), Q @ P2 @ (X @ P1)

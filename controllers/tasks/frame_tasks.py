@@ -84,15 +84,26 @@ class FrameTwistTask(Task):
 
     ``J = J_WF``. Mission 3's cooperative reference: each agent's object frame follows the
     feasible cooperative twist computed by the broker. A constraint by default (binary switch).
+    ``activation_value``, if given, names a snapshot value whose first entry (in [0, 1]) is the
+    activation: 0 while the agent solves without the cooperative twist (its first solve).
     """
 
     kind = TaskKind.CONSTRAINT
 
-    def __init__(self, name: str, frame: str, value: str, kind: TaskKind = TaskKind.CONSTRAINT):
+    def __init__(
+        self,
+        name: str,
+        frame: str,
+        value: str,
+        kind: TaskKind = TaskKind.CONSTRAINT,
+        activation_value: str | None = None,
+    ):
         super().__init__(name, 6, TWIST_LABELS)
         self.frame = frame
         self.value = value
         self.kind = kind
+        self.activation_value = activation_value
 
     def evaluate(self, s: Snapshot) -> TaskValue:
-        return TaskValue(s.frame(self.frame).J_WF, np.asarray(s.value(self.value), dtype=float), _ONES6)
+        a = _ONES6 if self.activation_value is None else np.full(6, float(s.value(self.activation_value)[0]))
+        return TaskValue(s.frame(self.frame).J_WF, np.asarray(s.value(self.value), dtype=float), a)

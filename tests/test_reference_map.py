@@ -1,0 +1,132 @@
+"""The reference map K of a task (d ydot / d xdot_task) that mission 3's agents report: exact
+from the iCAT recursion, checked against finite differences of the solve and closed forms."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from controllers import icat
+from controllers.hierarchy import Action, ActionState, UnifiedHierarchy
+from controllers.snapshot import FrameState, Snapshot
+from controllers.tasks import FrameTwistTask, JointLimitsTask, JointVelocityZeroTask, MinAltitudeTask
+
+N = 7
+Q_MIN = np.array([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])
+Q_MAX = np.array([2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973])
+
+
+def hierarchy() -> UnifiedHierarchy:
+    levels = [
+        [FrameTwistTask("coop_twist", "object", "coop_twist", activation_value="coop_active")],
+        [JointLimitsTask("joint_limits", np.arange(N), Q_MIN, Q_MAX, N, 0.1, 1.0, 0.5)],
+        [MinAltitudeTask("min_altitude", "object", 0.15, 0.05)],
+        [FrameTwistTask("object_twist", "object", "object_twist")],
+        [JointVelocityZeroTask("stop", N)],
+    ]
+    actions = [
+        Action("carry", ("coop_twist", "joint_limits", "min_altitude", "object_twist")),
+        Action("hold", ("joint_limits", "min_altitude", "stop")),
+    ]
+    return UnifiedHierarchy(levels, actions)
+
+
+def snapshot(rng, joints_in_buffer: int = 0, height_m: float = 0.5, coop: float = 0.0) -> Snapshot:
+    q = 0.5 * (Q_MIN + Q_MAX) + rng.uniform(-0.3, 0.3, N)
+    for j in rng.choice(N, joints_in_buffer, replace=False):
+        q[j] = Q_MAX[j] - rng.uniform(0.01, 0.09)  # inside the 0.1 rad buffer: partly active
+    X = np.eye(4)
+    X[2, 3] = height_m
+    J = rng.standard_normal((6, N))
+    values = {
+        "object_twist": rng.standard_normal(6) * 0.1,
+        "coop_twist": rng.standard_normal(6) * 0.1,
+        "coop_active": np.array([coop]),
+    }
+    return Snapshot(0.0, N, q, {"object": FrameState(X, J)}, values)
+
+
+CARRY = ActionState("carry")
+
+
+@settings(max_examples=40)
+@given(st.integers(0, 2**31 - 1))
+def test_level_gain_is_the_level_of_icat(seed):
+    rng = np.random.default_rng(seed)
+    m = int(rng.integers(1, 8))
+    J = rng.standard_normal((m, N))
+    a = rng.uniform(0, 1, m)
+    Q = np.eye(N) - icat.reg_pinv(rng.standard_normal((2, N))) @ rng.standard_normal((2, N)) * 0.3
+    rho = rng.standard_normal(N)
+    xdot = rng.standard_normal(m)
+    Q_ref, rho_ref = icat.icat_level(a, J, Q, rho, xdot)
+    Q_new, G = icat.icat_level_gain(a, J, Q)
+    np.testing.assert_allclose(Q_new, Q_ref, atol=1e-12)
+    np.testing.assert_allclose(rho + G @ (xdot - J @ rho), rho_ref, atol=1e-10)
+
+
+@settings(max_examples=40)
+@given(
+    st.integers(0, 2**31 - 1), st.integers(0, 3), st.sampled_from([0.17, 0.5]), st.sampled_from([0.0, 1.0])
+)
+def test_map_matches_finite_differences_of_the_solve(seed, in_buffer, height, coop):
+    rng = np.random.default_rng(seed)
+    h = hierarchy()
+    s = snapshot(rng, in_buffer, height, coop)
+    for task, value in (("object_twist", "object_twist"), ("coop_twist", "coop_twist")):
+        if task == "coop_twist" and coop == 0.0:
+            continue
+        solution, K = h.solve_with_map(s, CARRY, task)
+        np.testing.assert_allclose(solution.ydot, h.solve(s, CARRY).ydot, atol=1e-12)
+        step = 1e-3
+        for j in range(6):
+            plus, minus = dict(s.values), dict(s.values)
+            plus[value] = s.values[value] + step * np.eye(6)[j]
+            minus[value] = s.values[value] - step * np.eye(6)[j]
+            y_plus = h.solve(Snapshot(s.t, N, s.q, s.frames, plus), CARRY).ydot
+            y_minus = h.solve(Snapshot(s.t, N, s.q, s.frames, minus), CARRY).ydot
+            # The solve is affine in each reference: central differences are exact up to rounding.
+            np.testing.assert_allclose(K[:, j], (y_plus - y_minus) / (2 * step), atol=1e-8)
+
+
+def test_map_without_active_safety_is_the_pseudo_inverse():
+    rng = np.random.default_rng(0)
+    s = snapshot(rng, 0, 0.5, 0.0)
+    _, K = hierarchy().solve_with_map(s, CARRY, "object_twist")
+    J = s.frame("object").J_WF
+    assert np.linalg.svd(J, compute_uv=False)[-1] > 0.01  # no damping at play
+    np.testing.assert_allclose(K, np.linalg.pinv(J), atol=1e-10)
+    np.testing.assert_allclose(J @ K, np.eye(6), atol=1e-10)
+
+
+def test_active_joint_limits_shrink_what_the_arm_can_do():
+    rng = np.random.default_rng(1)
+    s = snapshot(rng, 0, 0.5, 0.0)
+    s.q[[1, 3]] = Q_MAX[[1, 3]] - 0.001  # two joints deep in their buffers: nearly fully active
+    _, K = hierarchy().solve_with_map(s, CARRY, "object_twist")
+    H = s.frame("object").J_WF @ K
+    sv = np.linalg.svd(H, compute_uv=False)
+    # 7 joints minus 2 held: the object can move in about 5 of its 6 directions.
+    assert sv[4] > 0.5 and sv[5] < 0.05, sv
+    # Those joints barely follow any object-twist reference.
+    assert np.max(np.abs(K[[1, 3]])) < 0.05 * np.max(np.abs(K))
+
+
+def test_map_of_a_task_outside_the_action_is_zero():
+    rng = np.random.default_rng(2)
+    solution, K = hierarchy().solve_with_map(snapshot(rng), ActionState("hold"), "object_twist")
+    assert not K.any()
+    with pytest.raises(KeyError, match="unknown task"):
+        hierarchy().solve_with_map(snapshot(rng), CARRY, "nope")
+
+
+def test_inactive_cooperative_constraint_leaves_the_solve_untouched():
+    rng = np.random.default_rng(4)
+    s = snapshot(rng, 2, 0.17, 0.0)
+    h = hierarchy()
+    without = UnifiedHierarchy(
+        h.levels[1:], [Action("carry", ("joint_limits", "min_altitude", "object_twist"))]
+    )
+    np.testing.assert_array_equal(h.solve(s, CARRY).ydot, without.solve(s, CARRY).ydot)
