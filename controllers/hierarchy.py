@@ -191,13 +191,20 @@ class UnifiedHierarchy:
         return Solution(rho, records)
 
     def solve_with_map(
-        self, s: Snapshot, state: ActionState, task: str, params: SolverParams | None = None
+        self,
+        s: Snapshot,
+        state: ActionState,
+        task: str,
+        params: SolverParams | None = None,
+        task_factor: float | None = None,
     ) -> tuple[Solution, np.ndarray]:
         """:meth:`solve`, and ``K = d ydot / d xdot_task`` (n x dim): the linear map from the
         reference of ``task`` to the command that the hierarchy applies at this step, with every
         level above it acting (the iCAT recursion is affine in each reference, and ``K`` is its
         exact linear part: ``G`` of the task's level, then ``I - G J`` of each level below).
-        ``K`` is zero when the task is not evaluated (outside its actions)."""
+        ``K`` is zero when the task is not evaluated (outside its actions). ``task_factor``, if
+        given, replaces the task's transition factor (1: what the hierarchy would apply once
+        the task has ramped in, not its ramp), in the solution as well."""
         params = params or SolverParams()
         n = s.n
         if task not in self.tasks:
@@ -213,6 +220,8 @@ class UnifiedHierarchy:
             m = 0
             for t in level:
                 factor = self.transition_factor(t, state, s.t)
+                if t.name == task and task_factor is not None:
+                    factor = float(task_factor)
                 if factor <= 0.0:
                     continue
                 value = t.evaluate(s)

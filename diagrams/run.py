@@ -10,6 +10,7 @@ from pathlib import Path
 from pydrake.geometry import Meshcat
 
 from diagrams.missions.bimanual import build_bimanual_diagram
+from diagrams.missions.cooperative import build_cooperative_diagram
 from diagrams.missions.uvms import build_uvms_diagram
 from diagrams.results import write_results
 from diagrams.scenario import Scenario, ScenarioError
@@ -29,6 +30,7 @@ class RunOutcome:
 
 MISSION_BUILDERS: dict[str, Callable[[Scenario, Meshcat | None], Simulation]] = {
     "bimanual": build_bimanual_diagram,
+    "cooperative": build_cooperative_diagram,
     "uvms": build_uvms_diagram,
 }
 """Each available mission's diagram builder (a new mission registers here)."""

@@ -18,8 +18,8 @@ import yaml
 from pydrake.common.yaml import yaml_load_typed
 
 MISSIONS = ("bimanual", "cooperative", "uvms")
-AVAILABLE_MISSIONS = ("bimanual", "uvms")
-"""Missions whose diagram exists in this version (mission 3, cooperative, comes next)."""
+AVAILABLE_MISSIONS = ("bimanual", "cooperative", "uvms")
+"""Missions whose diagram exists in this version."""
 
 # Datasheet / robust-arm.md joint ranges [rad], to reject initial configurations before any
 # plant is built (the plants' own limits are tested to equal these).
@@ -266,6 +266,32 @@ class UvmsConfig:
 
 
 @dataclass
+class BrokerConfig:
+    """Mission 3's communication link between the agents (ideal by default)."""
+
+    delay_periods: int = 0
+    """Whole control periods from the agents' messages to the replies they receive."""
+    loss_probability: float = 0.0
+    """Each message (every uplink and downlink, every step) is lost with this probability,
+    drawn from the scenario's ``seed``."""
+    timeout_s: float = 0.1
+    """An agent whose newest reply is older than this stops (joints still, safety on) [s]."""
+    outages_s: list[list[float]] = field(default_factory=list)
+    """``[t_start, t_end]`` windows [s] in which every message is lost."""
+
+
+@dataclass
+class CooperativeConfig:
+    """Mission 3's cooperation policy (the cell, its tasks and tolerances are ``cell``'s)."""
+
+    mu0: float = 0.01
+    """Base of the weights ``mu_i = mu0 + ||xbar - x_i||`` [rad/s; m/s, as the twist norm]."""
+    rigid_gain_1_s: float = 20.0
+    """Gain pulling the two agents' object-frame estimates toward each other [1/s]."""
+    broker: BrokerConfig = field(default_factory=BrokerConfig)
+
+
+@dataclass
 class RecordingConfig:
     meshcat_recording: bool = True
     """Write a self-contained Meshcat recording (recording.html)."""
@@ -292,6 +318,7 @@ class Scenario:
     solver: SolverConfig = field(default_factory=SolverConfig)
     cell: CellConfig = field(default_factory=CellConfig)
     uvms: UvmsConfig = field(default_factory=UvmsConfig)
+    cooperative: CooperativeConfig = field(default_factory=CooperativeConfig)
     recording: RecordingConfig = field(default_factory=RecordingConfig)
 
 
@@ -422,8 +449,44 @@ def _sanity(s: Scenario) -> None:
             p = getattr(c, name)
             reach = min(math.dist(p, shoulder) for shoulder in PANDA_SHOULDERS_M)
             need(reach < PANDA_REACH_M, f"cell.{name}", f"{p} is out of both arms' reach")
+    if s.mission == "cooperative":
+        _sanity_cooperative(s.cooperative, s.dt_s, need)
     if s.mission == "uvms":
         _sanity_uvms(s.uvms, need)
+
+
+def _sanity_cooperative(c: CooperativeConfig, dt_s: float, need) -> None:
+    need(c.mu0 > 0.0, "cooperative.mu0", f"must be > 0 (it keeps the weights positive), got {c.mu0}")
+    need(c.rigid_gain_1_s >= 0.0, "cooperative.rigid_gain_1_s", f"must be >= 0, got {c.rigid_gain_1_s}")
+    need(
+        c.rigid_gain_1_s * dt_s < 1.0,
+        "cooperative.rigid_gain_1_s",
+        f"gain x dt_s must be < 1 for a stable correction, got {c.rigid_gain_1_s * dt_s}",
+    )
+    b = c.broker
+    need(b.delay_periods >= 0, "cooperative.broker.delay_periods", f"must be >= 0, got {b.delay_periods}")
+    need(
+        b.delay_periods <= 1000,
+        "cooperative.broker.delay_periods",
+        f"expected at most 1000 control periods, got {b.delay_periods}",
+    )
+    need(
+        0.0 <= b.loss_probability < 1.0,
+        "cooperative.broker.loss_probability",
+        f"must be in [0, 1), got {b.loss_probability}",
+    )
+    need(b.timeout_s > 0.0, "cooperative.broker.timeout_s", f"must be > 0, got {b.timeout_s}")
+    need(
+        b.timeout_s > b.delay_periods * dt_s,
+        "cooperative.broker.timeout_s",
+        f"must exceed the delay ({b.delay_periods} x {dt_s} s), else the agents never move",
+    )
+    for i, window in enumerate(b.outages_s):
+        need(
+            len(window) == 2 and window[0] < window[1],
+            f"cooperative.broker.outages_s[{i}]",
+            f"expected [t_start, t_end] with t_start < t_end [s], got {window}",
+        )
 
 
 def _sanity_uvms(u: UvmsConfig, need) -> None:

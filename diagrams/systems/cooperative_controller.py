@@ -1,0 +1,178 @@
+"""A TPIK controller that solves twice in one control step: alone, then with the broker's twist."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, Context
+
+from controllers.cooperation import AgentMessage
+from controllers.hierarchy import ActionState, SolverParams, UnifiedHierarchy
+from controllers.limits import scale_to_limits
+from controllers.missions.cooperative import COOP_ACTIVE, COOP_TASK, COOP_TWIST, HOLD, OBJECT_TASK
+from controllers.snapshot import Snapshot
+from diagrams.systems.broker import Reception
+from diagrams.systems.controller import DEFAULT_SOLVER, ControllerOutput, TpikController, compute_command
+
+_ZERO6 = np.zeros(6)
+_OFF = np.zeros(1)
+_ON = np.ones(1)
+
+COOPERATION_SIGNALS = (
+    ("V_WO_noncoop", 6),
+    ("V_WO_desired", 6),
+    ("V_WO_coop", 6),
+    ("mu", 1),
+    ("broker_age_s", 1),
+    ("timed_out", 1),
+    ("pair_scale", 1),
+)
+"""Blocks of the ``cooperation`` output, in order (units: [rad/s; m/s], -, [s], 0/1, -)."""
+
+
+@dataclass(frozen=True)
+class FirstSolve:
+    """The non-cooperative solve of one step and what the agent tells the broker (None when the
+    agent's action holds no cooperative twist)."""
+
+    def __deepcopy__(self, memo):
+        return self
+
+    message: AgentMessage | None
+    V_WO_desired: np.ndarray
+
+
+class CooperativeTpikController(TpikController):
+    """:class:`TpikController` plus input ``reception`` (abstract :class:`Reception`, from the
+    broker) and outputs ``message`` (abstract :class:`AgentMessage` or None) and ``cooperation``
+    (see :data:`COOPERATION_SIGNALS`).
+
+    In an action with the cooperative twist, each step: (1) solve with the twist inactive and
+    send the broker ``x = J_WO ydot``, ``H = J_WO K`` (``K``: the map from the object-pose
+    reference to ``ydot``, safety above it), the desired twist, the object estimate, and the
+    joint-rate map and offset of the cooperative solve (so the broker can scale the pair);
+    (2) solve with the broker's twist on top. ``message`` reads only ``snapshot`` and
+    ``mission_state`` (its declared prerequisites), so the loop through the broker is not
+    algebraic. Broker silent beyond its timeout: solve ``hold`` (joints still, safety on).
+    """
+
+    def __init__(
+        self,
+        hierarchy: UnifiedHierarchy,
+        n: int,
+        ydot_max: np.ndarray,
+        params: SolverParams = DEFAULT_SOLVER,
+        twist_frames: tuple[str, ...] = (),
+    ):
+        super().__init__(hierarchy, n, ydot_max, params, twist_frames)
+        self._reception = self.DeclareAbstractInputPort(
+            "reception", AbstractValue.Make(Reception(None, 0.0, False))
+        )
+        self._first_inputs = None
+        self._first = None
+        own_inputs = {self._snapshot.ticket(), self._mission.ticket()}
+        self._first_port = self.DeclareAbstractOutputPort(
+            "first_solve",
+            lambda: AbstractValue.Make(FirstSolve(None, _ZERO6)),
+            self.CalcFirstSolve,
+            prerequisites_of_calc=own_inputs,
+        )
+        self.DeclareAbstractOutputPort(
+            "message",
+            lambda: AbstractValue.Make(None),
+            lambda context, output: output.set_value(self._first_port.Eval(context).message),
+            prerequisites_of_calc=own_inputs,
+        )
+        self.DeclareVectorOutputPort(
+            "cooperation", sum(d for _, d in COOPERATION_SIGNALS), self.CalcCooperation
+        )
+
+    def cooperating(self, action: ActionState) -> bool:
+        return COOP_TASK in self.hierarchy.action(action.current).tasks
+
+    def first_solve(self, s: Snapshot, action: ActionState) -> FirstSolve:
+        """Step (1): the non-cooperative solve and the message to the broker."""
+        if not self.cooperating(action):
+            return FirstSolve(None, _ZERO6)
+        h, params = self.hierarchy, self._params
+        alone = replace(s, values={**s.values, COOP_TWIST: _ZERO6, COOP_ACTIVE: _OFF})
+        # H says what the arm can do with its safety tasks above: the object task counts at
+        # full activation (its ramp is in the desired twist, not in what the arm can do).
+        solution, K = h.solve_with_map(alone, action, OBJECT_TASK, params, task_factor=1.0)
+        if h.transition_factor(h.tasks[OBJECT_TASK], action, s.t) != 1.0:
+            solution = h.solve(alone, action, params)
+        ydot, _ = scale_to_limits(solution.ydot, self._ydot_max)
+        obj = s.frame("object")
+        record = solution.records.get(OBJECT_TASK)
+        desired = record.a * record.xdot if record is not None else _ZERO6
+        # The cooperative solve is affine in the broker's twist: its map and offset, before the twist is known.
+        ready = replace(s, values={**s.values, COOP_TWIST: _ZERO6, COOP_ACTIVE: _ON})
+        offset, T = h.solve_with_map(ready, action, COOP_TASK, params)
+        message = AgentMessage(
+            s.t,
+            obj.J_WF @ ydot,
+            obj.J_WF @ K,
+            desired,
+            obj.X_WF,
+            T / self._ydot_max[:, None],
+            offset.ydot / self._ydot_max,
+        )
+        return FirstSolve(message, desired)
+
+    def CalcFirstSolve(self, context: Context, output) -> None:
+        s = self._snapshot.Eval(context)
+        mission = self._mission.Eval(context)
+        if not _same(self._first_inputs, (s, mission.version)):
+            self._first = self.first_solve(s, mission.action)
+            self._first_inputs = (s, mission.version)
+        output.set_value(self._first)
+
+    def CalcResult(self, context: Context, output) -> None:
+        s = self._snapshot.Eval(context)
+        mission = self._mission.Eval(context)
+        action = mission.action
+        if not self.cooperating(action):
+            super().CalcResult(context, output)
+            return
+        reception = self._reception.Eval(context)
+        key = (s, mission.version, reception)
+        if not _same(self._last_inputs, key):
+            if reception.timed_out:
+                hold = ActionState(HOLD, None, action.t_switch_s)
+                self._last = compute_command(self.hierarchy, s, hold, self._ydot_max, self._params)
+            else:
+                twist = reception.reply.V_WO_coop if reception.reply is not None else _ZERO6
+                coop = replace(s, values={**s.values, COOP_TWIST: twist, COOP_ACTIVE: _ON})
+                self._last = compute_command(self.hierarchy, coop, action, self._ydot_max, self._params)
+            self._last_inputs = key
+        output.set_value(self._last)
+
+    def CalcCooperation(self, context: Context, output: BasicVector) -> None:
+        first: FirstSolve = self._first_port.Eval(context)
+        out = np.full(output.size(), np.nan)
+        if first.message is not None:
+            reception: Reception = self._reception.Eval(context)
+            reply = reception.reply
+            result: ControllerOutput = self._result.Eval(context)
+            out[0:6] = first.message.V_WO_noncoop
+            out[6:12] = first.V_WO_desired
+            if reception.timed_out:
+                out[12:18] = self._snapshot.Eval(context).frame("object").J_WF @ result.ydot
+            else:
+                out[12:18] = reply.V_WO_coop if reply is not None else _ZERO6
+            out[18] = reply.mu if reply is not None else np.nan
+            out[19] = reception.age_s
+            out[20] = float(reception.timed_out)
+            out[21] = reply.scale if reply is not None else np.nan
+        output.SetFromVector(out)
+
+
+def _same(last, key) -> bool:
+    """The cached inputs are these very objects (identity: snapshots are rebuilt when they change)."""
+    return (
+        last is not None
+        and len(last) == len(key)
+        and all(a is b or (type(a) is int and a == b) for a, b in zip(last, key, strict=True))
+    )
