@@ -107,7 +107,7 @@ class CooperativeTpikController(TpikController):
         obj = s.frame("object")
         record = solution.records.get(OBJECT_TASK)
         desired = record.a * record.xdot if record is not None else _ZERO6
-        # The cooperative solve is affine in the broker's twist: its map and offset, before the twist is known.
+        # The cooperative solve is affine in the broker's twist: its map and offset, known before it.
         ready = replace(s, values={**s.values, COOP_TWIST: _ZERO6, COOP_ACTIVE: _ON})
         offset, T = h.solve_with_map(ready, action, COOP_TASK, params)
         message = AgentMessage(
