@@ -31,6 +31,13 @@ def ex2(session: nox.Session) -> None:
     _run_scenarios(session, "ex2", "ex2_stress")
 
 
+@nox.session
+def ex3(session: nox.Session) -> None:
+    """Mission 3 (cooperative): nominal, stress and lossy-link runs; writes results/ex3*/."""
+    session.install("-e", ".")
+    _run_scenarios(session, "ex3", "ex3_stress", "ex3_lossy")
+
+
 @nox.session(python="3.11")
 def robustness(session: nox.Session) -> None:
     """Seeded randomized sweeps of every mission on worker processes (``-- --workers N``,
