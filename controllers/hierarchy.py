@@ -209,7 +209,7 @@ class UnifiedHierarchy:
         n = s.n
         if task not in self.tasks:
             raise KeyError(f"unknown task {task!r}; the hierarchy has {list(self.tasks)}")
-        Q = np.eye(n)
+        Q = icat.identity(n)
         rho = np.zeros(n)
         K = np.zeros((n, self.tasks[task].dim))
         found = False
@@ -247,8 +247,8 @@ class UnifiedHierarchy:
             else:
                 K = G[:, rows].copy()
                 found = True
-        Q, G = icat.icat_level_gain(np.ones(n), np.eye(n), Q, params.lam, params.threshold, params.eta)
-        rho = rho - G @ rho
+        _, G = icat.icat_level_gain(np.ones(n), icat.identity(n), Q, params.lam, params.threshold, params.eta)
+        rho = icat.residual_damping(Q, rho, params.lam, params.threshold, params.eta)
         K = K - G @ K
         return Solution(rho, records), K
 

@@ -367,8 +367,14 @@ def icat_level_gain(
     J = np.atleast_2d(np.asarray(J, dtype=float))
     m, n = J.shape
     a = _activation_vector(A, m)
-    X = J @ Q
-    R = _identity(n) - Q
-    P2 = _weighted_pinv(X, a, None, lam, threshold, eta)
-    P1 = P2 if not R.any() else _weighted_pinv(X, a, R, lam, threshold, eta)
-    return Q - Q @ (P2 @ X), Q @ P2 @ (X @ P1)
+    G = np.zeros((n, m))
+    active = a != 0.0
+    if not active.any():
+        return Q, G
+    X = J[active] @ Q
+    P2 = _p2(X, a[active], lam, threshold)
+    R = _regularisation(Q)
+    P1 = P2 if R is None else _p1(X, a[active], R, lam, threshold, eta)
+    # Rows of zero activation are dropped by icat_level: their columns of G are zero.
+    G[:, active] = Q @ (P2 @ (X @ P1))
+    return Q - Q @ (P2 @ X), G

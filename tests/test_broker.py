@@ -49,26 +49,36 @@ class ScriptedAgents(LeafSystem):
             )
 
 
+class Probe(LeafSystem):
+    """Reads the broker's outputs in a periodic discrete update, as the integrator reads the
+    agents' second solve: what an agent acts on at each tick."""
+
+    def __init__(self):
+        super().__init__()
+        self.ports = [
+            self.DeclareAbstractInputPort(f"reception_{agent}", AbstractValue.Make(None)) for agent in AGENTS
+        ]
+        self.DeclareDiscreteState(1)
+        self.DeclarePeriodicDiscreteUpdateEvent(DT, 0.0, self.Update)
+        self.seen = []
+
+    def Update(self, context, discrete_state):
+        self.seen.append(tuple(port.Eval(context) for port in self.ports))
+
+
 def run(link: LinkParams, steps: int, active=(0.0, np.inf), H=None, policy=NO_CORRECTION):
-    """What each agent holds at every step: list over steps of (reception_left, reception_right)."""
+    """What each agent acts on at every step: list over steps of (reception_left, reception_right)."""
     builder = DiagramBuilder()
     agents = builder.AddSystem(ScriptedAgents(active, H))
     broker = builder.AddSystem(CooperationBroker(AGENTS, DT, link, policy))
+    probe = builder.AddSystem(Probe())
     for agent in AGENTS:
         builder.Connect(agents.GetOutputPort(f"message_{agent}"), broker.GetInputPort(f"message_{agent}"))
-    diagram = builder.Build()
-    simulator = Simulator(diagram)
-    context = simulator.get_mutable_context()
-    broker_context = broker.GetMyContextFromRoot(context)
-    # After Initialize() and after each AdvanceTo(t_k), the broker's state is the one the
-    # agents read at tick k (the update of tick k runs at the start of the next step).
-    simulator.Initialize()
-    out = []
-    for k in range(steps):
-        if k:
-            simulator.AdvanceTo(k * DT)
-        out.append(tuple(broker.GetOutputPort(f"reception_{a}").Eval(broker_context) for a in AGENTS))
-    return out, broker
+        builder.Connect(broker.GetOutputPort(f"reception_{agent}"), probe.GetInputPort(f"reception_{agent}"))
+    simulator = Simulator(builder.Build())
+    simulator.AdvanceTo((steps - 0.5) * DT)
+    assert len(probe.seen) == steps
+    return probe.seen, broker
 
 
 def expected(k: int, H=None, policy=NO_CORRECTION):
@@ -83,20 +93,17 @@ def test_ideal_link_answers_in_the_same_step():
         assert left.age_s == 0.0 and right.age_s == 0.0
         np.testing.assert_allclose(left.reply.V_WO_coop, ea.V_WO_coop, atol=1e-15)
         np.testing.assert_allclose(right.reply.V_WO_coop, eb.V_WO_coop, atol=1e-15)
-    # The reply depends on this step's messages: direct feedthrough, declared as such.
-    assert broker.HasDirectFeedthrough(0, 0)
+    # The reply of this very step, yet no direct feedthrough: the loop is never algebraic.
+    assert not broker.HasDirectFeedthrough(0, 0)
 
 
 def test_equal_twists_pass_through_the_system_unchanged():
     x = np.array([0.01, 0.0, -0.02, 0.1, 0.05, -0.03])
     msg = AgentMessage(0.0, x, np.eye(6), 1.5 * x, np.eye(4), np.zeros((7, 6)), np.zeros(7))
     broker = CooperationBroker(AGENTS, DT)
-    context = broker.CreateDefaultContext()
-    for agent in AGENTS:
-        broker.GetInputPort(f"message_{agent}").FixValue(context, AbstractValue.Make(msg))
-    for agent in AGENTS:
-        reply = broker.GetOutputPort(f"reception_{agent}").Eval(context).reply
-        np.testing.assert_allclose(reply.V_WO_coop, x, atol=1e-15)
+    state = broker.step(broker.initial_state(), [msg, msg], 0)
+    for reception in state.holding:
+        np.testing.assert_allclose(reception.reply.V_WO_coop, x, atol=1e-15)
 
 
 def test_replies_are_feasible_and_weighted_in_the_system():

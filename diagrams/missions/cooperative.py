@@ -7,7 +7,7 @@ import numpy as np
 from pydrake.geometry import Meshcat, SceneGraph
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, Multiplexer
+from pydrake.systems.primitives import Multiplexer
 
 from controllers.cooperation import PolicyParams
 from controllers.hierarchy import SolverParams
@@ -18,7 +18,7 @@ from diagrams.missions.bimanual import bimanual_params, safety_report
 from diagrams.plants.panda_cell import PANDA_QDOT_MAX_RAD_S, make_panda_cell
 from diagrams.results import monitor_arrays
 from diagrams.scenario import Scenario, ScenarioError
-from diagrams.simulation import Simulation, add_visualization, check_sampling
+from diagrams.simulation import Simulation, add_visualization, check_sampling, log_sent
 from diagrams.systems.broker import CooperationBroker, LinkParams
 from diagrams.systems.command_map import JointCommandMap
 from diagrams.systems.cooperative_controller import COOPERATION_SIGNALS, CooperativeTpikController
@@ -147,7 +147,7 @@ def build_cooperative_diagram(scenario: Scenario, meshcat: Meshcat | None = None
     for arm in AGENTS:
         for name in ("velocity_scale", "monitor", "frame_twists", "cooperation"):
             ports[f"{name}_{arm}"] = controllers[arm].GetOutputPort(name)
-    loggers = {name: LogVectorOutput(port, builder, scenario.dt_s) for name, port in ports.items()}
+    loggers = {name: log_sent(builder, port, scenario.dt_s, name) for name, port in ports.items()}
     diagram = builder.Build()
     diagram.set_name(f"mission_{scenario.mission}")
     if meshcat is not None:

@@ -50,29 +50,35 @@ class Reception:
 
 @dataclass(frozen=True)
 class LinkState:
-    """The broker's state: the newest message received from each agent, the replies computed
-    in the last ``delay_periods`` steps (oldest first, None where no pair could be computed),
-    the newest reply each agent received, and when each agent started cooperating [s]."""
+    """The broker's state after a step: the newest message received from each agent, the
+    replies computed in the last ``delay_periods`` steps (oldest first, None where no pair could
+    be computed), when each agent started cooperating [s], and what each agent holds."""
 
     def __deepcopy__(self, memo):
         return self
 
     received: tuple[AgentMessage | None, ...]
-    in_transit: tuple[tuple[CooperativeReply, ...] | None, ...] = ()
-    held: tuple[CooperativeReply | None, ...] = ()
-    since_s: tuple[float | None, ...] = ()
+    in_transit: tuple[tuple[CooperativeReply, ...] | None, ...]
+    since_s: tuple[float | None, ...]
+    holding: tuple[Reception, ...]
 
 
 _UP, _DOWN = 0, 1
+_NOTHING = Reception(None, 0.0, False)
 
 
 class CooperationBroker(LeafSystem):
     """Inputs ``message_<agent>`` (abstract: an :class:`AgentMessage`, or None while the agent is
-    not cooperating); outputs ``reception_<agent>`` (abstract :class:`Reception`). Every ``dt`` [s]
-    the broker runs the policy on the newest messages it received (:func:`cooperate`) and sends
-    each agent its reply ``delay_periods`` steps later. With no delay the reply depends on the
-    messages of the same step (the agents solve, the broker answers, the agents solve again,
-    all in one control step); with a delay it depends on the broker's state only.
+    not cooperating); outputs ``reception_<agent>`` (abstract :class:`Reception`).
+
+    At every tick (period ``dt`` [s]) its update reads the agents' messages of that step (their
+    first solve, on the positions of the step), runs the policy on the newest messages it has
+    (:func:`cooperate`), and delivers each agent the reply computed ``delay_periods`` ticks
+    earlier (the same tick without delay). Drake applies this (unrestricted) update before the
+    integrator's (discrete) one at the same tick, so the agents' second solve, evaluated by the
+    integrator, reads the reply of that very step: solve, broker, solve, in one control step.
+    The outputs depend on the state only (declared), so the loop through the broker is never
+    algebraic, whatever the delay.
     """
 
     def __init__(
@@ -91,31 +97,25 @@ class CooperationBroker(LeafSystem):
         self._dt = float(dt)
         self._outages = [(float(a), float(b)) for a, b in link.outages_s]
         self._messages = [
-            self.DeclareAbstractInputPort(f"message_{agent}", AbstractValue.Make(_NO_MESSAGE))
+            self.DeclareAbstractInputPort(f"message_{agent}", AbstractValue.Make(None))
             for agent in self.agents
         ]
         self._state = self.DeclareAbstractState(AbstractValue.Make(self.initial_state()))
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._dt, 0.0, self.Update)
-        if link.delay_periods == 0:
-            prerequisites = {self.all_input_ports_ticket(), self.all_state_ticket(), self.time_ticket()}
-        else:
-            prerequisites = {self.all_state_ticket(), self.time_ticket()}
-        self._cache_key = None
-        self._cache = None
         self._receptions = [
             self.DeclareAbstractOutputPort(
                 f"reception_{agent}",
-                lambda: AbstractValue.Make(Reception(None, 0.0, False)),
-                lambda context, output, i=i: output.set_value(self.CalcReceptions(context)[i]),
-                prerequisites_of_calc=prerequisites,
+                lambda: AbstractValue.Make(_NOTHING),
+                lambda context, output, i=i: output.set_value(
+                    context.get_abstract_state(self._state).get_value().holding[i]
+                ),
+                prerequisites_of_calc={self.all_state_ticket()},
             )
             for i, agent in enumerate(self.agents)
         ]
 
     def initial_state(self) -> LinkState:
-        return LinkState((None, None), (), (None, None), (None, None))
-
-    # --- the link, as pure functions of (state, messages, step) ------------------------------
+        return LinkState((None, None), (), (None, None), (_NOTHING, _NOTHING))
 
     def lost(self, k: int, direction: int, agent: int) -> bool:
         """Whether the message of step ``k`` in ``direction`` (0 up, 1 down) of agent ``agent``
@@ -129,74 +129,35 @@ class CooperationBroker(LeafSystem):
         draw = np.random.SeedSequence([self.link.seed, k, direction, agent]).generate_state(1)[0]
         return draw / 2.0**32 < p
 
-    def _received(self, state: LinkState, messages, k: int) -> tuple:
-        return tuple(
+    def step(self, state: LinkState, messages: Sequence[AgentMessage | None], k: int) -> LinkState:
+        """The link over step ``k`` (time ``k dt``): a pure function of the state before it, the
+        agents' messages of the step and the step index."""
+        t = k * self._dt
+        received = tuple(
             None if m is None else (state.received[i] if self.lost(k, _UP, i) else m)
             for i, m in enumerate(messages)
         )
-
-    def _pair(self, received: tuple) -> tuple[CooperativeReply, ...] | None:
-        if any(m is None for m in received):
-            return None
-        return cooperate(received[0], received[1], self.policy)
-
-    def _deliver(self, state: LinkState, fresh, k: int, t: float):
-        """What each agent holds at step ``k``: ``(held replies, receptions)``. ``fresh`` is the
-        pair computed from this step's messages (used only without delay)."""
+        fresh = None if any(m is None for m in received) else cooperate(received[0], received[1], self.policy)
         d = self.link.delay_periods
-        if d == 0:
-            arriving = fresh
-        else:
-            arriving = state.in_transit[-d] if len(state.in_transit) >= d else None
-        held, receptions = [], []
-        for i in range(2):
-            reply = state.held[i]
+        in_transit = (state.in_transit + (fresh,))[-(d + 1) :] if d > 0 else ()
+        arriving = fresh if d == 0 else (in_transit[0] if len(in_transit) == d + 1 else None)
+        since, holding = [], []
+        for i, m in enumerate(messages):
+            if m is None:  # not cooperating: it holds nothing and counts no silence
+                since.append(None)
+                holding.append(_NOTHING)
+                continue
+            start = state.since_s[i] if state.since_s[i] is not None else t
+            reply = state.holding[i].reply
             if arriving is not None and not self.lost(k, _DOWN, i):
                 reply = arriving[i]
-            start = state.since_s[i] if state.since_s[i] is not None else t
             age = t - (reply.t_s if reply is not None else start)
-            held.append(reply)
-            receptions.append(Reception(reply, age, age > self.link.timeout_s + 1e-9))
-        return tuple(held), tuple(receptions)
-
-    def CalcReceptions(self, context: Context) -> tuple[Reception, ...]:
-        state: LinkState = context.get_abstract_state(self._state).get_value()
-        t = context.get_time()
-        k = int(round(t / self._dt))
-        if self.link.delay_periods == 0:
-            messages = tuple(port.Eval(context) for port in self._messages)
-            key = (k, id(state), tuple(id(m) for m in messages))
-            if key != self._cache_key:
-                fresh = self._pair(self._received(state, messages, k))
-                self._cache = self._deliver(state, fresh, k, t)[1]
-                self._cache_key = key
-        else:  # with a delay the replies depend on the state only: no input is evaluated
-            key = (k, id(state))
-            if key != self._cache_key:
-                self._cache = self._deliver(state, None, k, t)[1]
-                self._cache_key = key
-        return self._cache
+            since.append(start)
+            holding.append(Reception(reply, age, age > self.link.timeout_s + 1e-9))
+        return LinkState(received, in_transit, tuple(since), tuple(holding))
 
     def Update(self, context: Context, new_state: State) -> None:
-        state: LinkState = context.get_abstract_state(self._state).get_value()
-        t = context.get_time()
-        k = int(round(t / self._dt))
-        messages = tuple(port.Eval(context) for port in self._messages)
-        received = self._received(state, messages, k)
-        fresh = self._pair(received)
-        held, _ = self._deliver(state, fresh, k, t)
-        d = self.link.delay_periods
-        in_transit = (state.in_transit + (fresh,))[-d:] if d > 0 else ()
-        # An agent that is not cooperating holds nothing; one that starts now counts its
-        # silence from now.
-        held = tuple(h if m is not None else None for h, m in zip(held, messages, strict=True))
-        since = tuple(
-            None if m is None else (s if s is not None else t)
-            for s, m in zip(state.since_s, messages, strict=True)
-        )
-        new_state.get_mutable_abstract_state(self._state).set_value(
-            LinkState(received, in_transit, held, since)
-        )
-
-
-_NO_MESSAGE: AgentMessage | None = None
+        state = context.get_abstract_state(self._state).get_value()
+        messages = [port.Eval(context) for port in self._messages]
+        k = int(round(context.get_time() / self._dt))
+        new_state.get_mutable_abstract_state(self._state).set_value(self.step(state, messages, k))
