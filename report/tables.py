@@ -27,13 +27,21 @@ def readme_tables(readme: str | Path) -> dict[str, str]:
     return {m["name"]: m["table"].strip() for m in MARKER.finditer(Path(readme).read_text())}
 
 
+def marker_source(name: str) -> tuple[str, str]:
+    """A marker names a scenario (its one controller, ``tpik``) or ``<scenario>-<controller>``
+    for a mission with several (mission 3: ``ex3-left``, ``ex3-right``)."""
+    scenario, _, controller = name.rpartition("-")
+    return (scenario, controller) if scenario else (name, "tpik")
+
+
 def update_readme(readme: str | Path, scenarios_dir: str | Path = "scenarios") -> None:
     """Rewrite each marked table of the README from its scenario's controller."""
     path = Path(readme)
     text = path.read_text()
 
     def fill(m: re.Match) -> str:
-        table = scenario_table(Path(scenarios_dir) / f"{m['name']}.yaml")
+        scenario, controller = marker_source(m["name"])
+        table = scenario_table(Path(scenarios_dir) / f"{scenario}.yaml", controller)
         return f"<!-- hierarchy:{m['name']} -->\n{table}\n<!-- /hierarchy -->"
 
     path.write_text(MARKER.sub(fill, text))

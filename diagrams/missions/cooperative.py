@@ -16,7 +16,7 @@ from controllers.missions.cooperative import AGENTS, build_cooperative, tool_goa
 from controllers.se3 import inverse, pose, rotation_log
 from diagrams.missions.bimanual import bimanual_params, safety_report
 from diagrams.plants.panda_cell import PANDA_QDOT_MAX_RAD_S, make_panda_cell
-from diagrams.results import monitor_arrays
+from diagrams.results import goal_report, monitor_arrays
 from diagrams.scenario import Scenario, ScenarioError
 from diagrams.simulation import Simulation, add_visualization, check_sampling, log_sent
 from diagrams.systems.broker import CooperationBroker, LinkParams
@@ -272,6 +272,7 @@ def cooperative_metrics(sim: Simulation, log: dict[str, np.ndarray]) -> dict:
         m[f"object_final_error{suffix}_rad"] = float(
             np.linalg.norm(rotation_log(X_goal[:3, :3] @ X_end[:3, :3].T))
         )
+    m["goal"] = goal_report(log, m["object_final_error_m"], m["object_final_error_rad"])
     after = ~np.isnan(log["rigid_error_m"])
     m["relative_pose_drift"] = {
         "correction_gain_1_s": scenario.cooperative.rigid_gain_1_s,

@@ -1,0 +1,220 @@
+"""Mission 3 end to end: the two agents' loop through the broker, and what the runs must hold.
+
+Short runs (a few seconds of cooperate) check the loop; one nominal run to the end checks the
+goal and the end; ``nox -s ex3`` runs the three scenarios in full.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from controllers.hierarchy import ActionState
+from controllers.missions.cooperative import AGENTS, COOP_ACTIVE, COOP_TASK, COOP_TWIST
+from diagrams.run import build, simulate
+from diagrams.scenario import load_scenario
+from report.tables import readme_tables, scenario_table
+
+ROOT = Path(__file__).resolve().parents[1]
+DRIFT_M = 1e-3
+DRIFT_RAD = 1e-2
+T_GRASP_S = 5.0
+"""The tools reach their grasp poses near 4.8 s in ex3."""
+
+
+def scenario(name: str = "ex3", **broker):
+    s = load_scenario(ROOT / "scenarios" / f"{name}.yaml")
+    s.recording.meshcat_recording = False
+    for key, value in broker.items():
+        setattr(s.cooperative.broker, key, value)
+    return s
+
+
+def _mask(log, action):
+    return log["phase"] == list(log["phase_names"]).index(action)
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    return simulate(scenario("ex3"))
+
+
+@pytest.fixture(scope="module")
+def lossy_short():
+    s = scenario("ex3_lossy")
+    s.duration_s = T_GRASP_S + 3.0
+    return simulate(s)
+
+
+@pytest.mark.parametrize("delay", [0, 3])
+def test_the_loop_through_the_broker_is_not_algebraic(delay):
+    sim = build(scenario(delay_periods=delay))
+    Simulator(sim.diagram).Initialize()  # an algebraic loop would throw here
+    ctrl = sim.diagram.GetSubsystemByName("tpik_left")
+    reception = ctrl.GetInputPort("reception").get_index()
+    assert not ctrl.HasDirectFeedthrough(reception, ctrl.GetOutputPort("message").get_index())
+    assert ctrl.HasDirectFeedthrough(reception, ctrl.GetOutputPort("ydot").get_index())
+    broker = sim.diagram.GetSubsystemByName("broker")
+    assert not broker.HasDirectFeedthrough(0, 0)
+
+
+def test_each_agent_has_its_own_seven_joint_hierarchy():
+    sim = build(scenario())
+    assert set(sim.hierarchies) == set(AGENTS)
+    left, right = (sim.hierarchies[a] for a in AGENTS)
+    assert left is not right
+    # The same task library in both, none shared as an object.
+    assert [t.name for lv in left.levels for t in lv] == [t.name for lv in right.levels for t in lv]
+    assert not set(map(id, left.tasks.values())) & set(map(id, right.tasks.values()))
+    assert left.tasks["joint_limits"].dim == 7
+
+
+def test_second_solve_is_the_reported_affine_map_of_the_twist(nominal):
+    # The agent reports (T, offset) of its cooperative solve before knowing the twist; the
+    # solve with any twist must be exactly offset + T x (what the broker's pair scale relies on).
+    sim = build(scenario())
+    kin = sim.diagram.GetSubsystemByName("kinematics")
+    ctrl = sim.diagram.GetSubsystemByName("tpik_right")
+    log = nominal.log
+    k = np.flatnonzero(_mask(log, "cooperate"))[300]
+    cell = sim.extra["cell"]
+    q_plant = np.zeros(cell.plant.num_positions())
+    q_plant[cell.arm_position_indices("left")] = log["q_left"][k]
+    q_plant[cell.arm_position_indices("right")] = log["q_right"][k]
+    memory = {f"X_TO_{arm}": np.linalg.inv(log[f"X_WT_{arm}"][k]) @ log["X_WO"][k] for arm in AGENTS}
+    s = kin.snapshot(q_plant, log["t"][k], "right", memory)
+    action = ActionState("cooperate", "go_to", float(log["t"][np.flatnonzero(_mask(log, "cooperate"))[0]]))
+    first = ctrl.first_solve(s, action)
+    msg = first.message
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        x = rng.standard_normal(6) * 0.1
+        s2 = replace(s, values={**s.values, COOP_TWIST: x, COOP_ACTIVE: np.ones(1)})
+        ydot = ctrl.hierarchy.solve(s2, action).ydot
+        np.testing.assert_allclose(
+            ydot / sim.extra["ydot_max"], msg.rate_offset + msg.rate_map @ x, atol=1e-10
+        )
+        # The constraint on top: the object frame does the twist.
+        np.testing.assert_allclose(s.frame("object").J_WF @ ydot, x, atol=1e-6)
+    assert COOP_TASK in ctrl.hierarchy.action("cooperate").tasks
+
+
+def test_nominal_object_ends_at_its_goal_and_end_holds_still(nominal):
+    m = nominal.metrics
+    assert nominal.stats.ended_by == "end held"
+    assert m["object_final_error_m"] <= 5e-3 and m["object_final_error_rad"] <= 0.02
+    assert m["object_final_error_right_m"] <= 5e-3
+    log = nominal.log
+    end = _mask(log, "end")
+    settled = end & (log["t"] >= log["t"][end][0] + nominal.sim.scenario.transition_time_s)
+    assert settled.sum() > 100
+    ydot = np.hstack([log["qdot_left"], log["qdot_right"]])
+    assert np.max(np.abs(ydot[settled])) <= 1e-6
+
+
+def test_nominal_cooperation_keeps_the_grasp(nominal):
+    log = nominal.log
+    coop = _mask(log, "cooperate")
+    assert coop.sum() > 500
+    assert np.nanmax(log["rigid_error_m"][coop]) <= DRIFT_M
+    assert np.nanmax(log["rigid_error_rad"][coop]) <= DRIFT_RAD
+    # From the grasp to the end of the run (the end phase included) the tools stay put.
+    assert np.nanmax(log["rigid_error_m"]) <= 1e-4
+    # Ideal link: both agents act on the same twist, and each object frame does it.
+    np.testing.assert_allclose(log["V_WO_coop_left"][coop], log["V_WO_coop_right"][coop], atol=1e-3 * 0.2)
+    for arm, key in (("left", "V_WO"), ("right", "V_WO_right")):
+        np.testing.assert_allclose(log[key][coop], log[f"V_WO_coop_{arm}"][coop], atol=1e-6)
+        assert np.all(log[f"broker_age_s_{arm}"][coop] == 0.0)
+
+
+def test_nominal_weights_follow_the_formula_in_the_loop(nominal):
+    log = nominal.log
+    coop = np.flatnonzero(_mask(log, "cooperate"))[1:]
+    mu0 = nominal.sim.scenario.cooperative.mu0
+    for arm in AGENTS:
+        expected = mu0 + np.linalg.norm(log["V_WO_desired"][coop] - log[f"V_WO_noncoop_{arm}"][coop], axis=1)
+        np.testing.assert_allclose(log[f"mu_{arm}"][coop], expected, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("run", ["nominal", "lossy_short"])
+def test_joint_limits_are_never_crossed(run, request):
+    outcome = request.getfixturevalue(run)
+    cell = outcome.sim.extra["cell"]
+    for arm in AGENTS:
+        q = outcome.log[f"q_{arm}"]
+        assert np.all(q >= cell.q_min_rad(arm)) and np.all(q <= cell.q_max_rad(arm))
+        assert np.all(np.abs(outcome.log[f"qdot_{arm}"]) <= cell.qdot_max_rad_s(arm) + 1e-12)
+        h_min = outcome.sim.scenario.cell.min_altitude.h_min_m
+        assert np.min(outcome.log[f"tool_height_{arm}_m"]) >= h_min
+
+
+def test_lossy_link_keeps_the_grasp_within_its_bound(lossy_short):
+    log = lossy_short.log
+    coop = _mask(log, "cooperate")
+    assert coop.sum() > 400
+    assert np.nanmax(log["rigid_error_m"][coop]) <= 2e-3
+    assert np.nanmax(log["rigid_error_rad"][coop]) <= DRIFT_RAD
+    ages = np.concatenate([log[f"broker_age_s_{arm}"][coop] for arm in AGENTS])
+    dt = lossy_short.sim.scenario.dt_s
+    # Never fresher than the delay, often older (losses), never timed out at 30 %.
+    assert np.min(ages) == pytest.approx(3 * dt)
+    assert np.mean(ages > 3 * dt + 1e-9) > 0.2
+    assert not np.any(log["timed_out_left"][coop] == 1.0)
+
+
+def test_binding_velocity_limits_slow_the_pair_together():
+    s = scenario()
+    s.duration_s = T_GRASP_S + 2.5
+    # A fast object task: the joint rates it asks exceed the Panda's limits.
+    s.cell.object_pose.max_linear_m_s = 3.0
+    s.cell.object_pose.gain_1_s = 20.0
+    outcome = simulate(s)
+    log, m = outcome.log, outcome.metrics
+    coop = _mask(log, "cooperate")
+    scale = log["pair_scale_left"][coop]
+    assert np.nanmin(scale) < 0.7, "the limits must bind in this run"
+    np.testing.assert_array_equal(log["pair_scale_left"][coop], log["pair_scale_right"][coop])
+    # The pair was scaled, so no agent had to scale alone (which would break the grasp).
+    assert m["min_velocity_scale"]["left"] == 1.0 and m["min_velocity_scale"]["right"] == 1.0
+    assert np.nanmax(log["rigid_error_m"][coop]) <= DRIFT_M
+    cell = outcome.sim.extra["cell"]
+    for arm in AGENTS:
+        assert np.all(np.abs(log[f"qdot_{arm}"]) <= cell.qdot_max_rad_s(arm) + 1e-12)
+    # The binding joint sits at its limit: the pair goes as fast as the slower arm allows.
+    binding = coop & (log["pair_scale_left"] < 0.99)
+    top = np.max(
+        np.abs(np.hstack([log["qdot_left"], log["qdot_right"]]))[binding]
+        / np.r_[cell.qdot_max_rad_s("left"), cell.qdot_max_rad_s("right")],
+        axis=1,
+    )
+    np.testing.assert_allclose(top, 1.0, atol=1e-6)
+
+
+def test_silence_beyond_the_timeout_stops_both_agents_and_they_resume():
+    outage = (T_GRASP_S + 1.0, T_GRASP_S + 1.5)
+    s = scenario(outages_s=[list(outage)], timeout_s=0.1)
+    s.duration_s = T_GRASP_S + 2.5
+    log = simulate(s).log
+    t = log["t"]
+    coop = _mask(log, "cooperate")
+    silent = coop & (t >= outage[0] + 0.1 + 0.006) & (t < outage[1])
+    assert silent.sum() > 50
+    for arm in AGENTS:
+        assert np.all(log[f"timed_out_{arm}"][silent] == 1.0)
+        # Stopped: no joint moves (no safety task is active here).
+        assert np.all(log[f"qdot_{arm}"][silent] == 0.0)
+        # Before the timeout they went on with the last twist; after the outage they resume.
+        after = coop & (t >= outage[1] + 0.01)
+        assert np.all(log[f"timed_out_{arm}"][after] == 0.0)
+        assert np.min(np.linalg.norm(log[f"qdot_{arm}"][after], axis=1)) > 1e-3
+    assert np.nanmax(log["rigid_error_m"][coop]) <= DRIFT_M
+
+
+def test_readme_tables_are_the_controllers_tables():
+    tables = readme_tables(ROOT / "README.md")
+    for arm in AGENTS:
+        assert tables[f"ex3-{arm}"] == scenario_table(ROOT / "scenarios" / "ex3.yaml", arm)
