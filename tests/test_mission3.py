@@ -11,10 +11,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 
 from controllers.hierarchy import ActionState
 from controllers.missions.cooperative import AGENTS, COOP_ACTIVE, COOP_TASK, COOP_TWIST
+from controllers.se3 import pose_error
 from diagrams.run import build, simulate
 from diagrams.scenario import load_scenario
 from report.tables import readme_tables, scenario_table
@@ -82,9 +84,7 @@ def test_second_solve_is_the_reported_affine_map_of_the_twist(nominal):
     log = nominal.log
     k = np.flatnonzero(_mask(log, "cooperate"))[300]
     cell = sim.extra["cell"]
-    q_plant = np.zeros(cell.plant.num_positions())
-    q_plant[cell.arm_position_indices("left")] = log["q_left"][k]
-    q_plant[cell.arm_position_indices("right")] = log["q_right"][k]
+    q_plant = cell.positions(log["q_left"][k], log["q_right"][k], RigidTransform(sim.extra["X_WO0"]))
     memory = {f"X_TO_{arm}": np.linalg.inv(log[f"X_WT_{arm}"][k]) @ log["X_WO"][k] for arm in AGENTS}
     s = kin.snapshot(q_plant, log["t"][k], "right", memory)
     action = ActionState("cooperate", "go_to", float(log["t"][np.flatnonzero(_mask(log, "cooperate"))[0]]))
@@ -124,8 +124,11 @@ def test_nominal_cooperation_keeps_the_grasp(nominal):
     assert np.nanmax(log["rigid_error_rad"][coop]) <= DRIFT_RAD
     # From the grasp to the end of the run (the end phase included) the tools stay put.
     assert np.nanmax(log["rigid_error_m"]) <= 1e-4
-    # Ideal link: both agents act on the same twist, and each object frame does it.
-    np.testing.assert_allclose(log["V_WO_coop_left"][coop], log["V_WO_coop_right"][coop], atol=1e-3 * 0.2)
+    # Ideal link: both agents act on the same feasible twist, apart from the correction that
+    # pulls their estimates together (k e between them), and each object frame does it.
+    k = nominal.sim.scenario.cooperative.rigid_gain_1_s
+    e = np.array([pose_error(a, b) for a, b in zip(log["X_WO"][coop], log["X_WO_right"][coop], strict=True)])
+    np.testing.assert_allclose(log["V_WO_coop_left"][coop] - log["V_WO_coop_right"][coop], k * e, atol=1e-12)
     for arm, key in (("left", "V_WO"), ("right", "V_WO_right")):
         np.testing.assert_allclose(log[key][coop], log[f"V_WO_coop_{arm}"][coop], atol=1e-6)
         assert np.all(log[f"broker_age_s_{arm}"][coop] == 0.0)
