@@ -150,8 +150,13 @@ def cooperate(
     xbar = 0.5 * (a.V_WO_desired + b.V_WO_desired)
     mu_a, mu_b = weights(xbar, a.V_WO_noncoop, b.V_WO_noncoop, params.mu0)
     pair = feasible_pair(a.H, b.H, weighted_twist(a.V_WO_noncoop, b.V_WO_noncoop, mu_a, mu_b))
-    s = pair_scale([a.rate_map, b.rate_map], [a.rate_offset, b.rate_offset], [pair.x_a, pair.x_b])
     dV_a, dV_b = rigid_correction(a.X_WO, b.X_WO, params.rigid_gain_1_s)
+    # The correction is not scaled (the grasp needs it whatever the speed): it joins the offset.
+    s = pair_scale(
+        [a.rate_map, b.rate_map],
+        [a.rate_offset + a.rate_map @ dV_a, b.rate_offset + b.rate_map @ dV_b],
+        [pair.x_a, pair.x_b],
+    )
     t = min(a.t_s, b.t_s)
     return (
         CooperativeReply(t, s * pair.x_a + dV_a, mu_a, xbar, s),
