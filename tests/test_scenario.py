@@ -250,7 +250,22 @@ LIMIT_ERRORS = [
         "mission: uvms\nuvms:\n  q0_rad: [0.0, 0.0, 0.0, 0.5, 0.0, -1.48, 0.0]\n",
         "uvms.q0_rad",
     ),
-    ("no_cooperative_diagram_yet", "mission: cooperative\n", "mission"),
+    (
+        "cooperative_certain_loss",
+        "mission: cooperative\ncooperative:\n  broker:\n    loss_probability: 1.0\n",
+        "cooperative.broker.loss_probability",
+    ),
+    (
+        "cooperative_timeout_within_delay",
+        "mission: cooperative\ncooperative:\n  broker:\n    delay_periods: 40\n    timeout_s: 0.1\n",
+        "cooperative.broker.timeout_s",
+    ),
+    (
+        "cooperative_backwards_outage",
+        "mission: cooperative\ncooperative:\n  broker:\n    outages_s: [[2.0, 1.0]]\n",
+        "cooperative.broker.outages_s[0]",
+    ),
+    ("cooperative_zero_mu0", "mission: cooperative\ncooperative:\n  mu0: 0.0\n", "cooperative.mu0"),
 ]
 
 
