@@ -145,12 +145,18 @@ def cooperate(
     a: AgentMessage, b: AgentMessage, params: PolicyParams | None = None
 ) -> tuple[CooperativeReply, CooperativeReply]:
     """One broker computation: weights, weighted twist, feasible pair, one scale for the pair,
-    then each agent's share of the correction that pulls the estimates together."""
+    then each agent's share of the correction that pulls the estimates together (only from
+    messages of the same instant)."""
     params = params or PolicyParams()
     xbar = 0.5 * (a.V_WO_desired + b.V_WO_desired)
     mu_a, mu_b = weights(xbar, a.V_WO_noncoop, b.V_WO_noncoop, params.mu0)
     pair = feasible_pair(a.H, b.H, weighted_twist(a.V_WO_noncoop, b.V_WO_noncoop, mu_a, mu_b))
-    dV_a, dV_b = rigid_correction(a.X_WO, b.X_WO, params.rigid_gain_1_s)
+    if a.t_s == b.t_s:
+        dV_a, dV_b = rigid_correction(a.X_WO, b.X_WO, params.rigid_gain_1_s)
+    else:
+        # Estimates of different instants differ by the motion in between (1 mm per step at
+        # 0.2 m/s): correcting on them would pull the grasp apart. Wait for a matching pair.
+        dV_a = dV_b = np.zeros(6)
     # The correction is not scaled (the grasp needs it whatever the speed): it joins the offset.
     s = pair_scale(
         [a.rate_map, b.rate_map],

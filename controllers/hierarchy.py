@@ -215,7 +215,7 @@ class UnifiedHierarchy:
         found = False
         records: dict[str, TaskRecord] = {}
         for level in self.levels:
-            parts: list[TaskValue] = []
+            parts: list[TaskRecord] = []
             rows = None
             m = 0
             for t in level:

@@ -111,10 +111,14 @@ def test_build_time_error_with_recording_is_one_line(tmp_path):
     assert_one_line_error(result.stderr, "invalid scenario", "cell.q0_left_rad")
 
 
-def test_mission_without_diagram_exits_2(tmp_path, capsys):
-    path = write(tmp_path / "coop.yaml", "mission: cooperative\n" + QUIET)
+def test_bad_broker_section_exits_2(tmp_path, capsys):
+    # Every mission has its diagram now: mission 3's link parameters are checked at load.
+    path = write(
+        tmp_path / "coop.yaml", "mission: cooperative\ncooperative:\n  broker:\n    timeout_s: -1.0\n" + QUIET
+    )
     assert main(["run", str(path), "--out", str(tmp_path / "out")]) == EXIT_INVALID
-    assert_one_line_error(capsys.readouterr().err, "mission")
+    assert_one_line_error(capsys.readouterr().err, "cooperative.broker.timeout_s")
+    assert not (tmp_path / "out").exists()
 
 
 @pytest.mark.parametrize(

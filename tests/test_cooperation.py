@@ -198,3 +198,18 @@ def test_rigid_correction_pulls_the_estimates_together_at_its_gain(seed):
     assert e == pytest.approx(e0 * np.exp(-k * T), rel=2e-2)
     zero_a, zero_b = rigid_correction(X_a, X_a, k)
     assert not zero_a.any() and not zero_b.any()
+
+
+def test_no_correction_from_estimates_of_different_instants():
+    # A lost uplink leaves the broker with an older estimate of one agent: the estimates then
+    # differ by the motion in between, which is no drift to correct.
+    X_a = np.eye(4)
+    X_b = pose(np.eye(3), [1e-3, 0.0, 0.0])
+    x = np.array([0, 0, 0, 0.2, 0, 0.0])
+    a = _message(x, np.eye(6), x, X_a, t=1.0)
+    b = _message(x, np.eye(6), x, X_b, t=1.0)
+    ra, rb = cooperate(a, b, PolicyParams(rigid_gain_1_s=20.0))
+    np.testing.assert_allclose(ra.V_WO_coop - rb.V_WO_coop, 20.0 * pose_error(X_a, X_b), atol=1e-15)
+    ra, rb = cooperate(a, _message(x, np.eye(6), x, X_b, t=0.995), PolicyParams(rigid_gain_1_s=20.0))
+    np.testing.assert_allclose(ra.V_WO_coop, rb.V_WO_coop, atol=1e-15)
+    assert ra.t_s == rb.t_s == 0.995

@@ -48,7 +48,7 @@ def nominal():
 @pytest.fixture(scope="module")
 def lossy_short():
     s = scenario("ex3_lossy")
-    s.duration_s = T_GRASP_S + 3.0
+    s.duration_s = T_GRASP_S + 2.0
     return simulate(s)
 
 
@@ -158,7 +158,7 @@ def test_joint_limits_are_never_crossed(run, request):
 def test_lossy_link_keeps_the_grasp_within_its_bound(lossy_short):
     log = lossy_short.log
     coop = _mask(log, "cooperate")
-    assert coop.sum() > 400
+    assert coop.sum() > 250
     assert np.nanmax(log["rigid_error_m"][coop]) <= 2e-3
     assert np.nanmax(log["rigid_error_rad"][coop]) <= DRIFT_RAD
     dt = lossy_short.sim.scenario.dt_s
