@@ -62,9 +62,14 @@ class FramePositionTask(Task):
         return TaskValue(f.J_WF[self._rows], xdot, self._ones)
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    # numpy's cross costs tens of microseconds for one pair of 3-vectors
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def axis_angle_rad(a_W: np.ndarray, b_W: np.ndarray) -> float:
     """Angle between two unit vectors [rad], accurate near 0 and pi."""
-    return float(np.arctan2(np.linalg.norm(np.cross(a_W, b_W)), float(a_W @ b_W)))
+    return float(np.arctan2(np.linalg.norm(_cross(a_W, b_W)), float(a_W @ b_W)))
 
 
 class FrameAxisTask(Task):
@@ -113,7 +118,7 @@ class FrameAxisTask(Task):
         R = f.R_WF
         a = R[:, self.axis]
         U = R[:, self.others]  # 3 x 2
-        c = np.cross(a, self.d_W)
+        c = _cross(a, self.d_W)
         sin_theta = float(np.linalg.norm(c))
         theta = float(np.arctan2(sin_theta, float(a @ self.d_W)))
         if sin_theta > 1e-12:

@@ -7,6 +7,7 @@ module functions so that the logs compute them exactly as the tasks do.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -16,7 +17,6 @@ from controllers.activation import decreasing_bell, increasing_bell
 from controllers.snapshot import Snapshot
 from controllers.task import Task, TaskKind, TaskValue
 
-_E_Z = np.array([0.0, 0.0, 1.0])
 _VZ = 5  # the linear z row of a [omega; v] Jacobian
 _ONE = np.ones(1)
 
@@ -110,12 +110,14 @@ class HorizontalAttitudeTask(Task):
 
     def evaluate(self, s: Snapshot) -> TaskValue:
         f = s.frame(self.frame)
-        z = f.R_WF[:, 2]
-        c = np.cross(z, _E_Z)
-        sin_tilt = float(np.linalg.norm(c))
-        tilt = float(np.arctan2(sin_tilt, z[2]))
-        n = c / sin_tilt if sin_tilt > 1e-12 else np.zeros(3)
-        J = -(n @ f.J_WF[:3])[None, :]
+        R = f.R_WF
+        zx, zy, zz = float(R[0, 2]), float(R[1, 2]), float(R[2, 2])
+        sin_tilt = math.hypot(zx, zy)  # |z_V x z_W|, with z_V x z_W = (zy, -zx, 0)
+        tilt = math.atan2(sin_tilt, zz)
+        if sin_tilt > 1e-12:
+            J = ((-zy / sin_tilt) * f.J_WF[0] + (zx / sin_tilt) * f.J_WF[1])[None, :]
+        else:
+            J = np.zeros((1, f.J_WF.shape[1]))
         a = np.atleast_1d(increasing_bell(tilt, self.max - self.buffer, self.max, check=False))
         return TaskValue(J, np.array([_saturate(self.gain * (self.target - tilt), self.max_rate)]), a)
 
