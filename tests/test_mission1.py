@@ -354,3 +354,21 @@ def test_q6_pair():
     with_ws = simulate(_quiet(load_scenario(SCENARIOS / "ex1_q6_workspace.yaml"))).metrics
     assert without["manipulation"]["nodule_reachable"] is False and not without["tool_reached_nodule"]
     assert with_ws["manipulation"]["nodule_reachable"] is True and with_ws["tool_reached_nodule"]
+
+
+def test_the_drift_observer_sees_the_current_and_the_hold_rejects_it():
+    def run(compensated: bool):
+        s = near_seabed(0.2, 0.3, 1.4, 0.1, h0_m=1.0)  # misaligned: the gated descent waits, hovering
+        s.dt_s = 0.005
+        s.duration_s = 4.0
+        s.uvms.current_m_s = [0.0, 0.1, 0.0]
+        s.uvms.drift_observer.enabled = compensated
+        log = simulate(s).log
+        return log, np.linalg.norm(log["X_WV"][:, :2, 3] - np.array(s.uvms.navigation_goal[:2]), axis=1)
+
+    log, offset = run(True)
+    np.testing.assert_allclose(log["drift_m_s"][-1], [0.0, 0.1, 0.0], atol=2e-3)
+    _, offset_lab = run(False)
+    # a proportional hold alone (gain 0.5 1/s) heads for 0.1 / 0.5 = 0.2 m downstream
+    assert offset_lab[-1] > 0.15
+    assert np.max(offset) <= 0.05 and offset[-1] <= 0.02
