@@ -189,6 +189,10 @@ def test_solve_records_total_activation_internal_times_transition():
     np.testing.assert_allclose(sol.records["t2"].a, np.ones(2))
     np.testing.assert_allclose(sol.achieved("t2"), [0.5, 0.5], atol=1e-6)
     assert sol.achieved("absent") is None
+    # With another command (the one sent after velocity scaling, say), J times that command.
+    other = np.array([0.1, -0.2, 0.3, -0.4])
+    np.testing.assert_allclose(sol.achieved("t2", other), [0.3, -0.4], atol=1e-15)
+    np.testing.assert_allclose(sol.achieved("t1", 0.5 * sol.ydot), 0.5 * sol.ydot[:2], atol=1e-15)
 
 
 @given(seeds)
@@ -612,6 +616,27 @@ def test_mission2_plan_grasp_switch_captures_the_offsets(mission2):
     # From go_to, even with the object already at its goal, only one switch happens in a step.
     first = plan.step(plan.initial_state(), tool_snapshot(near, {"left": X_WO_GOAL}, t=1.0))
     assert first.action.current == "carry"
+
+
+@pytest.mark.parametrize("which", ["position", "orientation"])
+@pytest.mark.parametrize("arm", ["left", "right"])
+def test_mission2_grasp_switch_sits_exactly_on_the_tolerances(mission2, which, arm):
+    """go_to -> carry at 0.99 of a tolerance, not at 1.01 (2 mm and 0.01 rad here): the
+    switch's tolerances are the parameters', not looser."""
+    _, plan = mission2
+    goals = {a: GRASP.tool_goal(a, X_WT0[a]) for a in ("left", "right")}
+    tol = 0.002 if which == "position" else 0.01
+    axis = np.array([0.6, -0.8, 0.0])  # a unit vector
+    for factor, switches in ((0.99, True), (1.01, False)):
+        tools = dict(goals)
+        G = goals[arm]
+        if which == "position":
+            tools[arm] = pose(G[:3, :3], G[:3, 3] + factor * tol * axis)
+        else:
+            tools[arm] = pose(rotation_exp(factor * tol * axis) @ G[:3, :3], G[:3, 3])
+        state = plan.initial_state()
+        after = plan.step(state, tool_snapshot(tools, t=2.0))
+        assert (after.action.current == "carry") is switches, (which, arm, factor)
 
 
 # --------------------------------------------------------------------------- grasp geometry

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from controllers.se3 import rotation_log
+from diagrams.missions.bimanual import bimanual_metrics
 from diagrams.run import simulate
 from diagrams.scenario import load_scenario
 from report.tables import readme_tables, scenario_table
@@ -170,6 +171,27 @@ def test_joint_limits_are_never_crossed(run, request):
         assert np.all(q >= cell.q_min_rad(arm)) and np.all(q <= cell.q_max_rad(arm))
         speed = np.abs(outcome.log[f"qdot_{arm}"])
         assert np.all(speed <= cell.qdot_max_rad_s(arm) + 1e-12)
+
+
+def test_joint_limit_metrics_are_the_logs(nominal):
+    """On the run's log, then on the same log with one joint pushed 0.01 rad past its limit at
+    one step: the margins and ``joint_limits_respected`` follow the log, not a constant."""
+    cell = nominal.sim.extra["cell"]
+    m = nominal.metrics
+    for arm in ("left", "right"):
+        q = nominal.log[f"q_{arm}"]
+        margin = np.minimum(q - cell.q_min_rad(arm), cell.q_max_rad(arm) - q)
+        assert m["joint_limit_margin_rad"][arm] == margin.min()
+        k, j = np.unravel_index(np.argmin(margin), margin.shape)
+        assert m["joint_limit_margin_where"][arm] == {"joint": f"{arm}_q{j + 1}", "t_s": nominal.log["t"][k]}
+    assert m["joint_limits_respected"] is True
+    crossed = dict(nominal.log)
+    crossed["q_right"] = nominal.log["q_right"].copy()
+    crossed["q_right"][100, 3] = cell.q_max_rad("right")[3] + 0.01
+    bad = bimanual_metrics(nominal.sim, crossed)
+    assert bad["joint_limits_respected"] is False
+    assert bad["joint_limit_margin_rad"]["right"] == pytest.approx(-0.01, abs=1e-12)
+    assert bad["joint_limit_margin_where"]["right"]["joint"] == "right_q4"
 
 
 @pytest.mark.parametrize("run", ["nominal", "stress"])

@@ -60,6 +60,16 @@ def test_logged_phase_and_activations_are_those_that_produced_the_command(run):
             record = out.solution.records.get(name)
             a = np.zeros(task.dim) if record is None else record.a
             np.testing.assert_allclose(log[f"A/{name}"][k], a, atol=1e-12, err_msg=f"{name}, row {k}")
+            if record is None:
+                assert np.all(np.isnan(log[f"achieved/{name}"][k])), f"{name}, row {k}"
+                continue
+            # The monitor's "achieved" is J times the sent command, J from the task itself.
+            np.testing.assert_allclose(
+                log[f"achieved/{name}"][k], task.evaluate(snapshot).J @ sent, rtol=0, atol=1e-12
+            )
+        for arm in ("left", "right"):
+            V = snapshot.frame(f"tool_{arm}").J_WF @ sent
+            np.testing.assert_allclose(log[f"V_WT_{arm}"][k], V, rtol=0, atol=1e-12)
     assert len(switch_rows) == 2
     # At a switch row the new action's ramps start from 0; its constraint is on at once.
     k_carry = switch_rows[0]
