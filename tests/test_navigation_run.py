@@ -71,14 +71,17 @@ def test_waypoint_switch_sits_exactly_on_the_tolerances(nav, which):
 
 
 def test_metrics_are_the_logs(nav):
+    """Navigation numbers over the navigation action (the first), from the log."""
     log, m = nav.log, nav.metrics
     e_m, e_rad = _errors(nav)
-    h = log["true_altitude_m"]
+    nav_rows = log["phase"] == 0
+    k_last = int(np.flatnonzero(nav_rows)[-1])
+    h = log["true_altitude_m"][nav_rows]
     assert np.ptp(h) > 0.5  # the vehicle descends: the smallest and the largest differ
     assert m["min_true_altitude_m"] == np.min(h)
     uvms = nav.sim.extra["uvms"]
     q = log["q"]
     assert m["joint_limit_margin_rad"] == np.min(np.minimum(q - uvms.q_min_rad, uvms.q_max_rad - q))
-    assert m["vehicle_final_error_m"] == pytest.approx(e_m[-1], abs=1e-12)
-    assert m["vehicle_final_error_rad"] == pytest.approx(e_rad[-1], abs=1e-9)
+    assert m["vehicle_final_error_m"] == pytest.approx(e_m[k_last], abs=1e-12)
+    assert m["vehicle_final_error_rad"] == pytest.approx(e_rad[k_last], abs=1e-9)
     assert m["min_velocity_scale"] == np.min(log["velocity_scale"])
