@@ -38,7 +38,7 @@ def ex3(session: nox.Session) -> None:
     _run_scenarios(session, "ex3", "ex3_stress", "ex3_lossy")
 
 
-@nox.session(python="3.11")
+@nox.session
 def robustness(session: nox.Session) -> None:
     """Seeded randomized sweeps of every mission on worker processes (``-- --workers N``,
     ``-- --scheduler tcp://...``); writes results/robustness/robustness.json and its table, and
