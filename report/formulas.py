@@ -65,20 +65,28 @@ FORMULAS: dict[str, str] = {
     # mission 1 tasks (command ydot = [qdot (7); omega_V; v_V], 13)
     "uvms_ydot": r"$\dot{y} = [\dot{q}\,(7);\ \omega_V\,(3);\ v_V\,(3)] \in \mathbb{R}^{13}$"
     r" (vehicle twist in V)",
-    "align_angle": r"$\theta = \mathrm{atan2}\left((i_V \times d_h) \cdot k_W,\ i_V \cdot d_h\right),\quad "
-    r"d_h = (I - k_W k_W^T)(p_{WN} - p_{WV})$",
-    "align_jacobian": r"$J_{\theta} = \frac{\partial \theta}{\partial i_V} J_{i_V} + \frac{\partial"
-    r" \theta}{\partial d_h}"
-    r" \frac{\partial d_h}{\partial p_{WV}} J_{v,WV} \in \mathbb{R}^{1 \times 13}$ (a scalar about world z)",
-    "align_reference": r"$\dot{\bar{x}}_{\theta} = -\gamma_{\theta}\,\theta$",
-    "ha_task": r"$\phi = \arccos(k_V \cdot k_W),\quad a_{ha} = B^{\uparrow}(\phi; \phi_{\max} -"
-    r" \delta_\phi, \phi_{\max}),"
-    r"\quad \dot{\bar{x}}_{ha} = -\gamma_{ha}\,\phi$",
-    "landing_gate": r"$\dot{\bar{x}}_{alt} = g(\theta)\,\gamma_{alt}\,(h_{c} - h),\quad "
-    r"g(\theta) = B^{\downarrow}(|\theta|; \theta_{g}, 2\theta_{g})$ (descent gated by the misalignment)",
-    "workspace": r"$d_{ws} = \|(I - k_W k_W^T)(p_{WN} - p_{WB})\| \leq r_{\max} - m,\quad "
-    r"J_{ws} = -\frac{d_h^T}{\|d_h\|}\,J_{v,WB}$",
+    "uvms_ma": r"$J_{ma} = e_z^T\,J_{v,WV},\quad a_{ma} = B^{\downarrow}(h; h_{\min}, h_{\min} + \delta_h),"
+    r"\quad \dot{\bar{x}}_{ma} = \mathrm{sat}(\gamma_{ma}\,(h_{\min} + \delta_h - h))$ (h from the"
+    r" altimeter)",
+    "ha_task": r"$\phi = \angle(z_V, z_W),\quad J_{ha} = -n^T J_{\omega,WV},\ n = \frac{z_V \times z_W}"
+    r"{\|z_V \times z_W\|},\quad a_{ha} = B^{\uparrow}(\phi; \phi_{\max} - \delta_\phi, \phi_{\max})$",
+    "ha_reference": r"$\dot{\bar{x}}_{ha} = \mathrm{sat}(\gamma_{ha}\,(\phi_{\max} - \delta_\phi -"
+    r" \beta - \phi))$",
+    "align_angle": r"$\theta = \mathrm{atan2}(d_y, d_x) - \psi,\quad d = p_{WN} - p_{WV},\quad "
+    r"\psi$ = heading of the horizontal projection of $x_V$",
+    "align_jacobian": r"$J_{\theta} = \frac{[d_y,\ -d_x,\ 0]}{\|d_h\|^2} J_{v,WV} - a^T J_{\omega,WV} "
+    r"\in \mathbb{R}^{1 \times 13},\quad \dot{\psi} = a^T \omega_{WV}$",
+    "align_reference": r"$\dot{\bar{x}}_{\theta} ="
+    r" -\mathrm{sign}(\theta)\,\min\left(\max\left(k_\theta |\theta|,\ "
+    r"r_{\min} B^{\uparrow}(|\theta|; 0, \theta_f)\right),\ r_{\max}\right)$",
+    "landing_gate": r"$\dot{\bar{x}}_{land} = g\ \mathrm{clip}(\gamma\,(h_c - h)),\quad g = \prod_i "
+    r"B^{\downarrow}(m_i; m_i^{open}, m_i^{closed})$, $m$: |misalignment|, base-nodule distance",
+    "workspace": r"$d = \|(p_{WN} - p_{WB})_h\|,\quad J_{ws} = -u^T J_{v,WB},\quad a_{ws} = "
+    r"B^{\uparrow}(d; d_{\max} - \delta, d_{\max}),\quad \dot{\bar{x}}_{ws} ="
+    r" \mathrm{sat}(\gamma\,(d_{\max} - \delta - \beta - d))$",
     "frozen": r"$J_{frz} = [0_{6 \times 7},\ I_6],\quad \dot{\bar{x}}_{frz} = 0$ (vehicle twist zero)",
+    "tool_nodule": r"$J_{tp} = J_{v,WT},\ \dot{\bar{x}}_{tp} = \mathrm{sat}(\gamma\,(p_{WN} - p_{WT})),\quad "
+    r"J_{td} = [e_x, e_y]^T_{T} J_{\omega,WT}$ (tool z to $-z_W$, spin free)",
 }
 """Every formula of the report by key (mathtext: no \\begin{cases}, no bmatrix)."""
 
