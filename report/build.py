@@ -21,6 +21,7 @@ from report.results import Run, load_runs
 PACKAGE_DIR = Path(__file__).resolve().parent
 TEMPLATES_DIR = PACKAGE_DIR / "templates"
 CSS_PATH = PACKAGE_DIR / "static" / "report.css"
+NA = "n/a"
 
 
 @dataclass
@@ -42,10 +43,10 @@ def _environment() -> jinja2.Environment:
         trim_blocks=True,
         lstrip_blocks=True,
     )
-    env.filters["mm"] = lambda x: f"{1e3 * x:.3g} mm"
-    env.filters["deg"] = lambda x: f"{__import__('math').degrees(x):.3g} deg"
-    env.filters["g"] = lambda x, digits=3: f"{x:.{digits}g}"
-    env.filters["sci"] = lambda x: f"{x:.2e}"
+    # A number the run did not produce (None in summary.json) prints as "n/a", never as a guess.
+    env.filters["mm"] = lambda x: NA if x is None else f"{1e3 * x:.3g} mm"
+    env.filters["g"] = lambda x, digits=3: NA if x is None else f"{x:.{digits}g}"
+    env.filters["sci"] = lambda x: NA if x is None else f"{x:.2e}"
     env.globals["formula"] = lambda key: jinja2.filters.Markup(formulas.formula_svg(key))
     return env
 
@@ -89,7 +90,7 @@ def build_report(
     from report import mission1, mission2, mission3
 
     timings: dict[str, float] = {}
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     results_dir, out_dir = Path(results_dir), Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     runs = load_runs(results_dir)
@@ -129,6 +130,7 @@ def build_report(
         pdf_path = write_pdf(html, out_dir)
         timings["pdf"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
+    timings["cpu_main"] = time.process_time() - cpu0  # the wall time on an idle machine, about
     return Report(html_path, pdf_path, book, context, timings)
 
 

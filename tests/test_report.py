@@ -23,9 +23,10 @@ from report.build import build_report
 ROOT = Path(__file__).resolve().parents[1]
 UNIT = re.compile(r"\[[^\]]+\]")
 QUESTIONS = {"mission1": 6, "mission2": 4, "mission3": 2}
-SHORT_S = {"ex2": 6.5, "ex2_stress": 6.0}
-"""Long enough to reach carry (the grasp switch is near 4.8 s), short enough for the suite."""
-HIERARCHY_TABLES = {"tab-m2-hierarchy": ("ex2", "ex2_stress")}
+SHORT_S = {"ex2": 6.5, "ex2_stress": 6.0, "ex1": 2.0}
+"""Long enough to reach carry (the grasp switch is near 4.8 s), short enough for the suite; mission 1
+only navigates in 2 s (its later questions then say what the run did not reach)."""
+HIERARCHY_TABLES = {"tab-m2-hierarchy": ("ex2", "ex2_stress"), "tab-m1-hierarchy": ("ex1",)}
 """Each hierarchy table of the report and the scenarios whose controllers it must equal."""
 
 
@@ -214,8 +215,32 @@ def test_missing_missions_give_their_not_run_note(tmp_path, results):
     for mission in ("mission1", "mission3"):
         body = text.split(f'<section id="{mission}"', 1)[1].split("</section>", 1)[0]
         assert 'class="not-run"' in body and "Not run" in body, mission
+        assert "Not reported" not in body, mission
     m2 = text.split('<section id="mission2"', 1)[1].split("</section>", 1)[0]
     assert "Not run: ex2" in m2 and "fig-ex2_stress-twists" in m2 and "fig-ex2-twists" not in m2
+
+
+def test_results_of_another_version_give_a_note_not_a_crash(tmp_path, results):
+    # a folder named like mission 3's run but written by mission 2: the section says so, the rest builds
+    root = tmp_path / "results"
+    root.mkdir()
+    (root / "ex2").symlink_to(results / "ex2", target_is_directory=True)
+    (root / "ex3").symlink_to(results / "ex2", target_is_directory=True)
+    r = build_report(root, tmp_path / "build", pdf=False)
+    text = r.html_path.read_text()
+    m3 = text.split('<section id="mission3"', 1)[1].split("</section>", 1)[0]
+    assert "Not reported" in m3 and "nox -s ex3" in m3
+    assert not any(f.key.startswith("fig-ex3") for f in r.book.figures)
+    assert [f.number for f in r.book.figures] == list(range(1, len(r.book.figures) + 1))
+
+
+def test_mission1_from_a_short_run_reports_what_it_reached(html, results):
+    m1 = html.split('<section id="mission1"', 1)[1].split("</section>", 1)[0]
+    assert "Not reported" not in m1
+    summary = json.loads((results / "ex1" / "summary.json").read_text())
+    assert summary["metrics"]["manipulation"] is None  # 2 s: navigation only
+    assert "did not reach <code>fixed_base_manipulation</code>" in m1
+    assert f"{summary['metrics']['min_true_altitude_m']:.3g} m" in m1
 
 
 def test_report_from_no_results_says_so_everywhere(tmp_path):
