@@ -23,11 +23,16 @@ from report.build import build_report
 ROOT = Path(__file__).resolve().parents[1]
 UNIT = re.compile(r"\[[^\]]+\]")
 QUESTIONS = {"mission1": 6, "mission2": 4, "mission3": 2}
-SHORT_S = {"ex2": 6.5, "ex2_stress": 6.0, "ex1": 2.0}
+SHORT_S = {"ex2": 6.5, "ex2_stress": 6.0, "ex1": 2.0, "ex3": 6.0}
 """Long enough to reach carry (the grasp switch is near 4.8 s), short enough for the suite; mission 1
 only navigates in 2 s (its later questions then say what the run did not reach)."""
-HIERARCHY_TABLES = {"tab-m2-hierarchy": ("ex2", "ex2_stress"), "tab-m1-hierarchy": ("ex1",)}
-"""Each hierarchy table of the report and the scenarios whose controllers it must equal."""
+HIERARCHY_TABLES = {
+    "tab-m2-hierarchy": (("ex2", "ex2_stress"), "tpik"),
+    "tab-m1-hierarchy": (("ex1",), "tpik"),
+    "tab-m3-hierarchy-left": (("ex3",), "left"),
+    "tab-m3-hierarchy-right": (("ex3",), "right"),
+}
+"""Each hierarchy table of the report, the scenarios and the controller whose table it must equal."""
 
 
 class ReportParser(HTMLParser):
@@ -120,12 +125,12 @@ def test_every_section_and_question_is_present(html):
 def test_hierarchy_tables_equal_the_controllers(html, results):
     tables = parse(html).tables
     assert set(tables) == set(HIERARCHY_TABLES), sorted(tables)
-    for key, names in HIERARCHY_TABLES.items():
+    for key, (names, controller) in HIERARCHY_TABLES.items():
         for name in names:
             rows = tables[key]
             scenario = load_scenario(ROOT / "scenarios" / f"{name}.yaml")
             scenario.recording.meshcat_recording = False
-            h = build(scenario).hierarchies["tpik"]
+            h = build(scenario).hierarchies[controller]
             actions = list(h.actions)
             expected = [["task", "type", *actions]] + [
                 [r.task, r.type, *("" if r.priorities[a] is None else str(r.priorities[a]) for a in actions)]
