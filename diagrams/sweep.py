@@ -125,6 +125,26 @@ def draw_singular_cell(scenario: Scenario, rng: np.random.Generator, index: int)
     return "singular", values
 
 
+def draw_uvms_start(scenario: Scenario, rng: np.random.Generator, index: int) -> tuple[str, dict]:
+    """Mission 1: a start anywhere over the seabed 1.5-5 m above it (hull bottom), any heading,
+    roll and pitch within +-0.15 rad, and a horizontal sea current of 0.05-0.15 m/s in any
+    direction; the waypoint and the nodule stay the lab's."""
+    from diagrams.plants.terrain import Terrain
+
+    x, y = float(rng.uniform(5.0, 15.0)), float(rng.uniform(33.0, 43.0))
+    z = float(Terrain().height_m(x, y)) + 0.42 + float(rng.uniform(1.5, 5.0))
+    roll, pitch = (float(a) for a in rng.uniform(-0.15, 0.15, size=2))
+    yaw = float(rng.uniform(-math.pi, math.pi))
+    speed, heading = float(rng.uniform(0.05, 0.15)), float(rng.uniform(-math.pi, math.pi))
+    scenario.uvms.eta0 = [round(v, 4) for v in (x, y, z, roll, pitch, yaw)]
+    scenario.uvms.current_m_s = [
+        round(speed * math.cos(heading), 4),
+        round(speed * math.sin(heading), 4),
+        0.0,
+    ]
+    return "start", {"eta0": scenario.uvms.eta0, "current_m_s": scenario.uvms.current_m_s}
+
+
 SWEEPS: dict[str, SweepSpec] = {
     "mission2_goals": SweepSpec(
         name="mission2_goals",
@@ -143,6 +163,15 @@ SWEEPS: dict[str, SweepSpec] = {
         duration_s=20.0,
         draw=draw_singular_cell,
         description="mission 2 from the Panda's wrist and elbow singularities; arms stretched to their reach",
+    ),
+    "mission1_starts": SweepSpec(
+        name="mission1_starts",
+        mission="uvms",
+        base="ex1.yaml",
+        runs=50,
+        duration_s=120.0,
+        draw=draw_uvms_start,
+        description="mission 1: random vehicle starts (position, heading, attitude) with a sea current",
     ),
 }
 """The sweeps ``tpik-lab sweep`` knows (a mission adds its own here)."""
@@ -291,8 +320,25 @@ def measure_uvms(outcome) -> dict:
         "altitude_breaches": breaches,
         "min_altitude_margin_m": alt_margin,
         "nan_commands": count_non_finite(log["qdot"], log["nu"]),
-        "max_constraint_drift_m": None,
-        "max_constraint_drift_rad": None,
+        **_frozen_vehicle_drift(log),
+    }
+
+
+def _frozen_vehicle_drift(log: dict[str, np.ndarray]) -> dict:
+    """How far the vehicle moved [m, rad] while ``vehicle_frozen`` (a constraint) held it: from its
+    pose at the switch into ``fixed_base_manipulation`` to the end of the run."""
+    names = [str(n) for n in log["phase_names"]]
+    if "fixed_base_manipulation" not in names:
+        return {"max_constraint_drift_m": None, "max_constraint_drift_rad": None}
+    frozen = np.flatnonzero(log["phase"] >= names.index("fixed_base_manipulation"))
+    if frozen.size == 0:
+        return {"max_constraint_drift_m": None, "max_constraint_drift_rad": None}
+    X = log["X_WV"][frozen]
+    dp = np.linalg.norm(X[:, :3, 3] - X[0, :3, 3], axis=1)
+    cos = np.clip((np.einsum("nij,ij->n", X[:, :3, :3], X[0, :3, :3]) - 1.0) / 2.0, -1.0, 1.0)
+    return {
+        "max_constraint_drift_m": float(np.max(dp)),
+        "max_constraint_drift_rad": float(np.max(np.arccos(cos))),
     }
 
 

@@ -272,3 +272,38 @@ def test_near_singular_the_command_stays_bounded_and_smooth(case, duration_s):
     assert 0.0 < record["max_command_step_ratio"] < 0.05
     if case == 4:  # the go_to -> carry transition is inside the run
         assert record["action_switches"] == 1
+
+
+def test_uvms_starts_are_valid_and_varied():
+    draws = make_draws(SWEEPS["mission1_starts"])
+    assert len(draws) == 50
+    eta = np.array([d.scenario.uvms.eta0 for d in draws])
+    current = np.array([d.scenario.uvms.current_m_s for d in draws])
+    assert np.all(np.abs(eta[:, 3:5]) <= 0.15)
+    assert np.ptp(eta[:, 5]) > 5.0  # headings all around
+    assert np.all(
+        (np.linalg.norm(current, axis=1) >= 0.05 - 1e-4) & (np.linalg.norm(current, axis=1) <= 0.15 + 1e-4)
+    )
+    assert np.all(current[:, 2] == 0.0)
+
+
+def test_a_short_uvms_draw_is_counted():
+    record = run_draw(make_draws(SWEEPS["mission1_starts"], duration_s=1.0, runs=1)[0])
+    assert record["status"] == "ok", record.get("error")
+    assert record["joint_limit_crossings"] == 0 and record["altitude_breaches"] == 0
+    assert record["nan_commands"] == 0 and record["speed_limit_exceedances"] == 0
+    assert record["min_altitude_margin_m"] > 0.0  # enforced during safe navigation
+
+
+def test_frozen_vehicle_drift_against_a_hand_made_log():
+    from diagrams.sweep import _frozen_vehicle_drift
+
+    names = np.array(["safe_navigation", "landing", "fixed_base_manipulation", "end"])
+    phase = np.array([0, 1, 1, 2, 2, 2, 3])
+    X = np.tile(np.eye(4), (7, 1, 1))
+    X[:, 0, 3] = [5.0, 4.0, 3.0, 1.0, 1.004, 1.001, 0.997]  # moved before the freeze: not drift
+    c, s = np.cos(0.002), np.sin(0.002)
+    X[5, :2, :2] = [[c, -s], [s, c]]
+    out = _frozen_vehicle_drift({"phase_names": names, "phase": phase, "X_WV": X})
+    assert out["max_constraint_drift_m"] == pytest.approx(0.004)
+    assert out["max_constraint_drift_rad"] == pytest.approx(0.002, rel=1e-6)
