@@ -145,6 +145,23 @@ def draw_uvms_start(scenario: Scenario, rng: np.random.Generator, index: int) ->
     return "start", {"eta0": scenario.uvms.eta0, "current_m_s": scenario.uvms.current_m_s}
 
 
+BROKER_FAULTS = (
+    ("message loss 10 %", {"loss_probability": 0.1}),
+    ("message loss 30 %", {"loss_probability": 0.3}),
+    *((f"delay {k} control period{'s' if k > 1 else ''}", {"delay_periods": k}) for k in range(1, 6)),
+    ("silence 0.5 s from t = 8 s (timeout 0.1 s)", {"outages_s": [[8.0, 8.5]]}),
+)
+"""Mission 3's link faults: loss, delays of 1-5 control periods, and a silence beyond the timeout."""
+
+
+def draw_broker_fault(scenario: Scenario, rng: np.random.Generator, index: int) -> tuple[str, dict]:
+    """Fault ``index`` of ``BROKER_FAULTS`` on the nominal mission 3 (losses drawn from the seed)."""
+    name, changes = BROKER_FAULTS[index % len(BROKER_FAULTS)]
+    for key, value in changes.items():
+        setattr(scenario.cooperative.broker, key, copy.deepcopy(value))
+    return "fault", {"fault": name}
+
+
 SWEEPS: dict[str, SweepSpec] = {
     "mission2_goals": SweepSpec(
         name="mission2_goals",
@@ -172,6 +189,24 @@ SWEEPS: dict[str, SweepSpec] = {
         duration_s=120.0,
         draw=draw_uvms_start,
         description="mission 1: random vehicle starts (position, heading, attitude) with a sea current",
+    ),
+    "mission3_goals": SweepSpec(
+        name="mission3_goals",
+        mission="cooperative",
+        base="ex3.yaml",
+        runs=100,
+        duration_s=25.0,
+        draw=draw_object_goal,
+        description="mission 3: random object goals inside and outside the two arms' workspace",
+    ),
+    "mission3_broker": SweepSpec(
+        name="mission3_broker",
+        mission="cooperative",
+        base="ex3.yaml",
+        runs=len(BROKER_FAULTS),
+        duration_s=25.0,
+        draw=draw_broker_fault,
+        description="mission 3 over a faulty link: loss 10 % and 30 %, delays 1-5 periods, silence",
     ),
 }
 """The sweeps ``tpik-lab sweep`` knows (a mission adds its own here)."""
@@ -342,7 +377,49 @@ def _frozen_vehicle_drift(log: dict[str, np.ndarray]) -> dict:
     }
 
 
-MEASURES: dict[str, Callable] = {"bimanual": measure_cell, "uvms": measure_uvms}
+def measure_cooperative(outcome) -> dict:
+    """Counts of a mission-3 run (each agent's limits and heights; the relative-pose drift while
+    cooperating; how long each agent was stopped by the broker's timeout)."""
+    sim, log, metrics = outcome.sim, outcome.log, outcome.metrics
+    cell, s = sim.extra["cell"], sim.scenario
+    crossings, margins, breaches, heights = 0, [], 0, []
+    for arm in ("left", "right"):
+        n, m = count_outside(log[f"q_{arm}"], cell.q_min_rad(arm), cell.q_max_rad(arm))
+        crossings += n
+        margins.append(m)
+        enforced = in_force(log, sim.hierarchies[arm], "min_altitude")
+        b, hm = count_below(log[f"tool_height_{arm}_m"], s.cell.min_altitude.h_min_m, enforced)
+        breaches += b
+        heights += [] if hm is None else [hm]
+    ydot = np.hstack([log["qdot_left"], log["qdot_right"]])
+    ydot_max = np.tile(sim.extra["ydot_max"], 2)
+    drift = metrics.get("relative_pose_drift", {})
+    link = metrics.get("link", {})
+    return {
+        **command_steps(log, ydot, ydot_max, s.dt_s, s.transition_time_s),
+        "joint_limit_crossings": crossings,
+        "min_joint_margin_rad": min(margins),
+        "altitude_breaches": breaches,
+        "min_altitude_margin_m": min(heights) if heights else None,
+        "nan_commands": count_non_finite(log["qdot_left"], log["qdot_right"]),
+        "max_constraint_drift_m": drift.get("cooperate_max_m"),
+        "max_constraint_drift_rad": drift.get("cooperate_max_rad"),
+        "timed_out_s": {arm: link.get(arm, {}).get("timed_out_s") for arm in ("left", "right")},
+        "max_speed_while_timed_out_rad_s": {arm: _speed_while(log, arm) for arm in ("left", "right")},
+    }
+
+
+def _speed_while(log: dict[str, np.ndarray], arm: str) -> float | None:
+    """Largest joint speed [rad/s] of ``arm`` while the broker's timeout stopped it."""
+    stopped = log[f"timed_out_{arm}"] == 1
+    return float(np.max(np.abs(log[f"qdot_{arm}"][stopped]))) if stopped.any() else None
+
+
+MEASURES: dict[str, Callable] = {
+    "bimanual": measure_cell,
+    "uvms": measure_uvms,
+    "cooperative": measure_cooperative,
+}
 """Each mission's counts of one run (a mission adds its own here)."""
 
 

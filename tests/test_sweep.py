@@ -307,3 +307,21 @@ def test_frozen_vehicle_drift_against_a_hand_made_log():
     out = _frozen_vehicle_drift({"phase_names": names, "phase": phase, "X_WV": X})
     assert out["max_constraint_drift_m"] == pytest.approx(0.004)
     assert out["max_constraint_drift_rad"] == pytest.approx(0.002, rel=1e-6)
+
+
+def test_broker_faults_and_mission3_goals_are_valid_draws():
+    faults = make_draws(SWEEPS["mission3_broker"])
+    brokers = [d.scenario.cooperative.broker for d in faults]
+    assert [b.loss_probability for b in brokers[:2]] == [0.1, 0.3]
+    assert [b.delay_periods for b in brokers[2:7]] == [1, 2, 3, 4, 5]
+    assert brokers[7].outages_s == [[8.0, 8.5]] and 0.5 > brokers[7].timeout_s
+    goals = make_draws(SWEEPS["mission3_goals"], runs=4)
+    assert [d.label for d in goals] == ["inside", "outside", "inside", "outside"]
+
+
+def test_a_short_mission3_draw_is_counted():
+    record = run_draw(make_draws(SWEEPS["mission3_broker"], duration_s=1.0, runs=2)[1])
+    assert record["status"] == "ok", record.get("error")
+    assert record["joint_limit_crossings"] == 0 and record["altitude_breaches"] == 0
+    assert record["nan_commands"] == 0 and record["speed_limit_exceedances"] == 0
+    assert record["min_altitude_margin_m"] > 0.0
