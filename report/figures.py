@@ -36,7 +36,18 @@ class ReportFigure:
 
 def new_figure(nrows: int = 1, ncols: int = 1, height_in: float = 2.6, sharex: bool = True):
     """A figure (not registered with pyplot: no global state) and its axes, always a flat list."""
-    fig = Figure(figsize=(WIDTH_IN, height_in * nrows), layout="constrained")
+    height = height_in * nrows
+    fig = Figure(figsize=(WIDTH_IN, height))
+    # Fixed margins [in] instead of a layout engine: constrained layout doubles the rendering time.
+    gap_in = 0.25 if sharex else 0.5
+    fig.subplots_adjust(
+        left=0.8 / WIDTH_IN,
+        right=1 - 0.15 / WIDTH_IN,
+        bottom=0.45 / height,
+        top=1 - 0.28 / height,
+        hspace=gap_in / ((height - 0.73) / nrows - gap_in) if nrows > 1 else 0.2,
+        wspace=0.3,
+    )
     axes = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False)
     return fig, list(axes.flat)
 
@@ -45,7 +56,8 @@ def to_svg(fig: Figure, salt: str) -> str:
     """The figure as an SVG document: no metadata (it names external URLs), fonts as text
     (DejaVu Sans, present wherever matplotlib is), ids salted by ``salt``."""
     buf = io.StringIO()
-    with mpl.rc_context({"svg.hashsalt": salt, "svg.fonttype": "none", "font.family": "DejaVu Sans"}):
+    style = {"svg.hashsalt": salt, "svg.fonttype": "none", "font.family": "DejaVu Sans"}
+    with mpl.rc_context(style):
         fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None})
     return _SVG_METADATA.sub("", buf.getvalue())
 
@@ -106,7 +118,7 @@ def time_axes(ax: Axes, ylabel: str, switches: list[dict], xlabel: bool = True) 
     mark_switches(ax, switches)
 
 
-def finish(ax: Axes, ncol: int = 1, loc: str = "best") -> None:
+def finish(ax: Axes, ncol: int = 1, loc: str = "upper right") -> None:
     """A legend whenever the axes holds more than one labelled artist."""
     handles, labels = ax.get_legend_handles_labels()
     if len(handles) > 1:
