@@ -65,6 +65,13 @@ FORMULAS: dict[str, str] = {
     # mission 1 tasks (command ydot = [qdot (7); omega_V; v_V], 13)
     "uvms_ydot": r"$\dot{y} = [\dot{q}\,(7);\ \omega_V\,(3);\ v_V\,(3)] \in \mathbb{R}^{13}$"
     r" (vehicle twist in V)",
+    "vehicle_position": r"$J_{vp} = J_{v,WV}\ (3 \times 13),\quad \dot{\bar{x}}_{vp} = "
+    r"\mathrm{sat}(\gamma\,(p_{WG} - p_{WV})) - c$; position_hold: its x, y rows ($c$: the estimated current, world)",
+    "vehicle_heading": r"$J_{\psi} = a^T J_{\omega,WV},\quad \dot{\bar{x}}_{\psi} = \mathrm{sat}(\gamma\,"
+    r"\mathrm{wrap}(\psi_g - \psi))$",
+    "vehicle_attitude": r"$\dot{\phi} = \frac{\cos\psi\,\omega_x + \sin\psi\,\omega_y}{\cos\theta_p},\ "
+    r"\dot{\theta}_p = -\sin\psi\,\omega_x + \cos\psi\,\omega_y,\quad \dot{\bar{x}} = \mathrm{sat}(\gamma\,"
+    r"[\phi_g - \phi;\ \theta_{p,g} - \theta_p])$ ($\omega$ in W)",
     "uvms_ma": r"$J_{ma} = e_z^T\,J_{v,WV},\quad a_{ma} = B^{\downarrow}(h; h_{\min}, h_{\min} + \delta_h),"
     r"\quad \dot{\bar{x}}_{ma} = \mathrm{sat}(\gamma_{ma}\,(h_{\min} + \delta_h - h))$ (h from the"
     r" altimeter)",
