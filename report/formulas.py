@@ -66,7 +66,8 @@ FORMULAS: dict[str, str] = {
     "uvms_ydot": r"$\dot{y} = [\dot{q}\,(7);\ \omega_V\,(3);\ v_V\,(3)] \in \mathbb{R}^{13}$"
     r" (vehicle twist in V)",
     "vehicle_position": r"$J_{vp} = J_{v,WV}\ (3 \times 13),\quad \dot{\bar{x}}_{vp} = "
-    r"\mathrm{sat}(\gamma\,(p_{WG} - p_{WV})) - c$; position_hold: its x, y rows ($c$: the estimated current, world)",
+    r"\mathrm{sat}(\gamma\,(p_{WG} - p_{WV})) - c$; position_hold: its x, y rows"
+    r" ($c$: the estimated current, world)",
     "vehicle_heading": r"$J_{\psi} = a^T J_{\omega,WV},\quad \dot{\bar{x}}_{\psi} = \mathrm{sat}(\gamma\,"
     r"\mathrm{wrap}(\psi_g - \psi))$",
     "vehicle_attitude": r"$\dot{\phi} = \frac{\cos\psi\,\omega_x + \sin\psi\,\omega_y}{\cos\theta_p},\ "
