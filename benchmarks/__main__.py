@@ -89,10 +89,13 @@ def print_c(c: dict) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
-    parser.add_argument("problems", nargs="*", choices=["A", "B", "C"], help="default: all three")
+    parser.add_argument("problems", nargs="*", help="A, B and/or C (default: all three)")
     parser.add_argument("--out", default="results/bench/bench.json")
     args = parser.parse_args(argv)
     args.problems = args.problems or ["A", "B", "C"]
+    unknown = sorted(set(args.problems) - {"A", "B", "C"})
+    if unknown:
+        parser.error(f"unknown problems {unknown}: choose among A, B, C")
     started = time.perf_counter()
     data: dict = {
         "date_utc": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
