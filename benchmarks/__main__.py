@@ -75,10 +75,13 @@ def print_c(c: dict) -> None:
             fmt(m["loop_us_per_step"]),
             fmt(m["run_wall_time_s"], 2),
             fmt(m["run_real_time_factor"]),
+            fmt(m["cpu_real_time_factor"]),
+            "yes" if m["lab_variant"] else "no",
         ]
         for mission, m in c["missions"].items()
     ]
-    print(table(rows, ["C: mission", "RTF loop", "us/step", "run wall s", "RTF run"]))
+    header = ["C: mission", "RTF loop", "us/step", "run wall s", "RTF run", "RTF cpu", "lab variant"]
+    print(table(rows, header))
     if c["main_command"]:
         mc = c["main_command"]
         parts = ", ".join(

@@ -53,6 +53,12 @@ def run(problem: MissionRuns | None = None, main_command: bool = True) -> dict:
                 "run_cpu_time_s": cpu,
                 "lab_variant": scenario.mission == "bimanual" and scenario.cell.compare_lab_variant,
             }
+            simulated = st.sim_time_s * (2.0 if out["missions"][mission]["lab_variant"] else 1.0)
+            out["missions"][mission] |= {
+                # Simulated seconds (the variant counted as long as the nominal run) per CPU second
+                # of the whole run (build, recording and results included), waiting for a core excluded.
+                "cpu_real_time_factor": simulated / cpu,
+            }
         if main_command:
             runs = {}
             # A fresh numba cache: the first run compiles the iCAT kernel, as on a new checkout.
