@@ -1,6 +1,7 @@
 """Problem C: real-time factors of each mission's nominal run (dt = 5 ms, logs and the Meshcat
 recording on, results written as a user's run writes them) and the wall time of the README's
-main command (``nox -s ex2``: both mission-2 scenarios through the CLI), set-up excluded."""
+main command (``nox -s ex1 ex2 ex3 report``: every session's runs in new processes), set-up
+excluded."""
 
 from __future__ import annotations
 
@@ -18,13 +19,30 @@ from benchmarks.missions import SCENARIOS, nominal_scenarios
 ROOT = SCENARIOS.parent
 
 
+EX1 = "import sys; from report.ex1_runs import run_all; sys.exit(run_all(sys.argv[1]))"
+
+
+def _cli_runs(*names: str) -> tuple[tuple[str, ...], ...]:
+    return tuple(
+        ("-m", "diagrams.cli", "run", f"scenarios/{n}.yaml", "--out", f"{{results}}/{n}", "--print-summary")
+        for n in names
+    )
+
+
 @dataclass(frozen=True)
 class MissionRuns:
     """The runs measured: every mission's nominal scenario at ``dt_s``, and the main command."""
 
     dt_s: float = 0.005
-    main_command_scenarios: tuple[str, ...] = ("ex2", "ex2_stress")
-    """What ``nox -s ex2`` runs (after its set-up), each as ``tpik-lab run <file> --print-summary``."""
+    main_command: str = "nox -s ex1 ex2 ex3 report"
+    main_command_steps: tuple[tuple[str, tuple[tuple[str, ...], ...]], ...] = (
+        ("ex1", (("-c", EX1, "{results}"),)),
+        ("ex2", _cli_runs("ex2", "ex2_stress")),
+        ("ex3", _cli_runs("ex3", "ex3_stress", "ex3_lossy")),
+        ("report", (("-m", "diagrams.cli", "report", "--results", "{results}", "--out", "{report}"),)),
+    )
+    """What the README's main command runs after its set-up, session by session: each entry a
+    Python command line (one process each, as nox runs them), writing into a temporary folder."""
 
 
 def run(problem: MissionRuns | None = None, main_command: bool = True) -> dict:
@@ -63,16 +81,20 @@ def run(problem: MissionRuns | None = None, main_command: bool = True) -> dict:
             runs = {}
             # A fresh numba cache: the first run compiles the iCAT kernel, as on a new checkout.
             env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "numba_cache"))
-            for name in problem.main_command_scenarios:
-                cmd = [sys.executable, "-m", "diagrams.cli", "run", f"scenarios/{name}.yaml"]
-                cmd += ["--out", str(Path(tmp) / f"main_{name}"), "--print-summary"]
+            where = {"results": str(Path(tmp) / "main_results"), "report": str(Path(tmp) / "main_report")}
+            for session, commands in problem.main_command_steps:
                 start = time.perf_counter()
-                done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=env)
-                runs[name] = {"wall_time_s": time.perf_counter() - start, "exit_status": done.returncode}
-                if done.returncode != 0:
-                    runs[name]["stderr_tail"] = done.stderr[-2000:]
+                status, tail = 0, ""
+                for argv in commands:
+                    cmd = [sys.executable, *(a.format(**where) for a in argv)]
+                    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=env)
+                    if done.returncode != 0:
+                        status, tail = done.returncode, done.stderr[-2000:]
+                runs[session] = {"wall_time_s": time.perf_counter() - start, "exit_status": status}
+                if status:
+                    runs[session]["stderr_tail"] = tail
             out["main_command"] = {
-                "command": "nox -s ex2 (after set-up; numba cache empty at the start)",
+                "command": f"{problem.main_command} (after set-up; numba cache empty at the start)",
                 "runs": runs,
                 "wall_time_s": sum(r["wall_time_s"] for r in runs.values()),
             }
