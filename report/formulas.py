@@ -33,12 +33,12 @@ FORMULAS: dict[str, str] = {
     r"B^{\downarrow}(q_i; q_{\min,i}, q_{\min,i} + \delta)$",
     "jl_reference": r"$\dot{\bar{x}}_{jl,i} = \mathrm{sat}_{\dot{q}_{jl}}\left(\gamma_{jl}\,(q_{s,i}"
     r" - q_i)\right),\quad "
-    r"q_{s,i} = q_{\max,i} - \delta\ \mathrm{if}\ q_i > \frac{q_{\max,i} +"
-    r" q_{\min,i}}{2},\ \mathrm{else}\ q_{\min,i} + \delta$",
+    r"q_{s,i} = q_{\max,i} - \delta - \beta\ \mathrm{if}\ q_i > \frac{q_{\max,i} +"
+    r" q_{\min,i}}{2},\ \mathrm{else}\ q_{\min,i} + \delta + \beta$",
     "ma_jacobian": r"$J_{ma} = e_z^T\,J_{v,WT} \in \mathbb{R}^{1 \times n}$ (linear z row of the"
     r" tool Jacobian, in W)",
     "ma_reference": r"$a_{ma} = B^{\downarrow}(h; h_{\min}, h_{\min} + \delta_h),\quad "
-    r"\dot{\bar{x}}_{ma} = \mathrm{sat}\left(\gamma_{ma}\,(h_{\min} + \delta_h - h)\right)$",
+    r"\dot{\bar{x}}_{ma} = \mathrm{sat}\left(\gamma_{ma}\,(h_{\min} + \delta_h + \beta_h - h)\right)$",
     "tool_jacobian": r"$J_{t} = J_{WT} = \left[\substack{J_{\omega,WT} \\ J_{v,WT}}\right] \in"
     r" \mathbb{R}^{6 \times 14}$"
     r" (tool frame twist $[\omega; v]$, projected in W)",

@@ -135,6 +135,7 @@ TASK_ATTRIBUTES = (
     ("gain", "gain [1/s]"),
     ("h_min", "threshold [m]"),
     ("buffer", "buffer"),
+    ("aim_beyond", "aim beyond the buffer"),
     ("max_rate", "saturation [rad/s]"),
     ("max_speed", "saturation [m/s]"),
     ("max_linear", "saturation [m/s]"),
@@ -151,9 +152,9 @@ def task_table(hierarchy, caption: str = "", key: str = "") -> Table:
             for attr, label in TASK_ATTRIBUTES:
                 if hasattr(task, attr):
                     value = getattr(task, attr)
-                    if attr == "buffer":
+                    if attr in ("buffer", "aim_beyond"):
                         unit = "m" if hasattr(task, "h_min") else "rad"
-                        label = f"buffer [{unit}]"
+                        label = f"{label} [{unit}]"
                     numbers.append(f"{label} {_fmt(float(value))}")
             rows.append((task.name, type(task).__name__, task.kind.value, str(task.dim), "; ".join(numbers)))
     return Table(("task", "class", "kind", "rows", "numbers"), tuple(rows), caption, key)
