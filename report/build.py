@@ -7,6 +7,7 @@ import concurrent.futures
 import datetime
 import multiprocessing
 import os
+import re
 import sys
 import time
 from dataclasses import dataclass, field
@@ -120,7 +121,14 @@ def build_report(
         "built": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
     }
     t = time.perf_counter()
-    html = _environment().get_template("report.html.j2").render(**context)
+    template = _environment().get_template("report.html.j2")
+    html = template.render(**context)
+    # Figures are numbered in the order the text shows them (the sections make them in another order).
+    order = {key: i for i, key in enumerate(re.findall(r'<figure id="([^"]+)">', html))}
+    for f in book.figures:
+        f.number = order.get(f.key, len(order)) + 1
+    book.figures.sort(key=lambda f: f.number)
+    html = template.render(**context)
     html_path = out_dir / "report.html"
     html_path.write_text(html)
     timings["html"] = time.perf_counter() - t

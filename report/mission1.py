@@ -124,6 +124,21 @@ def q4_figure(runs: dict[str, Run], variant: str) -> F.Figure:
     return fig
 
 
+def altitude_spread_m(runs: list[Run]) -> float:
+    """Largest difference between the runs' altimeter readings at equal times since the landing
+    started, over the time all of them were landing [m]."""
+    series = []
+    for run in runs:
+        log = run.log
+        t0 = run.metrics["switch_times_s"]["landing"]
+        landing = log["phase"] == [str(n) for n in log["phase_names"]].index("landing")
+        series.append((log["t"][landing] - t0, log["altitude_m"][landing]))
+    t_end = min(t[-1] for t, _ in series)
+    grid = np.linspace(0.0, t_end, 500)
+    values = np.array([np.interp(grid, t, h) for t, h in series])
+    return float(np.max(values.max(axis=0) - values.min(axis=0)))
+
+
 def manipulation_figure(run: Run) -> F.Figure:
     """During fixed-base manipulation: tool-to-nodule distance, tool axis angle from down."""
     log = run.plot_log
@@ -251,6 +266,9 @@ def section(runs: dict[str, Run], book: F.FigureBook, links) -> dict:
                         "alignment gains.",
                     ),
                 }
+        lab = [runs[Q4_RUNS[("lab", g)]] for _, g in GAINS if Q4_RUNS[("lab", g)] in runs]
+        if len(lab) > 1:
+            ctx["q4_lab_altitude_spread_m"] = altitude_spread_m(lab)
         ctx["q4"] = q4
         q6 = {which: _run_numbers(runs[name]) for which, name in Q6_RUNS.items() if name in runs}
         if q6:

@@ -201,12 +201,12 @@ def _numbers(run: Run) -> dict:
         err = {}
         for key in ("V_WO", "V_WO_right"):
             diff = log[key][carry] - desired
-            err[key] = {
-                "angular": float(np.max(np.linalg.norm(diff[:, :3], axis=1))),
-                "linear": float(np.max(np.linalg.norm(diff[:, 3:], axis=1))),
+            err[key] = {  # nanmax: a row where the task was not evaluated holds NaN
+                "angular": float(np.nanmax(np.linalg.norm(diff[:, :3], axis=1))),
+                "linear": float(np.nanmax(np.linalg.norm(diff[:, 3:], axis=1))),
             }
         d["twist_gap"] = err
-        d["peak_desired_linear_m_s"] = float(np.max(np.linalg.norm(desired[:, 3:], axis=1)))
+        d["peak_desired_linear_m_s"] = float(np.nanmax(np.linalg.norm(desired[:, 3:], axis=1)))
         dist = log["tool_distance_m"][carry]
         d["tool_distance_span_m"] = float(np.max(dist) - np.min(dist))
         d["tool_distance_mean_m"] = float(np.mean(dist))

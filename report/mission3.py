@@ -116,12 +116,12 @@ def run_context(run: Run, book: F.FigureBook, links) -> dict:
     coop = run.phase_mask("cooperate")
     if coop.any():
         desired = log["V_WO_desired"][coop]
-        ctx["peak_desired_m_s"] = float(np.max(np.linalg.norm(desired[:, 3:], axis=1)))
+        ctx["peak_desired_m_s"] = float(np.nanmax(np.linalg.norm(desired[:, 3:], axis=1)))
         ctx["coop_pair_gap_max"] = float(
-            np.max(np.linalg.norm(log["V_WO_coop_left"][coop] - log["V_WO_coop_right"][coop], axis=1))
+            np.nanmax(np.linalg.norm(log["V_WO_coop_left"][coop] - log["V_WO_coop_right"][coop], axis=1))
         )
         ctx["noncoop_gap_max"] = {
-            arm: float(np.max(np.linalg.norm(log[f"V_WO_noncoop_{arm}"][coop] - desired, axis=1)))
+            arm: float(np.nanmax(np.linalg.norm(log[f"V_WO_noncoop_{arm}"][coop] - desired, axis=1)))
             for arm in AGENTS
         }
     figs = {

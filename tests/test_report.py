@@ -187,6 +187,14 @@ def test_no_external_url(html, report):
     )
 
 
+def test_no_number_is_nan_or_a_template_leftover(html):
+    text = re.sub(r"<[^>]+>", " ", re.sub(r"<style>.*?</style>", "", html, flags=re.S))
+    assert not re.search(r"\b(nan|inf|None|Undefined)\b", text), re.findall(
+        r".{60}\b(?:nan|inf|None)\b.{20}", text
+    )
+    assert "{{" not in text and "{%" not in text
+
+
 def test_numbers_in_the_text_come_from_the_summary(html, results):
     m = json.loads((results / "ex2" / "summary.json").read_text())["metrics"]
     assert f"{1e3 * m['object_final_error_m']:.3g} mm" in html
