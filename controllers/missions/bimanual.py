@@ -7,6 +7,7 @@ carried by each tool, from the grasp offsets in the mission memory ``X_TO_left``
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,6 +61,31 @@ class BimanualParams:
 def within(e: np.ndarray, tol_m: float, tol_rad: float) -> bool:
     """A ``[rotation; position]`` error below both tolerances."""
     return bool(np.linalg.norm(e[3:]) <= tol_m and np.linalg.norm(e[:3]) <= tol_rad)
+
+
+def tools_at_grasp_condition(
+    tool_goals: dict[str, np.ndarray], tol_m: float, tol_rad: float
+) -> Callable[[Snapshot, dict], bool]:
+    """The go_to switch condition: every tool ``tool_<arm>`` within both tolerances of its goal."""
+
+    def tools_at_grasp(s: Snapshot, memory) -> bool:
+        return all(
+            within(pose_error(s.frame(f"tool_{arm}").X_WF, X_WG), tol_m, tol_rad)
+            for arm, X_WG in tool_goals.items()
+        )
+
+    return tools_at_grasp
+
+
+def grasp_capture(grasp: GraspGeometry, arms: tuple[str, ...]) -> Callable[[Snapshot, dict], dict]:
+    """What the grasp switch stores in the mission memory: ``X_TO_<arm>``, the object frame fixed
+    in each tool frame at the grasp instant."""
+
+    def capture_grasp(s: Snapshot, memory) -> dict[str, np.ndarray]:
+        offsets = grasp_offsets(grasp.X_WO, {arm: s.frame(f"tool_{arm}").X_WF for arm in arms})
+        return {f"X_TO_{arm}": X for arm, X in offsets.items()}
+
+    return capture_grasp
 
 
 def safety_task_names() -> list[str]:
@@ -139,19 +165,8 @@ def build_bimanual(
     ]
     hierarchy = UnifiedHierarchy(levels, actions, p.transition_time_s)
 
-    def tools_at_grasp(s: Snapshot, memory) -> bool:
-        return all(
-            within(
-                pose_error(s.frame(f"tool_{arm}").X_WF, tool_goals[arm]),
-                p.grasp_tolerance_m,
-                p.grasp_tolerance_rad,
-            )
-            for arm in ARMS
-        )
-
-    def capture_grasp(s: Snapshot, memory) -> dict[str, np.ndarray]:
-        offsets = grasp_offsets(grasp.X_WO, {arm: s.frame(f"tool_{arm}").X_WF for arm in ARMS})
-        return {f"X_TO_{arm}": X for arm, X in offsets.items()}
+    tools_at_grasp = tools_at_grasp_condition(tool_goals, p.grasp_tolerance_m, p.grasp_tolerance_rad)
+    capture_grasp = grasp_capture(grasp, ARMS)
 
     def object_at_goal(s: Snapshot, memory) -> bool:
         return within(

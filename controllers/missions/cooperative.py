@@ -13,8 +13,13 @@ import numpy as np
 
 from controllers.hierarchy import Action, UnifiedHierarchy
 from controllers.mission import MissionPlan, Switch
-from controllers.missions.bimanual import BimanualParams, within
-from controllers.missions.cell import GraspGeometry, grasp_offsets
+from controllers.missions.bimanual import (
+    BimanualParams,
+    grasp_capture,
+    tools_at_grasp_condition,
+    within,
+)
+from controllers.missions.cell import GraspGeometry
 from controllers.se3 import pose_error
 from controllers.snapshot import Snapshot
 from controllers.tasks import (
@@ -94,19 +99,8 @@ def build_cooperative(
     tool_goals = {arm: grasp.tool_goal(arm, X_WT0[arm]) for arm in AGENTS}
     agents = {arm: build_agent(p, arm, tool_goals[arm], X_WO_goal) for arm in AGENTS}
 
-    def tools_at_grasp(s: Snapshot, memory) -> bool:
-        return all(
-            within(
-                pose_error(s.frame(f"tool_{arm}").X_WF, tool_goals[arm]),
-                p.grasp_tolerance_m,
-                p.grasp_tolerance_rad,
-            )
-            for arm in AGENTS
-        )
-
-    def capture_grasp(s: Snapshot, memory) -> dict[str, np.ndarray]:
-        offsets = grasp_offsets(grasp.X_WO, {arm: s.frame(f"tool_{arm}").X_WF for arm in AGENTS})
-        return {f"X_TO_{arm}": X for arm, X in offsets.items()}
+    tools_at_grasp = tools_at_grasp_condition(tool_goals, p.grasp_tolerance_m, p.grasp_tolerance_rad)
+    capture_grasp = grasp_capture(grasp, AGENTS)
 
     def object_at_goal(s: Snapshot, memory) -> bool:
         # Both agents' estimates of the object must be there.

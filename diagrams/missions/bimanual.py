@@ -62,20 +62,30 @@ def bimanual_params(scenario: Scenario, cell: PandaCell) -> BimanualParams:
     )
 
 
-def build_bimanual_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Simulation:
-    """Build mission 2 from its scenario: returns the diagram and what the run needs to log."""
+def make_cell_from_scenario(
+    scenario: Scenario, scene_graph: SceneGraph
+) -> tuple[PandaCell, np.ndarray, np.ndarray]:
+    """The cell of missions 2 and 3 with the bar at ``cell.object_origin_m``: the cell, the bar's
+    pose ``X_WO`` and the plant's initial positions (each arm's ``q0`` checked against its limits)."""
     c = scenario.cell
-    builder = DiagramBuilder()
-    scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
     X_WO = pose(np.eye(3), np.asarray(c.object_origin_m, dtype=float))
     cell = make_panda_cell(scene_graph, c.object_length_m, RigidTransform(X_WO))
-    plant = cell.plant
     q0 = cell.positions(np.asarray(c.q0_left_rad), np.asarray(c.q0_right_rad), RigidTransform(X_WO))
     for arm, q_arm in (("left", c.q0_left_rad), ("right", c.q0_right_rad)):
         lo, hi = cell.q_min_rad(arm), cell.q_max_rad(arm)
         bad = [j + 1 for j in range(7) if not lo[j] <= q_arm[j] <= hi[j]]
         if bad:
             raise ScenarioError(f"cell.q0_{arm}_rad: joints {bad} are outside the Panda's limits")
+    return cell, X_WO, q0
+
+
+def build_bimanual_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Simulation:
+    """Build mission 2 from its scenario: returns the diagram and what the run needs to log."""
+    c = scenario.cell
+    builder = DiagramBuilder()
+    scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
+    cell, X_WO, q0 = make_cell_from_scenario(scenario, scene_graph)
+    plant = cell.plant
 
     arm_v = np.concatenate([cell.arm_velocity_indices(arm) for arm in ARMS])
     arm_q = np.concatenate([cell.arm_position_indices(arm) for arm in ARMS])

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.geometry import Meshcat, SceneGraph
-from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Multiplexer
 
@@ -14,10 +13,10 @@ from controllers.hierarchy import SolverParams
 from controllers.missions.cell import GraspGeometry
 from controllers.missions.cooperative import AGENTS, build_cooperative, tool_goals
 from controllers.se3 import inverse, pose, rotation_log
-from diagrams.missions.bimanual import bimanual_params, safety_report
-from diagrams.plants.panda_cell import PANDA_QDOT_MAX_RAD_S, make_panda_cell
+from diagrams.missions.bimanual import bimanual_params, make_cell_from_scenario, safety_report
+from diagrams.plants.panda_cell import PANDA_QDOT_MAX_RAD_S
 from diagrams.results import goal_report, monitor_arrays
-from diagrams.scenario import Scenario, ScenarioError
+from diagrams.scenario import Scenario
 from diagrams.simulation import Simulation, add_visualization, check_sampling, log_sent
 from diagrams.systems.broker import CooperationBroker, LinkParams
 from diagrams.systems.command_map import JointCommandMap
@@ -52,15 +51,8 @@ def build_cooperative_diagram(scenario: Scenario, meshcat: Meshcat | None = None
     c = scenario.cell
     builder = DiagramBuilder()
     scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
-    X_WO = pose(np.eye(3), np.asarray(c.object_origin_m, dtype=float))
-    cell = make_panda_cell(scene_graph, c.object_length_m, RigidTransform(X_WO))
+    cell, X_WO, q0 = make_cell_from_scenario(scenario, scene_graph)
     plant = cell.plant
-    q0 = cell.positions(np.asarray(c.q0_left_rad), np.asarray(c.q0_right_rad), RigidTransform(X_WO))
-    for arm, q_arm in (("left", c.q0_left_rad), ("right", c.q0_right_rad)):
-        lo, hi = cell.q_min_rad(arm), cell.q_max_rad(arm)
-        bad = [j + 1 for j in range(7) if not lo[j] <= q_arm[j] <= hi[j]]
-        if bad:
-            raise ScenarioError(f"cell.q0_{arm}_rad: joints {bad} are outside the Panda's limits")
 
     views = [
         AgentView(
