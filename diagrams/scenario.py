@@ -160,6 +160,12 @@ class AltimeterConfig:
     rate_hz: float = 10.0
     noise_std_m: float = 0.0
     dropout_probability: float = 0.0
+    outages_s: list[list[float]] = field(default_factory=list)
+    """Scheduled altimeter outages, windows ``[t_start_s, t_end_s]`` [s] of simulation time."""
+    outage_mode: str = "none"
+    """In an outage: ``none`` (no reading, the last value is held) or ``nan`` (NaN readings)."""
+    max_age_s: float = 0.3
+    """A reading older than this [s] (or NaN) is stale: the vehicle holds its depth until a fresh one."""
 
 
 @dataclass
@@ -513,6 +519,17 @@ def _sanity_uvms(u: UvmsConfig, need) -> None:
         0.0 <= u.altimeter.dropout_probability < 1.0,
         "uvms.altimeter.dropout_probability",
         "must be in [0, 1)",
+    )
+    alt = u.altimeter
+    need(alt.outage_mode in ("none", "nan"), "uvms.altimeter.outage_mode", "must be one of ['none', 'nan']")
+    for i, w in enumerate(alt.outages_s):
+        where = f"uvms.altimeter.outages_s[{i}]"
+        need(len(w) == 2, where, f"expected [t_start_s, t_end_s], got {w}")
+        need(len(w) != 2 or 0.0 <= w[0] < w[1], where, f"need 0 <= t_start_s < t_end_s, got {w}")
+    need(
+        alt.max_age_s > 1.0 / alt.rate_hz,
+        "uvms.altimeter.max_age_s",
+        f"must be > the sample period 1/rate_hz = {1.0 / alt.rate_hz:g} s",
     )
     _check_min_altitude(u.min_altitude, "uvms.min_altitude", need)
     need(u.min_altitude.h_min_m > 0.0, "uvms.min_altitude.h_min_m", "must be > 0 above the seabed")

@@ -2,7 +2,7 @@
 
 The command is ``ydot = [qdot (7) [rad/s]; omega_V [rad/s]; v_V [m/s]]`` with the vehicle
 twist in the vehicle frame. Snapshot frames: ``vehicle``, ``arm_base`` and ``tool``; snapshot
-values ``altitude_m`` (the altimeter's held reading) and ``drift_m_s`` (the observed drift of the
+values ``altitude_m`` (the altimeter's held reading), ``altitude_age_s`` (its age) and ``drift_m_s`` (the observed drift of the
 vehicle, world [m/s]: the sea current, which the vehicle tasks' references compensate).
 
 Actions: ``safe_navigation`` (waypoint, minimum altitude, horizontal attitude) -> ``landing``
@@ -32,8 +32,10 @@ from controllers.tasks import (
     JointVelocityZeroTask,
     LandingTask,
     MinAltitudeTask,
+    StaleDepthHoldTask,
     VehicleFrozenTask,
     WorkspaceTask,
+    altitude_is_fresh,
 )
 from controllers.tasks.vehicle_tasks import roll_pitch_rad, yaw_rad
 
@@ -97,6 +99,8 @@ class UvmsParams:
     tool_tolerance_rad: float = 0.0349
     drift_compensation: bool = True
     plan: str = "complete"
+    altitude_max_age_s: float = 0.3
+    """An altimeter reading older than this [s] (or NaN) is stale: the vehicle holds its depth."""
 
 
 def build_mission(
@@ -131,6 +135,9 @@ def build_mission(
         p.h_gain_1_s,
         p.h_max_speed_m_s,
         altitude_value="altitude_m",
+    )
+    depth_hold = StaleDepthHoldTask(
+        "stale_depth_hold", "vehicle", "altitude_m", "altitude_age_s", p.altitude_max_age_s, drift
     )
     horizontal_attitude = HorizontalAttitudeTask(
         "horizontal_attitude",
@@ -190,6 +197,8 @@ def build_mission(
         p.landing_max_speed_m_s,
         gates,
         drift,
+        "altitude_age_s",
+        p.altitude_max_age_s,
     )
     position = FramePositionTask(
         "vehicle_position",
@@ -223,7 +232,9 @@ def build_mission(
     )
     stop = JointVelocityZeroTask("stop", N_DOF)
 
-    levels = [[frozen], [joint_limits], [min_altitude], [horizontal_attitude], [landing_attitude]]
+    # The depth hold sits right below the minimum altitude: on a stale altimeter nothing below it
+    # (waypoint, landing, workspace) moves the vehicle down.
+    levels = [[frozen], [joint_limits], [min_altitude], [depth_hold], [horizontal_attitude], [landing_attitude]]
     levels += [[workspace]] if p.workspace else []
     # The hold sits above the alignment: the alignment's Jacobian includes the vehicle's linear
     # velocity, and below the hold it turns the vehicle rather than strafing it sideways.
@@ -234,6 +245,7 @@ def build_mission(
         (
             "joint_limits",
             "min_altitude",
+            "stale_depth_hold",
             "horizontal_attitude",
             "vehicle_heading",
             "vehicle_position",
@@ -255,7 +267,7 @@ def build_mission(
         )
         return UnifiedHierarchy(levels, actions, p.transition_time_s), plan
 
-    landing_tasks = ("joint_limits", "horizontal_attitude", "landing_attitude")
+    landing_tasks = ("joint_limits", "stale_depth_hold", "horizontal_attitude", "landing_attitude")
     landing_tasks += ("workspace",) if p.workspace else ()
     actions = [
         navigation,
@@ -270,7 +282,8 @@ def build_mission(
     def landed_and_aligned(s: Snapshot, memory) -> bool:
         h = float(s.value("altitude_m")[0])
         return bool(
-            h <= p.landing_contact_m + p.landed_tolerance_m
+            altitude_is_fresh(s, "altitude_m", "altitude_age_s", p.altitude_max_age_s)
+            and h <= p.landing_contact_m + p.landed_tolerance_m
             and abs(alignment.misalignment_rad(s)) <= p.aligned_tolerance_rad
         )
 

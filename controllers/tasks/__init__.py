@@ -2,7 +2,7 @@
 
 from controllers.tasks.frame_tasks import FramePoseTask, FrameTwistTask, RigidGraspTask
 from controllers.tasks.joint_tasks import JointLimitsTask, JointVelocityZeroTask
-from controllers.tasks.min_altitude import MinAltitudeTask
+from controllers.tasks.min_altitude import MinAltitudeTask, StaleDepthHoldTask, altitude_is_fresh
 from controllers.tasks.point_tasks import FrameAxisTask, FramePositionTask
 from controllers.tasks.vehicle_tasks import (
     AlignmentTask,
@@ -32,4 +32,6 @@ __all__ = [
     "JointVelocityZeroTask",
     "MinAltitudeTask",
     "RigidGraspTask",
+    "StaleDepthHoldTask",
+    "altitude_is_fresh",
 ]

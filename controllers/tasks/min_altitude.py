@@ -1,6 +1,8 @@
-"""Minimum altitude of a frame above the floor or seabed (inequality)."""
+"""Minimum altitude of a frame above the floor or seabed (inequality), and the depth hold on a stale altimeter."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -52,6 +54,7 @@ class MinAltitudeTask(Task):
         """Where the reference points [m]: ``aim_beyond`` above the buffer's safe edge."""
 
     def height_m(self, s: Snapshot) -> float:
+        """The altitude [m]; NaN when the altimeter gives NaN."""
         if self.altitude_value is not None:
             return float(s.value(self.altitude_value)[0])
         return float(s.frame(self.frame).X_WF[2, 3] - self.floor_z)
@@ -59,8 +62,59 @@ class MinAltitudeTask(Task):
     def evaluate(self, s: Snapshot) -> TaskValue:
         f = s.frame(self.frame)
         h = self.height_m(s)
+        if not math.isfinite(h):
+            # No altitude: this task cannot act; the depth hold (StaleDepthHoldTask) keeps the vehicle
+            # from descending, and NaN stays out of the command.
+            return TaskValue(f.J_WF[_VZ : _VZ + 1], np.zeros(1), np.zeros(1))
         # Scalars in plain floats (numpy's overhead on 0-d values is most of this task's time);
         # the bounds were checked in the constructor.
         a = np.array([decreasing_bell_scalar(h, self.h_min, self.h_min + self.buffer)])
         xdot = np.array([min(max(self.gain * (self.h_aim - h), -self.max_speed), self.max_speed)])
         return TaskValue(f.J_WF[_VZ : _VZ + 1], xdot, a)
+
+
+def altitude_is_fresh(s: Snapshot, altitude_value: str, age_value: str | None, max_age_s: float) -> bool:
+    """Whether the altimeter reading in snapshot value ``altitude_value`` is finite and, when
+    ``age_value`` names its age [s], not older than ``max_age_s``."""
+    if not math.isfinite(float(s.value(altitude_value)[0])):
+        return False
+    return age_value is None or float(s.value(age_value)[0]) <= max_age_s
+
+
+class StaleDepthHoldTask(Task):
+    """Hold the depth of frame F while the altimeter reading is stale (inequality, 1 row).
+
+    Stale: NaN, or older than ``max_age_s`` [s] (see :func:`altitude_is_fresh`). ``J`` = the
+    linear z row of ``J_WF``; reference [m/s]: ``-c_z``, the vertical drift cancelled when
+    ``drift_value`` names it (world [m/s]), else 0. Activation 1 while stale, 0 with a fresh
+    reading: the vehicle never moves down (nor up) on data it does not have.
+    """
+
+    kind = TaskKind.INEQUALITY
+
+    def __init__(
+        self,
+        name: str,
+        frame: str,
+        altitude_value: str,
+        age_value: str,
+        max_age_s: float,
+        drift_value: str | None = None,
+    ):
+        super().__init__(name, 1, ("z",))
+        if not max_age_s > 0.0:
+            raise ValueError(f"task {name!r}: max_age_s must be > 0, got {max_age_s}")
+        self.frame = frame
+        self.altitude_value = altitude_value
+        self.age_value = age_value
+        self.max_age_s = float(max_age_s)
+        self.drift_value = drift_value
+
+    def fresh(self, s: Snapshot) -> bool:
+        return altitude_is_fresh(s, self.altitude_value, self.age_value, self.max_age_s)
+
+    def evaluate(self, s: Snapshot) -> TaskValue:
+        f = s.frame(self.frame)
+        v = 0.0 if self.drift_value is None else -float(s.value(self.drift_value)[2])
+        a = 0.0 if self.fresh(s) else 1.0
+        return TaskValue(f.J_WF[_VZ : _VZ + 1], np.array([v]), np.array([a]))

@@ -16,6 +16,7 @@ import numpy as np
 from controllers.activation import decreasing_bell, increasing_bell
 from controllers.snapshot import Snapshot
 from controllers.task import Task, TaskKind, TaskValue
+from controllers.tasks.min_altitude import altitude_is_fresh
 
 _VZ = 5  # the linear z row of a [omega; v] Jacobian
 _ONE = np.ones(1)
@@ -274,7 +275,9 @@ class LandingTask(Task):
     the altitude changes as the vehicle's height). Reference [m/s]:
     ``g(s) clip(gain (contact - h), -max_speed, max_speed)`` with ``g`` the product of the
     gates' factors (1 without gates: the lab's landing, independent of the alignment), minus
-    the vertical drift when ``drift_value`` names one [m/s].
+    the vertical drift when ``drift_value`` names one [m/s]. With ``age_value`` (the reading's age
+    [s]) the descent is gated off while the reading is stale (older than ``max_age_s`` or NaN): the
+    reference is then the drift cancellation alone, the depth held.
     """
 
     kind = TaskKind.EQUALITY
@@ -289,6 +292,8 @@ class LandingTask(Task):
         max_speed_m_s: float = 0.3,
         gates: Sequence[DescentGate] = (),
         drift_value: str | None = None,
+        age_value: str | None = None,
+        max_age_s: float = math.inf,
     ):
         super().__init__(name, 1, ("h",))
         for g in gates:
@@ -301,6 +306,8 @@ class LandingTask(Task):
         self.max_speed = float(max_speed_m_s)
         self.gates = tuple(gates)
         self.drift_value = drift_value
+        self.age_value = age_value
+        self.max_age_s = float(max_age_s)
 
     def gate(self, s: Snapshot) -> float:
         g = 1.0
@@ -310,8 +317,11 @@ class LandingTask(Task):
 
     def evaluate(self, s: Snapshot) -> TaskValue:
         f = s.frame(self.frame)
-        h = float(s.value(self.altitude_value)[0])
-        v = self.gate(s) * _saturate(self.gain * (self.contact - h), self.max_speed)
+        if altitude_is_fresh(s, self.altitude_value, self.age_value, self.max_age_s):
+            h = float(s.value(self.altitude_value)[0])
+            v = self.gate(s) * _saturate(self.gain * (self.contact - h), self.max_speed)
+        else:
+            v = 0.0
         if self.drift_value is not None:
             v -= float(s.value(self.drift_value)[2])
         return TaskValue(f.J_WF[_VZ : _VZ + 1], np.array([v]), _ONE)

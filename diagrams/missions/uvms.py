@@ -112,6 +112,7 @@ def uvms_params(scenario: Scenario, uvms: Uvms) -> UvmsParams:
         tool_tolerance_rad=u.tool_tolerance.orientation_rad,
         drift_compensation=u.drift_observer.enabled,
         plan=u.plan,
+        altitude_max_age_s=u.altimeter.max_age_s,
     )
 
 
@@ -135,14 +136,14 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
         command_map,
         uvms.arm_position_indices,
         {"vehicle": uvms.vehicle_body.body_frame(), "arm_base": uvms.arm_base_frame, "tool": uvms.tool_frame},
-        values={"altitude_m": "altitude", "drift_m_s": "drift"},
+        values={"altitude_m": "altitude", "altitude_age_s": "altitude_age", "drift_m_s": "drift"},
     )
     kinematics = builder.AddNamedSystem(
         "kinematics",
         KinematicsSystem(
             plant,
             [agent],
-            {"altitude": 1, "drift": 3},
+            {"altitude": 1, "altitude_age": 1, "drift": 3},
             logged_frames=[("uvms", "vehicle"), ("uvms", "tool"), ("uvms", "arm_base")],
         ),
     )
@@ -156,6 +157,8 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
             alt.dropout_probability,
             scenario.seed,
             tick_period_s=scenario.dt_s,
+            outages_s=alt.outages_s,
+            outage_mode=alt.outage_mode,
         ),
     )
     hierarchy, plan = build_mission(
@@ -172,6 +175,7 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
     connect_tpik_loop(builder, integrator, kinematics, controller, supervisor, "uvms")
     builder.Connect(integrator.GetOutputPort("q"), sensor.GetInputPort("q"))
     builder.Connect(sensor.GetOutputPort("altitude"), kinematics.GetInputPort("altitude"))
+    builder.Connect(sensor.GetOutputPort("age_s"), kinematics.GetInputPort("altitude_age"))
     observer = builder.AddNamedSystem(
         "drift_observer",
         DriftObserver(
@@ -190,7 +194,7 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
         builder, plant, scene_graph, integrator.GetOutputPort("q"), meshcat, scenario
     )
     loggers = log_loop_signals(builder, scenario.dt_s, integrator, kinematics, controller, supervisor)
-    for name, port in (("altitude", "altitude"), ("altitude_valid", "valid")):
+    for name, port in (("altitude", "altitude"), ("altitude_valid", "valid"), ("altitude_age", "age_s")):
         loggers[name] = log_sent(builder, sensor.GetOutputPort(port), scenario.dt_s, name)
     loggers["drift"] = log_sent(builder, observer.GetOutputPort("drift"), scenario.dt_s, "drift")
     diagram = builder.Build()
@@ -236,6 +240,9 @@ def assemble_uvms_log(
     log["V_WV"], log["V_WT"] = twists[:, 0], twists[:, 1]
     log["altitude_m"] = logs["altitude"][1][:, 0]
     log["altitude_valid"] = logs["altitude_valid"][1][:, 0]
+    log["altitude_age_s"] = logs["altitude_age"][1][:, 0]
+    max_age_s = sim.scenario.uvms.altimeter.max_age_s
+    log["altitude_stale"] = ~np.isfinite(log["altitude_m"]) | (log["altitude_age_s"] > max_age_s)
     log["drift_m_s"] = logs["drift"][1]
     bottom = np.einsum("nij,j->ni", log["X_WV"][:, :3, :3], uvms.hull_bottom_p_V) + log["X_WV"][:, :3, 3]
     log["true_altitude_m"] = bottom[:, 2] - uvms.terrain.height_m(bottom[:, 0], bottom[:, 1])
@@ -271,6 +278,31 @@ def arm_can_reach(uvms: Uvms, X_WB: np.ndarray, p_WN: np.ndarray) -> bool:
     return bool(np.linalg.norm(wrist - ROBUST_SHOULDER_P_B) <= ROBUST_SHOULDER_TO_WRIST_MAX_M)
 
 
+def stale_report(log: dict[str, np.ndarray], alt) -> dict:
+    """Counts of the stale altimeter samples (NaN, or older than ``max_age_s``): how many, the
+    longest stretch [s], and the largest descent of the vehicle within one stretch [m]."""
+    stale = np.asarray(log["altitude_stale"], dtype=bool)
+    z = log["X_WV"][:, 2, 3]
+    dt = float(log["t"][1] - log["t"][0]) if len(log["t"]) > 1 else 0.0
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], stale.astype(int), [0]])))
+    longest, descent = 0, 0.0
+    for k0, k1 in zip(edges[::2], edges[1::2], strict=True):
+        longest = max(longest, k1 - k0)
+        # from the last fresh row before the stretch (the depth the hold starts from)
+        zs = z[max(k0 - 1, 0) : k1]
+        descent = max(descent, float(zs[0] - np.min(zs)))
+    return {
+        "outage_mode": alt.outage_mode,
+        "outages_s": [list(map(float, w)) for w in alt.outages_s],
+        "max_age_s": alt.max_age_s,
+        "stale_samples": int(np.count_nonzero(stale)),
+        "stale_stretches": int(len(edges) // 2),
+        "longest_stale_s": longest * dt,
+        "max_descent_while_stale_m": descent,
+        "nan_readings": int(np.count_nonzero(~np.isfinite(log["altitude_m"]))),
+    }
+
+
 def uvms_metrics(sim: Simulation, log: dict[str, np.ndarray]) -> dict:
     """Mission 1's summary numbers (the README lists them)."""
     X_goal = sim.extra["X_WV_goal"].GetAsMatrix4()
@@ -304,6 +336,7 @@ def uvms_metrics(sim: Simulation, log: dict[str, np.ndarray]) -> dict:
         "horizontal_attitude_threshold_rad": ha.max_rad,
         "switch_times_s": {names[int(phase[k])]: float(t[k]) for k in switch_rows},
         "final_action": names[int(phase[-1])],
+        "altimeter": stale_report(log, u.altimeter),
     }
     if "landing" not in names:
         X_end = log["X_WV"][-1]

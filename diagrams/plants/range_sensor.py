@@ -8,6 +8,10 @@ Samples at ``t_k = k / rate_hz`` (k = 0, 1, ...: an initialization event gives t
 start, a periodic discrete update the others); outputs are discrete state, so they hold between
 samples. A sample's noise and dropout are pure functions of ``(seed, k)``
 (``np.random.default_rng([seed, k])``): a run is a function of its scenario.
+
+Outages (``outages_s``, windows ``[t_start_s, t_end_s)``) are scheduled faults: a sample taken in
+one is no reading (``outage_mode="none"``: the held value stays) or a NaN reading (``"nan"``).
+Output ``age_s`` is how old the last fresh reading is; the controller decides when it is stale.
 """
 
 from __future__ import annotations
@@ -20,12 +24,16 @@ from pydrake.systems.framework import BasicVector, Context, DiscreteValues, Leaf
 from diagrams.plants.uvms import Uvms
 
 
+OUTAGE_MODES = ("none", "nan")
+
+
 class AltitudeSensor(LeafSystem):
     """Altimeter of the UVMS.
 
     Input ``q``: plant positions (``uvms.plant.num_positions()``).
     Output ``altitude`` (1) [m]: the held sample. Output ``valid`` (1): 1.0 when the held sample is a
-    fresh good reading, 0.0 after a dropout or when nothing is in range.
+    fresh good reading, 0.0 after a dropout, in an outage or when nothing is in range. Output
+    ``age_s`` (1) [s]: time since the last fresh reading (a sample neither dropped nor in an outage).
 
     A good reading is ``range_m = ideal + noise_std_m * N(0, 1)`` clipped at 0, projected on world
     z. A dropout (probability ``dropout_probability`` per sample) keeps the last value. No return
@@ -43,6 +51,8 @@ class AltitudeSensor(LeafSystem):
         seed: int = 0,
         max_range_m: float = 50.0,
         tick_period_s: float | None = None,
+        outages_s=(),
+        outage_mode: str = "none",
     ) -> None:
         super().__init__()
         if not rate_hz > 0.0:
@@ -51,6 +61,12 @@ class AltitudeSensor(LeafSystem):
             raise ValueError(f"dropout_probability must be in [0, 1], got {dropout_probability}")
         if noise_std_m < 0.0 or seed < 0 or not max_range_m > 0.0:
             raise ValueError("need noise_std_m >= 0, seed >= 0 and max_range_m > 0")
+        if outage_mode not in OUTAGE_MODES:
+            raise ValueError(f"outage_mode must be one of {OUTAGE_MODES}, got {outage_mode!r}")
+        self.outages_s = tuple((float(a), float(b)) for a, b in outages_s)
+        if any(not (0.0 <= a < b) for a, b in self.outages_s):
+            raise ValueError(f"outages_s need 0 <= t_start_s < t_end_s, got {self.outages_s}")
+        self.outage_mode = outage_mode
         self._uvms = uvms
         self._plant = uvms.plant
         self._plant_context = uvms.plant.CreateDefaultContext()  # this system's own, created once
@@ -67,8 +83,13 @@ class AltitudeSensor(LeafSystem):
         self._altitude_state = self.DeclareDiscreteState(BasicVector([self.max_range_m]))
         self._valid_state = self.DeclareDiscreteState(BasicVector([0.0]))
         self._index_state = self.DeclareDiscreteState(BasicVector([-1.0]))
+        self._fresh_time_state = self.DeclareDiscreteState(BasicVector([0.0]))
+        """Time of the last fresh reading [s] (neither a dropout nor in an outage)."""
         self.DeclareStateOutputPort("altitude", self._altitude_state)
         self.DeclareStateOutputPort("valid", self._valid_state)
+        self.DeclareVectorOutputPort(
+            "age_s", 1, self._calc_age, {self.time_ticket(), self.discrete_state_ticket(self._fresh_time_state)}
+        )
         self.DeclareInitializationDiscreteUpdateEvent(self._update)
         # The initialization event takes the sample at the start; the periodic ones the rest.
         # With ``tick_period_s`` (the control period) the sensor ticks with the loop and samples
@@ -106,6 +127,10 @@ class AltitudeSensor(LeafSystem):
         """Index k of the sample taken at time ``t_s`` [s] (the nearest multiple of the period)."""
         return max(0, round(t_s * self.rate_hz))
 
+    def in_outage(self, t_s: float) -> bool:
+        """Whether a sample at ``t_s`` [s] falls in a scheduled outage window ``[t_start_s, t_end_s)``."""
+        return any(a <= t_s < b for a, b in self.outages_s)
+
     def draw(self, k: int) -> tuple[bool, float]:
         """``(dropout, standard normal)`` of sample k: a pure function of ``(seed, k)``."""
         rng = np.random.default_rng([self.seed, int(k)])
@@ -133,8 +158,19 @@ class AltitudeSensor(LeafSystem):
         if k == context.get_discrete_state(self._index_state).GetAtIndex(0):
             return
         discrete_state.get_mutable_vector(self._index_state).SetAtIndex(0, k)
-        q = self.get_input_port(0).Eval(context)
         last = context.get_discrete_state(self._altitude_state).GetAtIndex(0)
+        if self.in_outage(k * self.period_s):
+            altitude_m = math.nan if self.outage_mode == "nan" else last
+            discrete_state.get_mutable_vector(self._altitude_state).SetAtIndex(0, altitude_m)
+            discrete_state.get_mutable_vector(self._valid_state).SetAtIndex(0, 0.0)
+            return
+        q = self.get_input_port(0).Eval(context)
         altitude_m, valid = self.reading(q, k, last)
+        if valid > 0.0 or not self.dropout_probability > 0.0 or not self.draw(k)[0]:
+            discrete_state.get_mutable_vector(self._fresh_time_state).SetAtIndex(0, t)
         discrete_state.get_mutable_vector(self._altitude_state).SetAtIndex(0, altitude_m)
         discrete_state.get_mutable_vector(self._valid_state).SetAtIndex(0, valid)
+
+    def _calc_age(self, context: Context, output: BasicVector) -> None:
+        fresh_t = context.get_discrete_state(self._fresh_time_state).GetAtIndex(0)
+        output.SetAtIndex(0, max(0.0, context.get_time() - fresh_t))
