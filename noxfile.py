@@ -42,9 +42,11 @@ def ex3(session: nox.Session) -> None:
 def robustness(session: nox.Session) -> None:
     """Seeded randomized sweeps of every mission on worker processes (``-- --workers N``,
     ``-- --scheduler tcp://...``); writes results/robustness/robustness.json and its table, and
-    each failing draw's scenario file to results/robustness/failures/."""
+    each failing draw's scenario file to results/robustness/failures/; then mission 1 with altimeter
+    outages (results/ex1_dropout*/, ~20 s each: too slow for ``ex1``)."""
     session.install("-e", ".[sweep]")
     session.run("tpik-lab", "sweep", "--dump-failures", "results/robustness/failures", *session.posargs)
+    _run_scenarios(session, "ex1_dropout", "ex1_dropout_nan")
 
 
 @nox.session

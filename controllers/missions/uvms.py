@@ -234,7 +234,14 @@ def build_mission(
 
     # The depth hold sits right below the minimum altitude: on a stale altimeter nothing below it
     # (waypoint, landing, workspace) moves the vehicle down.
-    levels = [[frozen], [joint_limits], [min_altitude], [depth_hold], [horizontal_attitude], [landing_attitude]]
+    levels = [
+        [frozen],
+        [joint_limits],
+        [min_altitude],
+        [depth_hold],
+        [horizontal_attitude],
+        [landing_attitude],
+    ]
     levels += [[workspace]] if p.workspace else []
     # The hold sits above the alignment: the alignment's Jacobian includes the vehicle's linear
     # velocity, and below the hold it turns the vehicle rather than strafing it sideways.

@@ -88,7 +88,10 @@ class AltitudeSensor(LeafSystem):
         self.DeclareStateOutputPort("altitude", self._altitude_state)
         self.DeclareStateOutputPort("valid", self._valid_state)
         self.DeclareVectorOutputPort(
-            "age_s", 1, self._calc_age, {self.time_ticket(), self.discrete_state_ticket(self._fresh_time_state)}
+            "age_s",
+            1,
+            self._calc_age,
+            {self.time_ticket(), self.discrete_state_ticket(self._fresh_time_state)},
         )
         self.DeclareInitializationDiscreteUpdateEvent(self._update)
         # The initialization event takes the sample at the start; the periodic ones the rest.
