@@ -2,8 +2,9 @@
 
 The command is ``ydot = [qdot (7) [rad/s]; omega_V [rad/s]; v_V [m/s]]`` with the vehicle
 twist in the vehicle frame. Snapshot frames: ``vehicle``, ``arm_base`` and ``tool``; snapshot
-values ``altitude_m`` (the altimeter's held reading), ``altitude_age_s`` (its age) and ``drift_m_s`` (the observed drift of the
-vehicle, world [m/s]: the sea current, which the vehicle tasks' references compensate).
+values ``altitude_m`` (the altimeter's held reading), ``altitude_age_s`` (its age [s]) and
+``drift_m_s`` (the observed drift of the vehicle, world [m/s]: the sea current, which the vehicle
+tasks' references compensate).
 
 Actions: ``safe_navigation`` (waypoint, minimum altitude, horizontal attitude) -> ``landing``
 (align to the nodule, descend to contact, hold x, y; optionally keep the nodule within reach)

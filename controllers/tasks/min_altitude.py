@@ -1,4 +1,4 @@
-"""Minimum altitude of a frame above the floor or seabed (inequality), and the depth hold on a stale altimeter."""
+"""Minimum altitude above the floor or seabed (inequality), and the depth hold on a stale altimeter."""
 
 from __future__ import annotations
 

@@ -23,7 +23,6 @@ from pydrake.systems.framework import BasicVector, Context, DiscreteValues, Leaf
 
 from diagrams.plants.uvms import Uvms
 
-
 OUTAGE_MODES = ("none", "nan")
 
 
