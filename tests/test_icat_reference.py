@@ -10,6 +10,7 @@ reference's own one-ulp spread instead.
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
@@ -304,6 +305,10 @@ def test_min_altitude_activation_equals_the_bell(h):
     J = np.arange(18.0).reshape(6, 3)
     s = Snapshot(0.0, 3, np.zeros(3), {"tool": FrameState(np.eye(4), J)}, {"h": np.array([h])})
     v = task.evaluate(s)
+    np.testing.assert_array_equal(v.J, J[5:6])
+    if math.isnan(h):  # no altitude: the task does not act (the depth hold does), no NaN reaches the command
+        np.testing.assert_array_equal(v.a, [0.0])
+        np.testing.assert_array_equal(v.xdot, [0.0])
+        return
     np.testing.assert_allclose(v.a, [decreasing_bell(h, 0.15, 0.2)], rtol=0.0, atol=1e-15)
     np.testing.assert_array_equal(v.xdot, [np.clip(task.h_aim - h, -0.2, 0.2)])
-    np.testing.assert_array_equal(v.J, J[5:6])

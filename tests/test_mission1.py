@@ -63,6 +63,7 @@ def test_hierarchy_table_in_unified_order():
         "vehicle_frozen",
         "joint_limits",
         "min_altitude",
+        "stale_depth_hold",
         "horizontal_attitude",
         "landing_attitude",
         "workspace",
@@ -78,8 +79,10 @@ def test_hierarchy_table_in_unified_order():
     ]
     assert table["vehicle_frozen"] == ("E", [None, None, 1, 1])
     assert table["min_altitude"] == ("I", [2, None, None, None])
-    assert table["horizontal_attitude"] == ("I", [3, 2, 3, None])
-    assert table["workspace"] == ("I", [None, 4, None, None])
+    # on a stale altimeter nothing below the depth hold moves the vehicle down
+    assert table["stale_depth_hold"] == ("I", [3, 2, None, None])
+    assert table["horizontal_attitude"] == ("I", [4, 3, 3, None])
+    assert table["workspace"] == ("I", [None, 5, None, None])
     # heading above position above attitude while navigating (the reference report's order)
     assert table["vehicle_heading"][1][0] < table["vehicle_position"][1][0] < table["vehicle_attitude"][1][0]
     # the position hold above the alignment, the alignment above the descent
@@ -106,7 +109,11 @@ def vehicle_snapshot(X_WV, altitude_m=1.0, n=13, tool=None) -> Snapshot:
         "tool": tool or FrameState(X_WB, J),
     }
     return Snapshot(
-        0.0, n, np.zeros(7), frames, {"altitude_m": np.array([altitude_m]), "drift_m_s": np.zeros(3)}
+        0.0,
+        n,
+        np.zeros(7),
+        frames,
+        {"altitude_m": np.array([altitude_m]), "altitude_age_s": np.zeros(1), "drift_m_s": np.zeros(3)},
     )
 
 
