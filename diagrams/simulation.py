@@ -14,7 +14,7 @@ from pydrake.systems.framework import DiagramBuilder, OutputPort
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink, ZeroOrderHold
 from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 
-from controllers.hierarchy import UnifiedHierarchy
+from controllers.hierarchy import SolverParams, UnifiedHierarchy
 from controllers.mission import MissionPlan
 
 
@@ -46,6 +46,11 @@ def local_meshcat() -> Meshcat:
     params = MeshcatParams()
     params.host = MESHCAT_HOST
     return Meshcat(params)
+
+
+def solver_params(scenario) -> SolverParams:
+    """The iCAT numerical parameters of a scenario's ``solver`` section."""
+    return SolverParams(scenario.solver.lam, scenario.solver.threshold, scenario.solver.eta)
 
 
 def add_visualization(

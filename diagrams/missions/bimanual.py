@@ -7,7 +7,6 @@ from pydrake.geometry import Meshcat, SceneGraph
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
 
-from controllers.hierarchy import SolverParams
 from controllers.missions.bimanual import ARMS, BimanualParams, build_bimanual
 from controllers.missions.cell import GraspGeometry
 from controllers.se3 import inverse, pose, rotation_log
@@ -20,7 +19,13 @@ from diagrams.plants.panda_cell import (
 )
 from diagrams.results import goal_report, loop_log
 from diagrams.scenario import Scenario, ScenarioError
-from diagrams.simulation import Simulation, add_visualization, connect_tpik_loop, log_loop_signals
+from diagrams.simulation import (
+    Simulation,
+    add_visualization,
+    connect_tpik_loop,
+    log_loop_signals,
+    solver_params,
+)
 from diagrams.systems.command_map import JointCommandMap
 from diagrams.systems.controller import TpikController
 from diagrams.systems.integrator import KinematicIntegrator
@@ -79,9 +84,16 @@ def make_cell_from_scenario(
     return cell, X_WO, q0
 
 
+def grasp_and_goal(scenario: Scenario, X_WO: np.ndarray) -> tuple[GraspGeometry, np.ndarray]:
+    """The bar's grasp geometry at ``X_WO`` and its goal pose ``X_WO_goal`` (same orientation,
+    at ``cell.object_goal_m``), shared by missions 2 and 3."""
+    c = scenario.cell
+    grasp = GraspGeometry(X_WO, c.object_length_m, np.deg2rad(c.grasp_tilt_deg))
+    return grasp, pose(X_WO[:3, :3], np.asarray(c.object_goal_m, dtype=float))
+
+
 def build_bimanual_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Simulation:
     """Build mission 2 from its scenario: returns the diagram and what the run needs to log."""
-    c = scenario.cell
     builder = DiagramBuilder()
     scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
     cell, X_WO, q0 = make_cell_from_scenario(scenario, scene_graph)
@@ -109,12 +121,11 @@ def build_bimanual_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -
     )
     snap0 = kinematics.snapshot(q0, 0.0, "bimanual", {})
     X_WT0 = {arm: snap0.frame(f"tool_{arm}").X_WF for arm in ARMS}
-    grasp = GraspGeometry(X_WO, c.object_length_m, np.deg2rad(c.grasp_tilt_deg))
-    X_WO_goal = pose(X_WO[:3, :3], np.asarray(c.object_goal_m, dtype=float))
+    grasp, X_WO_goal = grasp_and_goal(scenario, X_WO)
     params = bimanual_params(scenario, cell)
     hierarchy, plan = build_bimanual(params, grasp, X_WT0, X_WO_goal)
 
-    solver = SolverParams(scenario.solver.lam, scenario.solver.threshold, scenario.solver.eta)
+    solver = solver_params(scenario)
     ydot_max = np.concatenate([PANDA_QDOT_MAX_RAD_S, PANDA_QDOT_MAX_RAD_S])
     controller = builder.AddNamedSystem("tpik", TpikController(hierarchy, 14, ydot_max, solver, TWIST_FRAMES))
     supervisor = builder.AddNamedSystem("supervisor", MissionSupervisor(plan, scenario.dt_s))

@@ -9,15 +9,18 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Multiplexer
 
 from controllers.cooperation import PolicyParams
-from controllers.hierarchy import SolverParams
-from controllers.missions.cell import GraspGeometry
 from controllers.missions.cooperative import AGENTS, build_cooperative, tool_goals
-from controllers.se3 import inverse, pose, rotation_log
-from diagrams.missions.bimanual import bimanual_params, make_cell_from_scenario, safety_report
+from controllers.se3 import inverse, rotation_log
+from diagrams.missions.bimanual import (
+    bimanual_params,
+    grasp_and_goal,
+    make_cell_from_scenario,
+    safety_report,
+)
 from diagrams.plants.panda_cell import PANDA_QDOT_MAX_RAD_S
 from diagrams.results import goal_report, monitor_arrays
 from diagrams.scenario import Scenario
-from diagrams.simulation import Simulation, add_visualization, check_sampling, log_sent
+from diagrams.simulation import Simulation, add_visualization, check_sampling, log_sent, solver_params
 from diagrams.systems.broker import CooperationBroker, LinkParams
 from diagrams.systems.command_map import JointCommandMap
 from diagrams.systems.cooperative_controller import COOPERATION_SIGNALS, CooperativeTpikController
@@ -48,7 +51,6 @@ def link_params(scenario: Scenario) -> LinkParams:
 
 def build_cooperative_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Simulation:
     """Build mission 3 from its scenario: returns the diagram and what the run needs to log."""
-    c = scenario.cell
     builder = DiagramBuilder()
     scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
     cell, X_WO, q0 = make_cell_from_scenario(scenario, scene_graph)
@@ -91,12 +93,11 @@ def build_cooperative_diagram(scenario: Scenario, meshcat: Meshcat | None = None
     )
     snap0 = kinematics.snapshot(q0, 0.0, "mission", {})
     X_WT0 = {arm: snap0.frame(f"tool_{arm}").X_WF for arm in AGENTS}
-    grasp = GraspGeometry(X_WO, c.object_length_m, np.deg2rad(c.grasp_tilt_deg))
-    X_WO_goal = pose(X_WO[:3, :3], np.asarray(c.object_goal_m, dtype=float))
+    grasp, X_WO_goal = grasp_and_goal(scenario, X_WO)
     params = bimanual_params(scenario, cell)
     hierarchies, plan = build_cooperative(params, grasp, X_WT0, X_WO_goal)
 
-    solver = SolverParams(scenario.solver.lam, scenario.solver.threshold, scenario.solver.eta)
+    solver = solver_params(scenario)
     controllers = {
         arm: builder.AddNamedSystem(
             f"tpik_{arm}",

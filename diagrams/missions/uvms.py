@@ -7,7 +7,6 @@ from pydrake.geometry import Meshcat, SceneGraph
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
 
-from controllers.hierarchy import SolverParams
 from controllers.missions.uvms import TOOL_DOWN_W, UvmsParams, build_mission
 from controllers.se3 import rotation_log
 from controllers.tasks.point_tasks import axis_angle_rad
@@ -23,7 +22,14 @@ from diagrams.plants.uvms import (
 )
 from diagrams.results import goal_report, loop_log
 from diagrams.scenario import Scenario, ScenarioError
-from diagrams.simulation import Simulation, add_visualization, connect_tpik_loop, log_loop_signals, log_sent
+from diagrams.simulation import (
+    Simulation,
+    add_visualization,
+    connect_tpik_loop,
+    log_loop_signals,
+    log_sent,
+    solver_params,
+)
 from diagrams.systems.command_map import VehicleArmCommandMap
 from diagrams.systems.controller import TpikController
 from diagrams.systems.drift_observer import DriftObserver
@@ -164,7 +170,7 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
     hierarchy, plan = build_mission(
         uvms_params(scenario, uvms), X_WV_from_eta(u.navigation_goal).GetAsMatrix4(), uvms.nodule_p_W
     )
-    solver = SolverParams(scenario.solver.lam, scenario.solver.threshold, scenario.solver.eta)
+    solver = solver_params(scenario)
     ydot_max = np.concatenate([ROBUST_ARM_QDOT_MAX_RAD_S, [VEHICLE_W_MAX_RAD_S] * 3, [VEHICLE_V_MAX_M_S] * 3])
     controller = builder.AddNamedSystem("tpik", TpikController(hierarchy, 13, ydot_max, solver, TWIST_FRAMES))
     supervisor = builder.AddNamedSystem("supervisor", MissionSupervisor(plan, scenario.dt_s))
