@@ -48,6 +48,12 @@ class VehicleArmCommandMap:
         self.v = vehicle[3:]
         self.n_arm = len(self.arm)
         self.n = self.n_arm + 6
+        # The fixed part of M and the index grids of its R_WV blocks, built once: M is needed
+        # every control step (integrator, drift observer).
+        self._M0 = np.zeros((plant.num_velocities(), self.n))
+        self._M0[self.arm, np.arange(self.n_arm)] = 1.0
+        self._w_block = np.ix_(self.w, range(self.n_arm, self.n_arm + 3))
+        self._v_block = np.ix_(self.v, range(self.n_arm + 3, self.n))
         self.labels = tuple(f"qdot{i + 1}" for i in range(self.n_arm)) + (
             "wx_V",
             "wy_V",
@@ -62,10 +68,9 @@ class VehicleArmCommandMap:
 
     def velocity_matrix(self, plant_context: Context) -> np.ndarray:
         R = self.R_WV(plant_context)
-        M = np.zeros((self.plant.num_velocities(), self.n))
-        M[self.arm, np.arange(self.n_arm)] = 1.0
-        M[np.ix_(self.w, range(self.n_arm, self.n_arm + 3))] = R
-        M[np.ix_(self.v, range(self.n_arm + 3, self.n))] = R
+        M = self._M0.copy()
+        M[self._w_block] = R
+        M[self._v_block] = R
         return M
 
     def jacobian(self, J_v: np.ndarray, plant_context: Context) -> np.ndarray:
