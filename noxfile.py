@@ -18,10 +18,9 @@ def tests(session: nox.Session) -> None:
 
 
 def _run_scenarios(session: nox.Session, *names: str) -> None:
-    for name in names:
-        session.run(
-            "tpik-lab", "run", f"scenarios/{name}.yaml", "--out", f"results/{name}", "--print-summary"
-        )
+    """Every named scenario into results/<name>/, on one worker process per core."""
+    files = [f"scenarios/{name}.yaml" for name in names]
+    session.run("tpik-lab", "run", *files, "--results", "results", "--print-summary")
 
 
 @nox.session

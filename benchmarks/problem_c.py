@@ -23,10 +23,9 @@ EX1 = "import sys; from report.ex1_runs import run_all; sys.exit(run_all(sys.arg
 
 
 def _cli_runs(*names: str) -> tuple[tuple[str, ...], ...]:
-    return tuple(
-        ("-m", "diagrams.cli", "run", f"scenarios/{n}.yaml", "--out", f"{{results}}/{n}", "--print-summary")
-        for n in names
-    )
+    """One ``tpik-lab run`` of every named scenario, as the nox session runs it."""
+    files = tuple(f"scenarios/{n}.yaml" for n in names)
+    return (("-m", "diagrams.cli", "run", *files, "--results", "{results}", "--print-summary"),)
 
 
 @dataclass(frozen=True)

@@ -31,15 +31,22 @@ def _progress_bar(duration_s: float):
     return bar, update
 
 
-def cmd_run(args: argparse.Namespace) -> int:
+def run_one(
+    path: str | Path,
+    out_arg: str | Path | None,
+    print_summary: bool,
+    live_meshcat: bool = False,
+    bar: bool = True,
+) -> int:
+    """Run one scenario file into its results folder, printing its lines; returns the exit code."""
     from diagrams.scenario import ScenarioError, load_scenario
 
     try:
-        scenario = load_scenario(args.scenario)
+        scenario = load_scenario(path)
     except ScenarioError as e:
         print(f"tpik-lab: invalid scenario: {e}", file=sys.stderr)
         return EXIT_INVALID
-    out = Path(args.out) if args.out else Path("results") / scenario.name
+    out = Path(out_arg) if out_arg else Path("results") / scenario.name
     if out.exists() and not out.is_dir():
         print(f"tpik-lab: invalid --out: {out}: is a file; expected a results folder", file=sys.stderr)
         return EXIT_INVALID
@@ -48,22 +55,25 @@ def cmd_run(args: argparse.Namespace) -> int:
     from diagrams.simulation import local_meshcat
 
     meshcat = None
-    if args.meshcat:
+    if live_meshcat:
         meshcat = local_meshcat()
         print(f"Meshcat: {meshcat.web_url()}", flush=True)
-    bar, update = _progress_bar(scenario.duration_s)
+    progress_bar, update = _progress_bar(scenario.duration_s) if bar else (None, None)
     try:
-        outcome = run_scenario(scenario, out, meshcat, update, realtime_rate=1.0 if args.meshcat else 0.0)
+        outcome = run_scenario(scenario, out, meshcat, update, realtime_rate=1.0 if live_meshcat else 0.0)
     except ScenarioError as e:
-        bar.close()
-        where = "" if str(e).startswith(str(args.scenario)) else f"{args.scenario}: "
+        if progress_bar is not None:
+            progress_bar.close()
+        where = "" if str(e).startswith(str(path)) else f"{path}: "
         print(f"tpik-lab: invalid scenario: {where}{e}".replace("\n", " "), file=sys.stderr)
         return EXIT_INVALID
     except Exception as e:  # a failure during the run: one line, the result folder untouched
-        bar.close()
-        print(f"tpik-lab: run failed: {type(e).__name__}: {e}".replace("\n", " "), file=sys.stderr)
+        if progress_bar is not None:
+            progress_bar.close()
+        print(f"tpik-lab: run failed: {path}: {type(e).__name__}: {e}".replace("\n", " "), file=sys.stderr)
         return EXIT_FAILED
-    bar.close()
+    if progress_bar is not None:
+        progress_bar.close()
     s = outcome.stats
     print(
         f"{scenario.name}: {s.sim_time_s:.2f} s simulated in {s.wall_time_s:.2f} s "
@@ -72,13 +82,83 @@ def cmd_run(args: argparse.Namespace) -> int:
     if "goal" in outcome.metrics:
         print(f"{scenario.name}: {goal_line(outcome.metrics['goal'])}")
     print(f"results: {outcome.out_dir}")
-    if args.print_summary:
+    if print_summary:
         print(
             json.dumps(json.loads((Path(outcome.out_dir) / "summary.json").read_text())["metrics"], indent=2)
         )
     if meshcat is not None and sys.stdin.isatty():
         input(f"Meshcat still serves {meshcat.web_url()}: press Enter to exit. ")
     return EXIT_OK
+
+
+def _run_captured(path: str, out: str, print_summary: bool) -> tuple[int, str, str]:
+    """``run_one`` in a worker process: its exit code and what it printed (stdout, stderr)."""
+    import contextlib
+    import io
+
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        code = run_one(path, out, print_summary, bar=False)
+    return code, stdout.getvalue(), stderr.getvalue()
+
+
+def run_many(paths: list[str], results: Path, workers: int, print_summary: bool = False) -> int:
+    """Run several scenario files, each into ``results/<file stem>``, on ``workers`` processes;
+    every file is validated first (one invalid file: exit 2, nothing runs). Each run's lines are
+    printed as it ends; the exit code is the worst of the runs'."""
+    from diagrams.scenario import ScenarioError, load_scenario
+
+    invalid = 0
+    for path in paths:
+        try:
+            load_scenario(path)
+        except ScenarioError as e:
+            print(f"tpik-lab: invalid scenario: {e}", file=sys.stderr)
+            invalid += 1
+    if invalid:
+        return EXIT_INVALID
+    jobs = [(str(p), str(results / Path(p).stem), print_summary) for p in paths]
+    worst = EXIT_OK
+    if workers <= 1:
+        for job in jobs:
+            worst = max(worst, run_one(*job, bar=False))
+        return worst
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    # spawn: each worker imports Drake afresh (no fork of a process holding Drake's threads).
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as pool:
+        for future in as_completed([pool.submit(_run_captured, *job) for job in jobs]):
+            code, out, err = future.result()
+            sys.stdout.write(out)
+            sys.stderr.write(err)
+            sys.stdout.flush()
+            worst = max(worst, code)
+    return worst
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    import os
+
+    if len(args.scenario) == 1 and args.results is None:
+        return run_one(args.scenario[0], args.out, args.print_summary, args.meshcat)
+    problems = []
+    if args.out is not None:
+        problems.append("--out names one run's folder: with several scenarios give --results DIR")
+    if args.meshcat:
+        problems.append("--meshcat serves one live run: give one scenario")
+    if args.workers is not None and args.workers < 1:
+        problems.append(f"--workers: expected >= 1, got {args.workers}")
+    stems = [Path(p).stem for p in args.scenario]
+    twice = sorted({s for s in stems if stems.count(s) > 1})
+    if twice:
+        problems.append(f"scenario files share a name, so would share a results folder: {twice}")
+    if problems:
+        print(f"tpik-lab: invalid run: {'; '.join(problems)}", file=sys.stderr)
+        return EXIT_INVALID
+    workers = args.workers or os.cpu_count() or 1
+    return run_many(args.scenario, Path(args.results or "results"), workers, args.print_summary)
 
 
 def cmd_report(args: argparse.Namespace) -> int:
@@ -177,8 +257,15 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="tpik-lab", description="Task-priority IK missions on Drake.")
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="simulate a scenario file and write its results folder")
-    run.add_argument("scenario", help="scenario YAML file")
-    run.add_argument("--out", help="results folder (default results/<scenario name>)")
+    run.add_argument("scenario", nargs="+", help="scenario YAML file(s)")
+    run.add_argument("--out", help="results folder of one run (default results/<scenario name>)")
+    run.add_argument(
+        "--results",
+        help="with several scenarios: their parent folder, one <file stem>/ each (default results/)",
+    )
+    run.add_argument(
+        "--workers", type=int, help="with several scenarios: worker processes (default: the core count)"
+    )
     run.add_argument(
         "--meshcat", action="store_true", help="serve live Meshcat on localhost (real time) and print its URL"
     )

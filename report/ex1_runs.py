@@ -52,17 +52,38 @@ def run_line(summary: dict) -> str:
     return " ".join(parts)
 
 
-def run_all(results_dir: str | Path = "results", scenarios_dir: str | Path = "scenarios") -> int:
-    """Run every scenario of ``EX1_RUNS`` into ``results_dir/<name>`` and print a line per run."""
+def run_one(name: str, results_dir: str, scenarios_dir: str) -> str:
+    """Run one scenario of ``EX1_RUNS`` into ``results_dir/<name>``; returns its line."""
     from diagrams.run import run_scenario
     from diagrams.scenario import load_scenario
 
-    for name in EX1_RUNS:
-        scenario = load_scenario(Path(scenarios_dir) / f"{name}.yaml")
-        outcome = run_scenario(scenario, Path(results_dir) / name)
-        s = outcome.stats
-        summary = json.loads((Path(outcome.out_dir) / "summary.json").read_text())
-        print(f"{run_line(summary)} | {s.sim_time_s:.1f} s simulated in {s.wall_time_s:.1f} s", flush=True)
+    scenario = load_scenario(Path(scenarios_dir) / f"{name}.yaml")
+    outcome = run_scenario(scenario, Path(results_dir) / name)
+    s = outcome.stats
+    summary = json.loads((Path(outcome.out_dir) / "summary.json").read_text())
+    return f"{run_line(summary)} | {s.sim_time_s:.1f} s simulated in {s.wall_time_s:.1f} s"
+
+
+def run_all(
+    results_dir: str | Path = "results", scenarios_dir: str | Path = "scenarios", workers: int | None = None
+) -> int:
+    """Run every scenario of ``EX1_RUNS`` into ``results_dir/<name>`` on ``workers`` processes
+    (default: the core count) and print a line per run, in ``EX1_RUNS`` order."""
+    import multiprocessing
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    workers = workers or os.cpu_count() or 1
+    jobs = [(name, str(results_dir), str(scenarios_dir)) for name in EX1_RUNS]
+    if workers <= 1:
+        for job in jobs:
+            print(run_one(*job), flush=True)
+        return 0
+    # spawn: each worker imports Drake afresh (no fork of a process holding Drake's threads).
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as pool:
+        for line in pool.map(run_one, *zip(*jobs, strict=True)):
+            print(line, flush=True)
     return 0
 
 

@@ -6,6 +6,7 @@ Exit codes: 0 ran, 1 the run failed, 2 invalid input.
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -230,3 +231,51 @@ def test_successful_rerun_replaces_the_result_cleanly(tmp_path, good_result, cap
     capsys.readouterr()
     assert folder_state(out)["summary.json"] != state["summary.json"]
     assert sorted(os.listdir(out.parent)) == [out.name]
+
+
+# ----- several scenarios in one command (what nox -s ex2 / ex3 run) ------------------------------
+def test_several_scenarios_run_on_two_workers_into_their_folders(tmp_path):
+    """Two files, two worker processes: each run's folder under --results, each summary the one a
+    single run of that file writes (same simulated time, same metrics)."""
+    a = write(tmp_path / "a.yaml", GOOD_UVMS)
+    b = write(tmp_path / "b.yaml", "mission: uvms\nduration_s: 0.25\n" + QUIET)
+    result = cli("run", a, b, "--results", tmp_path / "res", "--workers", "2", cwd=tmp_path)
+    assert result.returncode == EXIT_OK, result.stderr
+
+    summaries = {n: json.loads((tmp_path / "res" / n / "summary.json").read_text()) for n in ("a", "b")}
+    assert summaries["a"]["run"]["sim_time_s"] == pytest.approx(0.5)
+    assert summaries["b"]["run"]["sim_time_s"] == pytest.approx(0.25)
+    assert main(["run", str(b), "--out", str(tmp_path / "single")]) == EXIT_OK
+    single = json.loads((tmp_path / "single" / "summary.json").read_text())
+    assert single["metrics"] == summaries["b"]["metrics"]
+    assert "results:" in result.stdout and str(tmp_path / "res" / "a") in result.stdout
+
+
+def test_several_scenarios_one_invalid_runs_none(tmp_path):
+    a = write(tmp_path / "a.yaml", GOOD_UVMS)
+    bad = write(tmp_path / "bad.yaml", "mission: uvms\ndt_s: -1\n")
+    result = cli("run", a, bad, "--results", tmp_path / "res", cwd=tmp_path)
+    assert result.returncode == EXIT_INVALID
+    assert_one_line_error(result.stderr, "invalid scenario", "bad.yaml", "dt_s")
+    assert not (tmp_path / "res").exists()
+
+
+@pytest.mark.parametrize(
+    ("extra", "fragment"),
+    [(["--out", "x"], "--results DIR"), (["--workers", "0"], "--workers"), (["--meshcat"], "one scenario")],
+    ids=["out_with_several", "zero_workers", "meshcat_with_several"],
+)
+def test_several_scenarios_bad_options_exit_2(tmp_path, capsys, extra, fragment):
+    a = write(tmp_path / "a.yaml", GOOD_UVMS)
+    b = write(tmp_path / "b.yaml", GOOD_UVMS)
+    assert main(["run", str(a), str(b), *extra]) == EXIT_INVALID
+    assert fragment in capsys.readouterr().err
+
+
+def test_several_scenarios_sharing_a_name_exit_2(tmp_path, capsys):
+    (tmp_path / "d").mkdir()
+    a = write(tmp_path / "a.yaml", GOOD_UVMS)
+    a2 = write(tmp_path / "d" / "a.yaml", GOOD_UVMS)
+    assert main(["run", str(a), str(a2), "--results", str(tmp_path / "res")]) == EXIT_INVALID
+    assert "share a name" in capsys.readouterr().err
+    assert not (tmp_path / "res").exists()
