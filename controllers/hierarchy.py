@@ -206,9 +206,45 @@ class UnifiedHierarchy:
         given, replaces the task's transition factor (1: what the hierarchy would apply once
         the task has ramped in, not its ramp), in the solution as well."""
         params = params or SolverParams()
-        n = s.n
         if task not in self.tasks:
             raise KeyError(f"unknown task {task!r}; the hierarchy has {list(self.tasks)}")
+        if icat.COMPILED:
+            return self._solve_with_map_compiled(s, state, task, params, task_factor)
+        return self._solve_with_map_numpy(s, state, task, params, task_factor)
+
+    def _solve_with_map_compiled(self, s, state, task, params, task_factor):
+        records: dict[str, TaskRecord] = {}
+        levels: list[list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = []
+        where = (-1, 0)
+        for level in self.levels:
+            parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+            row = 0
+            for t in level:
+                factor = self.transition_factor(t, state, s.t)
+                if t.name == task and task_factor is not None:
+                    factor = float(task_factor)
+                if factor <= 0.0:
+                    continue
+                value = t.evaluate(s)
+                a = value.a * factor
+                records[t.name] = TaskRecord(a, value.J, value.xdot)
+                parts.append((a, value.J, value.xdot))
+                if t.name == task:
+                    where = (len(levels), row)
+                row += t.dim
+            if parts:
+                levels.append(parts)
+        dim = self.tasks[task].dim
+        if where[0] < 0:  # not evaluated: K is 0 and the solve is the plain one
+            ydot = icat.solve_levels(levels, s.n, params.lam, params.threshold, params.eta)
+            return Solution(ydot, records), np.zeros((s.n, dim))
+        ydot, K = icat.solve_levels_with_map(
+            levels, s.n, where[0], where[1], dim, params.lam, params.threshold, params.eta
+        )
+        return Solution(ydot, records), K
+
+    def _solve_with_map_numpy(self, s, state, task, params, task_factor):
+        n = s.n
         Q = icat.identity(n)
         rho = np.zeros(n)
         K = np.zeros((n, self.tasks[task].dim))

@@ -212,7 +212,47 @@ if COMPILED:
         return f
 
     @_jit
+    def _cholesky_nb(M, shift):  # pragma: no cover - compiled
+        """Lower Cholesky factor of ``M - shift I``, or a 0 x 0 array if that is not positive definite."""
+        n = M.shape[0]
+        L = np.zeros((n, n))
+        for j in range(n):
+            d = M[j, j] - shift
+            for k in range(j):
+                d -= L[j, k] * L[j, k]
+            if not d > 0.0:  # also false for NaN
+                return np.zeros((0, 0))
+            d = np.sqrt(d)
+            L[j, j] = d
+            for i in range(j + 1, n):
+                t = M[i, j]
+                for k in range(j):
+                    t -= L[i, k] * L[j, k]
+                L[i, j] = t / d
+        return L
+
+    @_jit
+    def _cholesky_inverse_nb(L):  # pragma: no cover - compiled
+        """``(L L^T)^-1`` from the lower factor ``L``: two triangular solves against ``I``."""
+        n = L.shape[0]
+        Y = np.zeros((n, n))  # Y = L^-1, lower triangular
+        for c in range(n):
+            Y[c, c] = 1.0 / L[c, c]
+            for i in range(c + 1, n):
+                t = 0.0
+                for k in range(c, i):
+                    t -= L[i, k] * Y[k, c]
+                Y[i, c] = t / L[i, i]
+        return Y.T @ Y
+
+    @_jit
     def _reg_pinv_psd_nb(M, lam, threshold):  # pragma: no cover - compiled
+        # Every eigenvalue >= threshold: RegPinv inverts each exactly (the bell is 0 there), so it
+        # is the inverse, which a Cholesky factor gives ~10x faster than an eigendecomposition.
+        # M - threshold I positive definite is that test; the bell's value and slope vanish at
+        # the threshold, so the two branches agree to rounding at the boundary.
+        if M.shape[0] > 0 and _cholesky_nb(M, threshold).shape[0] > 0:
+            return _cholesky_inverse_nb(_cholesky_nb(M, 0.0))
         w, V = np.linalg.eigh(M)
         return (V * _damped_inverse_nb(w, lam, threshold)) @ V.T
 
@@ -240,30 +280,96 @@ if COMPILED:
                     x[k] = x_all[i]
                     k += 1
             X = J @ Q
-            if m < n:
-                r = np.sqrt(a)
-                B = X * r.reshape(m, 1)
-                w, U = np.linalg.eigh(B @ B.T)
-                P2 = (B.T @ (U * _damped_inverse_nb(w, lam, threshold))) @ (U.T * (a * r))
-            else:
-                XtA = X.T * a
-                P2 = _reg_pinv_psd_nb(XtA @ X, lam, threshold) @ (XtA * a)
-            R = eye - Q
-            if q_is_eye or not R.any():
-                P1 = P2
-            else:
-                XtA = X.T * a
-                P1 = _reg_pinv_psd_nb(XtA @ X + eta * (R.T @ R), lam, threshold) @ (XtA * a)
+            P2, P1 = _level_nb(X, a, Q, eye, q_is_eye, lam, threshold, eta)
             rho = rho + Q @ (P2 @ (X @ (P1 @ (x - J @ rho))))
             Q = Q - Q @ (P2 @ X)
             q_is_eye = False
         if not rho.any():
             return np.zeros(n)
+        Rp2, Rp1 = _residual_nb(Q, eye, q_is_eye, lam, threshold, eta)
+        return rho - Q @ (Rp2 @ (Q.T @ (Q @ (Rp1 @ (Q.T @ rho)))))
+
+    @_jit
+    def _level_nb(X, a, Q, eye, q_is_eye, lam, threshold, eta):  # pragma: no cover - compiled
+        """``(P2, P1)`` of one level from ``X = J Q`` and its active rows' activations ``a``."""
+        m, n = X.shape
+        if m < n:
+            r = np.sqrt(a)
+            B = X * r.reshape(m, 1)
+            # B^T U diag(f(s)) U^T A^(3/2), with U diag(f) U^T = RegPinv(B B^T).
+            P2 = (B.T @ _reg_pinv_psd_nb(B @ B.T, lam, threshold)) * (a * r)
+        else:
+            XtA = X.T * a
+            P2 = _reg_pinv_psd_nb(XtA @ X, lam, threshold) @ (XtA * a)
+        R = eye - Q
+        if q_is_eye or not R.any():
+            return P2, P2
+        XtA = X.T * a
+        return P2, _reg_pinv_psd_nb(XtA @ X + eta * (R.T @ R), lam, threshold) @ (XtA * a)
+
+    @_jit
+    def _residual_nb(Q, eye, q_is_eye, lam, threshold, eta):  # pragma: no cover - compiled
+        """``(RegPinv(Q^T Q), RegPinv(Q^T Q + eta R^T R))`` of the residual-damping level."""
         M = Q.T @ Q
         Rp2 = _reg_pinv_psd_nb(M, lam, threshold)
         R = eye - Q
-        Rp1 = Rp2 if (q_is_eye or not R.any()) else _reg_pinv_psd_nb(M + eta * (R.T @ R), lam, threshold)
-        return rho - Q @ (Rp2 @ (Q.T @ (Q @ (Rp1 @ (Q.T @ rho)))))
+        if q_is_eye or not R.any():
+            return Rp2, Rp2
+        return Rp2, _reg_pinv_psd_nb(M + eta * (R.T @ R), lam, threshold)
+
+    @_jit
+    def _solve_map_nb(
+        a_all, J_all, x_all, starts, n, lam, threshold, eta, task_level, row0, dim
+    ):  # pragma: no cover - compiled
+        """``_solve_nb`` and ``K = d ydot / d xdot`` of the ``dim`` rows from ``row0`` of level
+        ``task_level`` (their columns of ``G``, then ``I - G J`` below, then the residual's)."""
+        eye = np.eye(n)
+        Q = np.eye(n)
+        rho = np.zeros(n)
+        K = np.zeros((n, dim))
+        found = False
+        q_is_eye = True
+        for level in range(starts.shape[0] - 1):
+            lo, hi = starts[level], starts[level + 1]
+            m = 0
+            for i in range(lo, hi):
+                if a_all[i] != 0.0:
+                    m += 1
+            if m == 0:
+                if level == task_level:
+                    found = True  # K stays 0: the task asks nothing at this step
+                continue
+            idx = np.empty(m, dtype=np.int64)
+            k = 0
+            for i in range(lo, hi):
+                if a_all[i] != 0.0:
+                    idx[k] = i
+                    k += 1
+            a = a_all[idx]
+            J = J_all[idx]
+            x = x_all[idx]
+            X = J @ Q
+            P2, P1 = _level_nb(X, a, Q, eye, q_is_eye, lam, threshold, eta)
+            if not found and level != task_level:
+                rho = rho + Q @ (P2 @ (X @ (P1 @ (x - J @ rho))))
+            else:
+                G = Q @ (P2 @ (X @ P1))
+                rho = rho + G @ (x - J @ rho)
+                if found:
+                    K = K - G @ (J @ K)
+                else:
+                    for c in range(m):  # rows of zero activation are dropped: their columns stay 0
+                        j = idx[c] - lo - row0
+                        if 0 <= j < dim:
+                            K[:, j] = G[:, c]
+                    found = True
+            Q = Q - Q @ (P2 @ X)
+            q_is_eye = False
+        Rp2, Rp1 = _residual_nb(Q, eye, q_is_eye, lam, threshold, eta)
+        G = Q @ (Rp2 @ (Q.T @ (Q @ (Rp1 @ Q.T))))
+        if rho.any():
+            rho = rho - G @ rho
+        return rho, K - G @ K
 
 
 def _part(A, J, xdot, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -279,9 +385,8 @@ def _part(A, J, xdot, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return a, J, xdot
 
 
-def _solve_compiled(level_parts, n: int, lam: float, threshold: float, eta: float) -> np.ndarray:
-    """The hierarchy in one call of the compiled kernel: every task's rows stacked once, with the
-    row range of each level."""
+def _stack(level_parts, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Every task's rows stacked once ``(a, J, xdot)``, with the first row of each level (and the end)."""
     a_parts, J_parts, x_parts, starts = [], [], [], [0]
     rows = 0
     for parts in level_parts:
@@ -293,20 +398,47 @@ def _solve_compiled(level_parts, n: int, lam: float, threshold: float, eta: floa
             rows += J.shape[0]
         starts.append(rows)
     if not rows:
+        return np.zeros(0), np.zeros((0, n)), np.zeros(0), np.array(starts, dtype=np.int64)
+    return (
+        np.concatenate(a_parts),
+        np.vstack(J_parts),
+        np.concatenate(x_parts),
+        np.array(starts, dtype=np.int64),
+    )
+
+
+def _solve_compiled(level_parts, n: int, lam: float, threshold: float, eta: float) -> np.ndarray:
+    """The hierarchy in one call of the compiled kernel: every task's rows stacked once, with the
+    row range of each level."""
+    a, J, x, starts = _stack(level_parts, n)
+    if a.size == 0:
         return np.zeros(n)
     try:
-        return _solve_nb(
-            np.concatenate(a_parts),
-            np.vstack(J_parts),
-            np.concatenate(x_parts),
-            np.array(starts, dtype=np.int64),
-            n,
-            lam,
-            threshold,
-            eta,
-        )
+        return _solve_nb(a, J, x, starts, n, lam, threshold, eta)
     except np.linalg.LinAlgError:  # LAPACK refuses non-finite input: the command is NaN, as in numpy
         return np.full(n, np.nan)
+
+
+def solve_levels_with_map(
+    level_parts: Sequence[Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]]],
+    n: int,
+    task_level: int,
+    row0: int,
+    dim: int,
+    lam: float = DEFAULT_LAMBDA,
+    threshold: float = DEFAULT_THRESHOLD,
+    eta: float = DEFAULT_ETA,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The compiled ``(ydot, K)`` of :meth:`UnifiedHierarchy.solve_with_map`: ``K`` (n x dim) is
+    ``d ydot / d xdot`` of rows ``row0 .. row0 + dim`` of level ``task_level`` (indices into
+    ``level_parts``, whose levels are all non-empty). Requires ``COMPILED``."""
+    a, J, x, starts = _stack(level_parts, n)
+    if a.size == 0:
+        return np.zeros(n), np.zeros((n, dim))
+    try:
+        return _solve_map_nb(a, J, x, starts, n, lam, threshold, eta, task_level, row0, dim)
+    except np.linalg.LinAlgError:  # LAPACK refuses non-finite input: NaN, as in numpy
+        return np.full(n, np.nan), np.full((n, dim), np.nan)
 
 
 def solve_levels(

@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from controllers import icat
-from controllers.hierarchy import Action, ActionState, UnifiedHierarchy
+from controllers.hierarchy import Action, ActionState, SolverParams, UnifiedHierarchy
 from controllers.snapshot import FrameState, Snapshot
 from controllers.tasks import FrameTwistTask, JointLimitsTask, JointVelocityZeroTask, MinAltitudeTask
 
@@ -130,3 +130,50 @@ def test_inactive_cooperative_constraint_leaves_the_solve_untouched():
         h.levels[1:], [Action("carry", ("joint_limits", "min_altitude", "object_twist"))]
     )
     np.testing.assert_array_equal(h.solve(s, CARRY).ydot, without.solve(s, CARRY).ydot)
+
+
+def stacked_hierarchy() -> UnifiedHierarchy:
+    """The task whose map is taken shares its level, after another task, with rows that may be
+    inactive (joint limits outside their buffers) stacked in the same level."""
+    levels = [
+        [
+            JointLimitsTask("joint_limits", np.arange(N), Q_MIN, Q_MAX, N, 0.1, 1.0, 0.5),
+            FrameTwistTask("coop_twist", "object", "coop_twist", activation_value="coop_active"),
+        ],
+        [
+            MinAltitudeTask("min_altitude", "object", 0.15, 0.05),
+            FrameTwistTask("object_twist", "object", "object_twist"),
+        ],
+        [JointVelocityZeroTask("stop", N)],
+    ]
+    return UnifiedHierarchy(
+        levels, [Action("carry", ("joint_limits", "coop_twist", "min_altitude", "object_twist"))]
+    )
+
+
+@pytest.mark.skipif(not icat.COMPILED, reason="numba is not installed: only the numpy path exists")
+@settings(max_examples=60)
+@given(
+    st.integers(0, 2**31 - 1),
+    st.integers(0, 3),
+    st.sampled_from([0.17, 0.5]),
+    st.sampled_from([0.0, 0.4, 1.0]),
+    st.booleans(),
+    st.sampled_from([None, 1.0, 0.3]),
+)
+def test_compiled_map_equals_the_numpy_map(seed, in_buffer, height, coop, stacked, task_factor):
+    """The numba kernel's (ydot, K) against the level-by-level numpy recursion, to 1e-12 (the
+    tolerance of tests/test_icat_reference.py), for either task, with rows dropped and stacked."""
+    rng = np.random.default_rng(seed)
+    h = stacked_hierarchy() if stacked else hierarchy()
+    s = snapshot(rng, in_buffer, height, coop)
+    # Unstacked: inside a transition from hold, so transition factors below 1 scale the rows.
+    state = CARRY if stacked else ActionState("carry", "hold", s.t - 0.4)
+    params = SolverParams()
+    for task in ("object_twist", "coop_twist"):
+        got, K = h._solve_with_map_compiled(s, state, task, params, task_factor)
+        want, K_ref = h._solve_with_map_numpy(s, state, task, params, task_factor)
+        np.testing.assert_allclose(got.ydot, want.ydot, rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(K, K_ref, rtol=0.0, atol=1e-12)
+        assert np.abs(K_ref).max() > 0.0 or task == "coop_twist"
+        assert set(got.records) == set(want.records)
