@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers.icat import reg_pinv
 from controllers.se3 import pose_error
 
 
@@ -55,6 +56,47 @@ def feasible_pair(H_a: np.ndarray, H_b: np.ndarray, xhat: np.ndarray) -> Feasibl
     C = np.hstack([H_a, -H_b])
     z = null_space_projector(C) @ np.concatenate([xhat, xhat])
     return FeasiblePair(H_a @ z[:6], H_b @ z[6:], z, np.asarray(xhat, dtype=float))
+
+
+@dataclass(frozen=True)
+class References:
+    """The references ``r_i + p_i`` the broker sends, split: the pair part ``r = [r_a; r_b]``
+    (scaled with the pair) and the fixed part ``p = [p_a; p_b]`` (offsets and correction)."""
+
+    r_a: np.ndarray
+    r_b: np.ndarray
+    p_a: np.ndarray
+    p_b: np.ndarray
+
+
+def achieving_references(
+    M_a: np.ndarray,
+    M_b: np.ndarray,
+    c_a: np.ndarray,
+    c_b: np.ndarray,
+    x_a: np.ndarray,
+    x_b: np.ndarray,
+    dV: np.ndarray,
+) -> References:
+    """References whose achieved object twists agree, for a cooperative solve that achieves
+    ``v_i = c_i + M_i y_i`` for reference ``y_i`` [rad/s; m/s].
+
+    ``M_i = J_WO T_i`` is the identity only where the arm's Jacobian is well conditioned: iCAT
+    damps the constraint on top once a singular value of ``J_WO`` falls below ``sqrt(threshold)``
+    (0.1 with the course's 0.01; an arm stretched toward an unreachable goal gets there), and
+    the tasks below then leak into the object's twist (``c_i``). Sending ``x_i`` itself would
+    let the two achieved twists differ by the damped part: the grasp drifts by that difference
+    over the correction gain (1.8 mm in mission 3's sweep). Here, with ``C = [M_a, -M_b]``:
+    ``r = (I - C^# C) [x_a; x_b]``, the nearest pair of references with ``M_a r_a = M_b r_b``, and
+    ``p = C^# (dV + c_b - c_a)``, the least references with ``v_a - v_b = dV`` (the correction);
+    so ``v_a - v_b = dV`` at any pair scale ``s`` of ``y_i = s r_i + p_i``. With ``M_i = I`` and
+    ``c_i = 0`` this gives ``r = [x_a; x_b]`` and ``p = [dV; -dV] / 2``. ``C^#`` is RegPinv (the
+    pair is well conditioned unless both arms are singular along one direction).
+    """
+    C = np.hstack([M_a, -M_b])
+    r = null_space_projector(C) @ np.concatenate([x_a, x_b])
+    p = reg_pinv(C) @ (np.asarray(dV, dtype=float) + c_b - c_a)
+    return References(r[:6], r[6:], p[:6], p[6:])
 
 
 def pair_scale(
@@ -101,7 +143,9 @@ class AgentMessage:
     ``V_WO_noncoop``: its non-cooperative object twist ``x_i``; ``H``: ``J_WO K_i`` (6 x 6);
     ``V_WO_desired``: its desired object twist ``xbar_i`` (from its own estimate); ``X_WO``: its
     estimate of the object pose; ``rate_map`` (n x 6) and ``rate_offset`` (n): the joint rates
-    of its cooperative solve per unit twist and at zero twist, divided by the rate limits.
+    of its cooperative solve per unit twist and at zero twist, divided by the rate limits;
+    ``achieved_map`` (6 x 6) and ``achieved_offset`` (6): the object twist of that solve per
+    unit twist and at zero twist (``J_WO T``, ``J_WO ydot_0``; None: exactly ``I`` and ``0``).
     """
 
     def __deepcopy__(self, memo):
@@ -115,6 +159,8 @@ class AgentMessage:
     X_WO: np.ndarray
     rate_map: np.ndarray
     rate_offset: np.ndarray
+    achieved_map: np.ndarray | None = None
+    achieved_offset: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -144,9 +190,9 @@ class PolicyParams:
 def cooperate(
     a: AgentMessage, b: AgentMessage, params: PolicyParams | None = None
 ) -> tuple[CooperativeReply, CooperativeReply]:
-    """One broker computation: weights, weighted twist, feasible pair, one scale for the pair,
-    then each agent's share of the correction that pulls the estimates together (only from
-    messages of the same instant)."""
+    """One broker computation: weights, weighted twist, feasible pair, the references that make
+    both agents' achieved twists agree, one scale for the pair, and each agent's share of the
+    correction that pulls the estimates together (only from messages of the same instant)."""
     params = params or PolicyParams()
     xbar = 0.5 * (a.V_WO_desired + b.V_WO_desired)
     mu_a, mu_b = weights(xbar, a.V_WO_noncoop, b.V_WO_noncoop, params.mu0)
@@ -157,14 +203,34 @@ def cooperate(
         # Estimates of different instants differ by the motion in between (1 mm per step at
         # 0.2 m/s): correcting on them would pull the grasp apart. Wait for a matching pair.
         dV_a = dV_b = np.zeros(6)
-    # The correction is not scaled (the grasp needs it whatever the speed): it joins the offset.
+    if a.achieved_map is None and b.achieved_map is None:
+        ref = References(pair.x_a, pair.x_b, dV_a, dV_b)  # both achieve their twist exactly
+    else:
+        ref = achieving_references(
+            _or(a.achieved_map, _EYE6),
+            _or(b.achieved_map, _EYE6),
+            _or(a.achieved_offset, _ZERO6),
+            _or(b.achieved_offset, _ZERO6),
+            pair.x_a,
+            pair.x_b,
+            dV_a - dV_b,
+        )
+    # The fixed part is not scaled (the grasp needs it whatever the speed): it joins the offset.
     s = pair_scale(
         [a.rate_map, b.rate_map],
-        [a.rate_offset + a.rate_map @ dV_a, b.rate_offset + b.rate_map @ dV_b],
-        [pair.x_a, pair.x_b],
+        [a.rate_offset + a.rate_map @ ref.p_a, b.rate_offset + b.rate_map @ ref.p_b],
+        [ref.r_a, ref.r_b],
     )
     t = min(a.t_s, b.t_s)
     return (
-        CooperativeReply(t, s * pair.x_a + dV_a, mu_a, xbar, s),
-        CooperativeReply(t, s * pair.x_b + dV_b, mu_b, xbar, s),
+        CooperativeReply(t, s * ref.r_a + ref.p_a, mu_a, xbar, s),
+        CooperativeReply(t, s * ref.r_b + ref.p_b, mu_b, xbar, s),
     )
+
+
+_EYE6 = np.eye(6)
+_ZERO6 = np.zeros(6)
+
+
+def _or(value: np.ndarray | None, default: np.ndarray) -> np.ndarray:
+    return default if value is None else value

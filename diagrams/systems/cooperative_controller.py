@@ -118,6 +118,8 @@ class CooperativeTpikController(TpikController):
             obj.X_WF,
             T / self._ydot_max[:, None],
             offset.ydot / self._ydot_max,
+            obj.J_WF @ T,
+            obj.J_WF @ offset.ydot,
         )
         return FirstSolve(message, desired)
 
