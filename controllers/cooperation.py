@@ -165,9 +165,11 @@ class AgentMessage:
 
 @dataclass(frozen=True)
 class CooperativeReply:
-    """The broker's answer to one agent: its cooperative twist ``V_WO_coop`` [rad/s; m/s]
-    (pair-scaled, plus the rigid correction), computed from messages stamped ``t_s`` (the older
-    of the two), with the agent's weight ``mu``, the desired twist and the pair scale."""
+    """The broker's answer to one agent: the reference ``V_WO_coop`` [rad/s; m/s] of its
+    cooperative constraint (the pair part scaled, plus the fixed part: see
+    :func:`achieving_references`; the feasible twist itself where the agent's solve achieves its
+    reference exactly), computed from messages stamped ``t_s`` (the older of the two), with the
+    agent's weight ``mu``, the desired twist and the pair scale."""
 
     def __deepcopy__(self, memo):
         return self

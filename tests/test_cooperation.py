@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -10,6 +12,7 @@ from hypothesis import strategies as st
 from controllers.cooperation import (
     AgentMessage,
     PolicyParams,
+    achieving_references,
     cooperate,
     feasible_pair,
     null_space_projector,
@@ -213,3 +216,54 @@ def test_no_correction_from_estimates_of_different_instants():
     ra, rb = cooperate(a, _message(x, np.eye(6), x, X_b, t=0.995), PolicyParams(rigid_gain_1_s=20.0))
     np.testing.assert_allclose(ra.V_WO_coop, rb.V_WO_coop, atol=1e-15)
     assert ra.t_s == rb.t_s == 0.995
+
+
+def _damped_map(rng, factor: float) -> np.ndarray:
+    """A cooperative solve that does only ``factor`` of its reference along one direction (iCAT
+    damping the constraint on top near a singularity), exactly elsewhere."""
+    u = rng.standard_normal(6)
+    u /= np.linalg.norm(u)
+    return np.eye(6) - (1.0 - factor) * np.outer(u, u)
+
+
+@settings(max_examples=50)
+@given(seeds, st.floats(0.05, 1.0), st.floats(0.0, 1.0))
+def test_references_make_the_achieved_twists_agree_at_any_pair_scale(seed, factor, s):
+    rng = np.random.default_rng(seed)
+    M_a, M_b = _damped_map(rng, factor), np.eye(6) + 0.05 * rng.standard_normal((6, 6))
+    c_a, c_b = rng.standard_normal((2, 6)) * 0.01  # the tasks below leak into the object's twist
+    x = rng.standard_normal(6) * 0.2
+    dV = rng.standard_normal(6) * 0.02
+    ref = achieving_references(M_a, M_b, c_a, c_b, x, x, dV)
+    v_a = c_a + M_a @ (s * ref.r_a + ref.p_a)
+    v_b = c_b + M_b @ (s * ref.r_b + ref.p_b)
+    np.testing.assert_allclose(v_a - v_b, dV, atol=1e-12)
+    # The pair part is the nearest pair with equal achieved twists (a projection: idempotent).
+    again = achieving_references(M_a, M_b, c_a, c_b, ref.r_a, ref.r_b, dV)
+    np.testing.assert_allclose(np.r_[again.r_a, again.r_b], np.r_[ref.r_a, ref.r_b], atol=1e-12)
+
+
+@settings(max_examples=30)
+@given(seeds)
+def test_references_of_ideal_solves_are_the_twist_and_half_the_correction(seed):
+    rng = np.random.default_rng(seed)
+    x, dV = rng.standard_normal((2, 6))
+    ref = achieving_references(np.eye(6), np.eye(6), np.zeros(6), np.zeros(6), x, x, dV)
+    for got, want in ((ref.r_a, x), (ref.r_b, x), (ref.p_a, dV / 2), (ref.p_b, -dV / 2)):
+        np.testing.assert_allclose(got, want, atol=1e-13)
+
+
+def test_broker_sends_a_damped_agent_the_references_that_match_the_other():
+    # Agent a does 30 % of its reference along x (stretched): with the twist itself, a would
+    # move the object at 0.06 m/s and b at 0.2 m/s (the grasp drifts); with the references
+    # both achieved twists are equal, slower along x, unchanged elsewhere.
+    M_a = np.diag([1, 1, 1, 0.3, 1, 1.0])
+    x = np.array([0, 0, 0.1, 0.2, 0.1, 0.0])
+    a = replace(_message(x, np.eye(6), x), achieved_map=M_a, achieved_offset=np.zeros(6))
+    b = _message(x, np.eye(6), x)
+    ra, rb = cooperate(a, b, PolicyParams(rigid_gain_1_s=0.0))
+    v_a, v_b = M_a @ ra.V_WO_coop, rb.V_WO_coop
+    np.testing.assert_allclose(v_a, v_b, atol=1e-15)
+    # Along x: the nearest (r_a, r_b) with 0.3 r_a = r_b, in closed form.
+    assert v_b[3] == pytest.approx(0.3 * 0.2 * 1.3 / 1.09, rel=1e-12)
+    np.testing.assert_allclose(np.delete(v_a, 3), np.delete(x, 3), atol=1e-15)

@@ -26,6 +26,8 @@ DRIFT_M = 1e-3
 DRIFT_RAD = 1e-2
 T_GRASP_S = 5.0
 """The tools reach their grasp poses near 4.8 s in ex3."""
+UNREACHABLE_GOAL_M = [1.3707, -0.1639, 0.0273]
+"""Sweep mission3_goals, draw 29 (seed 352480436): far beyond the left arm's reach."""
 
 
 def scenario(name: str = "ex3", **broker):
@@ -49,6 +51,16 @@ def nominal():
 def lossy_short():
     s = scenario("ex3_lossy")
     s.duration_s = T_GRASP_S + 2.0
+    return simulate(s)
+
+
+@pytest.fixture(scope="module")
+def stalled():
+    # The left arm stretches toward the goal from about 7.35 s on and the grasp drifted most
+    # near 7.6 s (1.8 mm) when the broker sent the twist itself: the run stops just after.
+    s = scenario()
+    s.cell.object_goal_m = list(UNREACHABLE_GOAL_M)
+    s.duration_s = 7.7
     return simulate(s)
 
 
@@ -169,6 +181,26 @@ def test_lossy_link_keeps_the_grasp_within_its_bound(lossy_short):
     assert np.min(ages) == pytest.approx(3 * dt)
     assert np.mean(ages > 3 * dt + 1e-9) > 0.2
     assert not np.any(log["timed_out_left"][coop] == 1.0)
+
+
+def test_a_pair_stalled_against_an_unreachable_goal_keeps_the_grasp(stalled):
+    log = stalled.log
+    coop = _mask(log, "cooperate")
+    assert coop.sum() > 400
+    assert stalled.metrics["goal"]["status"] == "goal not reached"
+    # The stall is there: the left's object frame no longer does its reference (iCAT damps the
+    # constraint on top once a singular value of J_WO drops below sqrt(threshold) = 0.1).
+    gap = np.linalg.norm(log["V_WO"][coop] - log["V_WO_coop_left"][coop], axis=1)
+    assert np.max(gap) > 0.02
+    # Yet the achieved object twists differ by the correction alone (k e), at every step.
+    k = stalled.sim.scenario.cooperative.rigid_gain_1_s
+    e = np.array([pose_error(a, b) for a, b in zip(log["X_WO"][coop], log["X_WO_right"][coop], strict=True)])
+    np.testing.assert_allclose(log["V_WO"][coop] - log["V_WO_right"][coop], k * e, atol=1e-9)
+    # Measured 1.4e-5 m and 2.8e-5 rad (1.8 mm with the twist itself sent as the reference).
+    assert np.nanmax(log["rigid_error_m"][coop]) <= 1e-4
+    assert np.nanmax(log["rigid_error_rad"][coop]) <= 1e-4
+    assert stalled.metrics["joint_limits_respected"]
+    assert np.all(np.isfinite(np.hstack([log["qdot_left"], log["qdot_right"]])))
 
 
 def test_binding_velocity_limits_slow_the_pair_together():

@@ -52,7 +52,8 @@ class CooperativeTpikController(TpikController):
     In an action with the cooperative twist, each step: (1) solve with the twist inactive and
     send the broker ``x = J_WO ydot``, ``H = J_WO K`` (``K``: the map from the object-pose
     reference to ``ydot``, safety above it), the desired twist, the object estimate, and the
-    joint-rate map and offset of the cooperative solve (so the broker can scale the pair);
+    joint-rate and object-twist maps and offsets of the cooperative solve (so the broker can
+    scale the pair, and send references whose achieved twists agree when iCAT damps one);
     (2) solve with the broker's twist on top. ``message`` reads only ``snapshot`` and
     ``mission_state`` (its declared prerequisites), so the loop through the broker is not
     algebraic. Broker silent beyond its timeout: solve ``hold`` (joints still, safety on).
