@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -56,9 +57,11 @@ class SolverParams:
     eta: float = icat.DEFAULT_ETA
 
 
-@dataclass(frozen=True)
-class TaskRecord:
-    """A task as it entered the solver: total activation ``a`` (internal x transition), ``J``, ``xdot``."""
+class TaskRecord(NamedTuple):
+    """A task as it entered the solver: total activation ``a`` (internal x transition), ``J``, ``xdot``.
+
+    A named tuple: one is built per task per control step, at a third of a frozen dataclass's cost.
+    """
 
     a: np.ndarray
     J: np.ndarray
@@ -124,6 +127,8 @@ class UnifiedHierarchy:
         self._members = {name: frozenset(a.tasks) for name, a in self.actions.items()}
         # Start factors per action state (id -> (state, task -> factor)): fixed at its switch.
         self._starts: dict[int, tuple[ActionState, dict[str, float]]] = {}
+        # Per action once settled (no transition running): each level's tasks, all at factor 1.
+        self._settled: dict[str, tuple[tuple[tuple[Task, float], ...], ...]] = {}
 
     def action(self, name: str) -> Action:
         try:
@@ -169,25 +174,36 @@ class UnifiedHierarchy:
             f0 = entry[1][task.name] = self.transition_factor(task, state.before, state.t_switch_s)
         return f0
 
+    def factors(self, state: ActionState, t: float) -> tuple[tuple[tuple[Task, float], ...], ...]:
+        """Per level, its tasks with a non-zero transition factor at ``t`` [s], with that factor."""
+        if state.previous is None or t >= state.t_switch_s + self.transition_time_s:
+            plan = self._settled.get(state.current)
+            if plan is None:
+                members = self._members[state.current]
+                plan = tuple(tuple((t, 1.0) for t in level if t.name in members) for level in self.levels)
+                self._settled[state.current] = plan
+            return plan
+        return tuple(
+            tuple((task, f) for task in level if (f := self.transition_factor(task, state, t)) > 0.0)
+            for level in self.levels
+        )
+
     def solve(self, s: Snapshot, state: ActionState, params: SolverParams | None = None) -> Solution:
         """Evaluate the tasks with a non-zero transition factor and run iCAT over the levels."""
         params = params or SolverParams()
-        n = s.n
         records: dict[str, TaskRecord] = {}
-        levels: list[list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = []
-        for level in self.levels:
-            parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
-            for task in level:
-                factor = self.transition_factor(task, state, s.t)
-                if factor <= 0.0:
-                    continue
+        levels: list[list[TaskRecord]] = []
+        for level in self.factors(state, s.t):
+            if not level:
+                continue
+            parts: list[TaskRecord] = []
+            for task, factor in level:
                 value = task.evaluate(s)
-                a = value.a * factor
-                records[task.name] = TaskRecord(a, value.J, value.xdot)
-                parts.append((a, value.J, value.xdot))
-            if parts:
-                levels.append(parts)
-        rho = icat.solve_levels(levels, n, params.lam, params.threshold, params.eta)
+                a = value.a if factor == 1.0 else value.a * factor
+                parts.append(record := TaskRecord(a, value.J, value.xdot))
+                records[task.name] = record
+            levels.append(parts)
+        rho = icat.solve_levels(levels, s.n, params.lam, params.threshold, params.eta)
         return Solution(rho, records)
 
     def solve_with_map(

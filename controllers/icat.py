@@ -257,8 +257,43 @@ if COMPILED:
         return (V * _damped_inverse_nb(w, lam, threshold)) @ V.T
 
     @_jit
+    def _extend_basis_nb(Z, k, X):  # pragma: no cover - compiled
+        """Append to the orthonormal rows ``Z[:k]`` unit directions until their span holds every row
+        of ``X`` (to rounding); returns the new count. A row (nearly) in the span is projected out
+        again after normalizing its remainder, so what is appended is orthogonal to rounding; an
+        extra direction is harmless (it only adds zero eigenvalues), a missing one is not."""
+        n = Z.shape[1]
+        for i in range(X.shape[0]):
+            if k >= n:
+                return k
+            # Scaled by its largest entry first: a row's squared norm can underflow (rows of J Q
+            # in directions the levels above took are ~1e-160 and below).
+            peak = np.max(np.abs(X[i]))
+            if not peak > 0.0:
+                continue
+            v = X[i] / peak
+            v = v / np.sqrt(v @ v)
+            # Project out the span; a remainder below half the input is renormalized and projected
+            # again (each pass cuts what lies outside by at least half). A row whose remainder stays
+            # inside after four passes lies in the span to ~1e-16^2: it adds nothing.
+            for _ in range(4):
+                for j in range(k):
+                    v = v - (Z[j] @ v) * Z[j]
+                norm_v = np.sqrt(v @ v)
+                if not norm_v > 0.0:
+                    break
+                if norm_v > 0.5:
+                    Z[k] = v / norm_v
+                    k += 1
+                    break
+                v = v / norm_v
+        return k
+
+    @_jit
     def _solve_nb(a_all, J_all, x_all, starts, n, lam, threshold, eta):  # pragma: no cover - compiled
         eye = np.eye(n)
+        Z = np.zeros((n, n))  # orthonormal rows spanning every active row of X so far
+        nz = 0
         Q = np.eye(n)
         rho = np.zeros(n)
         q_is_eye = True
@@ -280,7 +315,8 @@ if COMPILED:
                     x[k] = x_all[i]
                     k += 1
             X = J @ Q
-            P2, P1 = _level_nb(X, a, Q, eye, q_is_eye, lam, threshold, eta)
+            nz = _extend_basis_nb(Z, nz, X)
+            P2, P1 = _level_nb(X, a, Q, eye, q_is_eye, Z[:nz], lam, threshold, eta)
             rho = rho + Q @ (P2 @ (X @ (P1 @ (x - J @ rho))))
             Q = Q - Q @ (P2 @ X)
             q_is_eye = False
@@ -290,8 +326,11 @@ if COMPILED:
         return rho - Q @ (Rp2 @ (Q.T @ (Q @ (Rp1 @ (Q.T @ rho)))))
 
     @_jit
-    def _level_nb(X, a, Q, eye, q_is_eye, lam, threshold, eta):  # pragma: no cover - compiled
-        """``(P2, P1)`` of one level from ``X = J Q`` and its active rows' activations ``a``."""
+    def _level_nb(X, a, Q, eye, q_is_eye, Z, lam, threshold, eta):  # pragma: no cover - compiled
+        """``(P2, P1)`` of one level from ``X = J Q`` and its active rows' activations ``a``; ``Z``:
+        orthonormal rows spanning this level's and every level above's rows of ``X``. ``R = I - Q``
+        is a sum over the levels above of ``Q P2 X``, so its rows lie in that span too, and so does
+        the range of ``X^T A X + eta R^T R``: its RegPinv is taken there."""
         m, n = X.shape
         if m < n:
             r = np.sqrt(a)
@@ -304,6 +343,13 @@ if COMPILED:
         R = eye - Q
         if q_is_eye or not R.any():
             return P2, P2
+        if Z.shape[0] < n:
+            # In the span: Z M Z^T = (X Z^T)^T A (X Z^T) + eta (R Z^T)^T (R Z^T), and
+            # P1 = Z^T RegPinv(Z M Z^T) (X Z^T)^T A^2, with no n x n product at all.
+            XZ = X @ Z.T
+            RZ = R @ Z.T
+            Ms = (XZ.T * a) @ XZ + eta * (RZ.T @ RZ)
+            return P2, Z.T @ (_reg_pinv_psd_nb(Ms, lam, threshold) @ (XZ.T * (a * a)))
         XtA = X.T * a
         return P2, _reg_pinv_psd_nb(XtA @ X + eta * (R.T @ R), lam, threshold) @ (XtA * a)
 
@@ -329,6 +375,8 @@ if COMPILED:
         K = np.zeros((n, dim))
         found = False
         q_is_eye = True
+        Z = np.zeros((n, n))
+        nz = 0
         for level in range(starts.shape[0] - 1):
             lo, hi = starts[level], starts[level + 1]
             m = 0
@@ -349,7 +397,8 @@ if COMPILED:
             J = J_all[idx]
             x = x_all[idx]
             X = J @ Q
-            P2, P1 = _level_nb(X, a, Q, eye, q_is_eye, lam, threshold, eta)
+            nz = _extend_basis_nb(Z, nz, X)
+            P2, P1 = _level_nb(X, a, Q, eye, q_is_eye, Z[:nz], lam, threshold, eta)
             if not found and level != task_level:
                 rho = rho + Q @ (P2 @ (X @ (P1 @ (x - J @ rho))))
             else:
@@ -385,14 +434,30 @@ def _part(A, J, xdot, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return a, J, xdot
 
 
+_F64 = np.dtype(np.float64)
+
+
 def _stack(level_parts, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Every task's rows stacked once ``(a, J, xdot)``, with the first row of each level (and the end)."""
     a_parts, J_parts, x_parts, starts = [], [], [], [0]
     rows = 0
     for parts in level_parts:
         for A, J, xdot in parts:
-            a, J, xdot = _part(A, J, xdot, n)
-            a_parts.append(a)
+            # What every task returns (float arrays of shapes m, m x n, m) goes as it is; anything
+            # else is converted and checked by _part.
+            if not (
+                type(J) is np.ndarray
+                and type(A) is np.ndarray
+                and type(xdot) is np.ndarray
+                and J.ndim == 2
+                and J.shape[1] == n
+                and A.shape == xdot.shape == (J.shape[0],)
+                and J.dtype is _F64
+                and A.dtype is _F64
+                and xdot.dtype is _F64
+            ):
+                A, J, xdot = _part(A, J, xdot, n)
+            a_parts.append(A)
             J_parts.append(J)
             x_parts.append(xdot)
             rows += J.shape[0]
@@ -401,7 +466,7 @@ def _stack(level_parts, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.
         return np.zeros(0), np.zeros((0, n)), np.zeros(0), np.array(starts, dtype=np.int64)
     return (
         np.concatenate(a_parts),
-        np.vstack(J_parts),
+        np.concatenate(J_parts),
         np.concatenate(x_parts),
         np.array(starts, dtype=np.int64),
     )

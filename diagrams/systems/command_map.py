@@ -27,7 +27,7 @@ class JointCommandMap:
         return self._M
 
     def jacobian(self, J_v: np.ndarray, plant_context: Context) -> np.ndarray:
-        """A Jacobian w.r.t. plant velocities, re-expressed w.r.t. ``ydot``."""
+        """A Jacobian w.r.t. plant velocities, re-expressed w.r.t. ``ydot`` (``J_v M``)."""
         return J_v[:, self.velocity_indices]
 
 
@@ -48,12 +48,18 @@ class VehicleArmCommandMap:
         self.v = vehicle[3:]
         self.n_arm = len(self.arm)
         self.n = self.n_arm + 6
-        # The fixed part of M and the index grids of its R_WV blocks, built once: M is needed
-        # every control step (integrator, drift observer).
+        # The fixed part of M, built once: M is needed every control step (integrator, drift
+        # observer, every snapshot frame). Drake's floating joint keeps omega and v contiguous,
+        # so the R_WV blocks are slices (plain slicing, not fancy indexing, every step).
         self._M0 = np.zeros((plant.num_velocities(), self.n))
         self._M0[self.arm, np.arange(self.n_arm)] = 1.0
-        self._w_block = np.ix_(self.w, range(self.n_arm, self.n_arm + 3))
-        self._v_block = np.ix_(self.v, range(self.n_arm + 3, self.n))
+        for block in (self.w, self.v):
+            if not np.array_equal(block, np.arange(block[0], block[0] + 3)):
+                raise ValueError(f"vehicle velocity indices {list(block)} are not contiguous")
+        self._w_rows = slice(int(self.w[0]), int(self.w[0]) + 3)
+        self._v_rows = slice(int(self.v[0]), int(self.v[0]) + 3)
+        self._w_cols = slice(self.n_arm, self.n_arm + 3)
+        self._v_cols = slice(self.n_arm + 3, self.n)
         self.labels = tuple(f"qdot{i + 1}" for i in range(self.n_arm)) + (
             "wx_V",
             "wy_V",
@@ -69,10 +75,9 @@ class VehicleArmCommandMap:
     def velocity_matrix(self, plant_context: Context) -> np.ndarray:
         R = self.R_WV(plant_context)
         M = self._M0.copy()
-        M[self._w_block] = R
-        M[self._v_block] = R
+        M[self._w_rows, self._w_cols] = R
+        M[self._v_rows, self._v_cols] = R
         return M
 
     def jacobian(self, J_v: np.ndarray, plant_context: Context) -> np.ndarray:
-        R = self.R_WV(plant_context)
-        return np.hstack([J_v[:, self.arm], J_v[:, self.w] @ R, J_v[:, self.v] @ R])
+        return J_v @ self.velocity_matrix(plant_context)

@@ -119,10 +119,12 @@ class KinematicsSystem(LeafSystem):
     def _build(self, agent: AgentView, q, t, memory, values) -> Snapshot:
         plant, ctx, world = self._plant, self._ctx, self._world
         frames: dict[str, FrameState] = {}
+        # One M for every frame (J_WF = J_v M): for the UVMS it holds R_WV, read from the plant once.
+        M = agent.command_map.velocity_matrix(ctx)
         for name, frame in agent.frames.items():
             X = plant.CalcRelativeTransform(ctx, world, frame).GetAsMatrix4()
             J_v = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, frame, _ORIGIN, world, world)
-            frames[name] = FrameState(X, agent.command_map.jacobian(J_v, ctx))
+            frames[name] = FrameState(X, J_v @ M)
         for name, (parent, key) in agent.attached.items():
             if key in memory:
                 P = frames[parent]
