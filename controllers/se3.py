@@ -21,17 +21,29 @@ def rotation_log(R: np.ndarray) -> np.ndarray:
     # Plain floats: this runs several times per control step, where numpy's per-call overhead
     # on 3-vectors costs more than the arithmetic.
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+    w = _rotation_log_floats(r00, r01, r02, r10, r11, r12, r20, r21, r22)
+    return np.array(w) if w is not None else _rotation_log_near_pi(np.asarray(R, dtype=float))
+
+
+def _rotation_log_floats(r00, r01, r02, r10, r11, r12, r20, r21, r22) -> tuple[float, float, float] | None:
+    """:func:`rotation_log` of the matrix with these entries, or None near pi (read the axis there)."""
     ax, ay, az = r21 - r12, r02 - r20, r10 - r01
     cos_theta = min(max((r00 + r11 + r22 - 1.0) * 0.5, -1.0), 1.0)
     sin_theta = 0.5 * math.sqrt(ax * ax + ay * ay + az * az)
     theta = math.atan2(sin_theta, cos_theta)
     if theta < 1e-6:
-        return np.array([0.5 * ax, 0.5 * ay, 0.5 * az])
+        return 0.5 * ax, 0.5 * ay, 0.5 * az
     if cos_theta > -0.9:
         k = theta / (2.0 * sin_theta)
-        return np.array([k * ax, k * ay, k * az])
+        return k * ax, k * ay, k * az
+    return None
+
+
+def _rotation_log_near_pi(R: np.ndarray) -> np.ndarray:
     # Near pi the axial part vanishes: the symmetric part is a a^T scaled, read the axis there.
-    axial = np.array([ax, ay, az])
+    axial = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    cos_theta = min(max((np.trace(R) - 1.0) * 0.5, -1.0), 1.0)
+    theta = math.atan2(0.5 * float(np.linalg.norm(axial)), cos_theta)
     B = (0.5 * (R + R.T) - cos_theta * np.eye(3)) / (1.0 - cos_theta)
     k = int(np.argmax(np.diagonal(B)))
     axis = B[:, k] / np.sqrt(B[k, k])
@@ -68,10 +80,14 @@ def pose_error(X_WA: np.ndarray, X_WG: np.ndarray) -> np.ndarray:
 
     A twist of frame A equal to ``k * pose_error`` (with gain ``k`` [1/s]) drives A to G.
     """
-    e = np.empty(6)
-    e[:3] = rotation_log(X_WG[:3, :3] @ X_WA[:3, :3].T)
-    e[3:] = X_WG[:3, 3] - X_WA[:3, 3]
-    return e
+    # In plain floats (see rotation_log): R_WG R_WA^T entry (i, j) is row i of G dot row j of A.
+    (a0, a1, a2, _) = X_WA.tolist()
+    (g0, g1, g2, _) = X_WG.tolist()
+    r = [[gi[0] * aj[0] + gi[1] * aj[1] + gi[2] * aj[2] for aj in (a0, a1, a2)] for gi in (g0, g1, g2)]
+    w = _rotation_log_floats(*r[0], *r[1], *r[2])
+    if w is None:
+        w = _rotation_log_near_pi(np.array(r))
+    return np.array([w[0], w[1], w[2], g0[3] - a0[3], g1[3] - a1[3], g2[3] - a2[3]])
 
 
 def shift_jacobian(J_WA: np.ndarray, p_AB_W: np.ndarray) -> np.ndarray:
@@ -90,3 +106,13 @@ def saturate(x: np.ndarray, limit: float) -> np.ndarray:
     if norm > limit > 0.0:
         return x * (limit / norm)
     return x
+
+
+def saturated_twist(e: np.ndarray, gain: float, max_angular: float, max_linear: float) -> np.ndarray:
+    """``gain * e`` of a ``[rotation; position]`` error, its angular and linear halves each
+    :func:`saturate`-d at their limit [rad/s], [m/s] (in plain floats: once per task and step)."""
+    w0, w1, w2, v0, v1, v2 = (gain * x for x in e.tolist())
+    nw, nv = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2), math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    kw = max_angular / nw if nw > max_angular > 0.0 else 1.0
+    kv = max_linear / nv if nv > max_linear > 0.0 else 1.0
+    return np.array([w0 * kw, w1 * kw, w2 * kw, v0 * kv, v1 * kv, v2 * kv])

@@ -7,6 +7,7 @@ carried by each tool, from the grasp offsets in the mission memory ``X_TO_left``
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -60,7 +61,8 @@ class BimanualParams:
 
 def within(e: np.ndarray, tol_m: float, tol_rad: float) -> bool:
     """A ``[rotation; position]`` error below both tolerances."""
-    return bool(np.linalg.norm(e[3:]) <= tol_m and np.linalg.norm(e[:3]) <= tol_rad)
+    w0, w1, w2, v0, v1, v2 = e.tolist()
+    return math.hypot(v0, v1, v2) <= tol_m and math.hypot(w0, w1, w2) <= tol_rad
 
 
 def tools_at_grasp_condition(

@@ -4,18 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.se3 import pose_error, saturate
+from controllers.se3 import pose_error, saturated_twist
 from controllers.snapshot import Snapshot
 from controllers.task import TWIST_LABELS, Task, TaskKind, TaskValue
 
 _ONES6 = np.ones(6)
-
-
-def _saturated_twist(e: np.ndarray, gain: float, max_angular: float, max_linear: float) -> np.ndarray:
-    xdot = np.empty(6)
-    xdot[:3] = saturate(gain * e[:3], max_angular)
-    xdot[3:] = saturate(gain * e[3:], max_linear)
-    return xdot
 
 
 class FramePoseTask(Task):
@@ -52,7 +45,7 @@ class FramePoseTask(Task):
     def evaluate(self, s: Snapshot) -> TaskValue:
         f = s.frame(self.frame)
         e = pose_error(f.X_WF, self.X_WG)
-        return TaskValue(f.J_WF, _saturated_twist(e, self.gain, self.max_angular, self.max_linear), _ONES6)
+        return TaskValue(f.J_WF, saturated_twist(e, self.gain, self.max_angular, self.max_linear), _ONES6)
 
 
 class RigidGraspTask(Task):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, Context, LeafSystem, State
+from pydrake.systems.framework import BasicVector, Context, EventStatus, LeafSystem, State
 
 from controllers.mission import MissionPlan
 from controllers.snapshot import Snapshot
@@ -30,11 +30,14 @@ class MissionSupervisor(LeafSystem):
         self._index = index
         self.DeclareVectorOutputPort("phase", 1, self.CalcPhase)
 
-    def Update(self, context: Context, state: State) -> None:
+    def Update(self, context: Context, state: State) -> EventStatus:
         current = context.get_abstract_state(self._index).get_value()
         new = self.plan.step(current, self._snapshot.Eval(context))
-        if new is not current:
-            state.get_mutable_abstract_state(self._index).set_value(new)
+        if new is current:
+            # Nothing to write: the state (and everything computed from it) stays valid.
+            return EventStatus.DidNothing()
+        state.get_mutable_abstract_state(self._index).set_value(new)
+        return EventStatus.Succeeded()
 
     def CalcPhase(self, context: Context, output: BasicVector) -> None:
         current = context.get_abstract_state(self._index).get_value()
