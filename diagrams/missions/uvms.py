@@ -50,17 +50,32 @@ def sea_current(uvms: Uvms, current_W: np.ndarray, landed_altitude_m: float):
     """A disturbance adding ``current_W`` [m/s] to the vehicle's world velocity while the hull
     bottom is more than ``landed_altitude_m`` above the seabed (a landed vehicle holds)."""
     plant = uvms.plant
-    ctx = plant.CreateDefaultContext()
     v_idx = uvms.vehicle_velocity_indices[3:]
     current_W = np.asarray(current_W, dtype=float)
+    body = uvms.vehicle_body
+    if not (body.is_floating_base_body() and body.has_quaternion_dofs()):
+        raise ValueError(f"sea_current: the vehicle body {body.name()!r} is not a quaternion floating body")
+    # The hull point's height from the floating joint's positions [qw qx qy qz x y z] directly: no
+    # plant kinematics for one point, every control step.
+    i0 = body.floating_positions_start()
+    bx, by, bz = (float(c) for c in uvms.hull_bottom_p_V)
 
     def disturbance(q: np.ndarray, t: float) -> np.ndarray:
         v = np.zeros(plant.num_velocities())
         if not current_W.any():
             return v
-        plant.SetPositions(ctx, q)
-        p = plant.EvalBodyPoseInWorld(ctx, uvms.vehicle_body).multiply(uvms.hull_bottom_p_V)
-        if p[2] - uvms.terrain.height_m(p[0], p[1]) > landed_altitude_m:
+        w, x, y, z, px, py, pz = q[i0 : i0 + 7].tolist()
+        s = 1.0 / (w * w + x * x + y * y + z * z)  # unit quaternions, up to the integrator's rounding
+        p0 = px + s * (
+            (w * w + x * x - y * y - z * z) * bx + 2 * (x * y - w * z) * by + 2 * (x * z + w * y) * bz
+        )
+        p1 = py + s * (
+            2 * (x * y + w * z) * bx + (w * w - x * x + y * y - z * z) * by + 2 * (y * z - w * x) * bz
+        )
+        p2 = pz + s * (
+            2 * (x * z - w * y) * bx + 2 * (y * z + w * x) * by + (w * w - x * x - y * y + z * z) * bz
+        )
+        if p2 - uvms.terrain.height_m(p0, p1) > landed_altitude_m:
             v[v_idx] = current_W
         return v
 
