@@ -85,6 +85,7 @@ class TpikController(LeafSystem):
             raise ValueError("every velocity limit must be > 0")
         self._params = params
         self.layout = monitor_layout(hierarchy)
+        self._monitor_index: dict[tuple[bool, ...], tuple[np.ndarray, ...]] = {}
         self._last_inputs = None
         self._last = None
         self._snapshot = self.DeclareAbstractInputPort(
@@ -125,18 +126,38 @@ class TpikController(LeafSystem):
 
     def CalcMonitor(self, context: Context, output: BasicVector) -> None:
         result = self._result.Eval(context)
+        records = result.solution.records
+        present = tuple(name in records for name, _ in self.layout)
+        scatter = self._monitor_index.get(present)
+        if scatter is None:
+            scatter = self._monitor_index[present] = self._monitor_scatter(present)
+        zeros, a_idx, x_idx, achieved_idx = scatter
         out = np.full(output.size(), np.nan)
-        i = 0
-        for name, dim in self.layout:
-            r = result.solution.records.get(name)
-            if r is None:
-                out[i : i + dim] = 0.0
-            else:
-                out[i : i + dim] = r.a
-                out[i + dim : i + 2 * dim] = r.xdot
-                out[i + 2 * dim : i + 3 * dim] = r.J @ result.ydot
-            i += 3 * dim
+        out[zeros] = 0.0
+        if a_idx.size:
+            # Every evaluated task in one stack: one product J ydot for all of them.
+            stacked = [records[name] for (name, _), here in zip(self.layout, present, strict=True) if here]
+            out[a_idx] = np.concatenate([r.a for r in stacked])
+            out[x_idx] = np.concatenate([r.xdot for r in stacked])
+            out[achieved_idx] = np.concatenate([r.J for r in stacked]) @ result.ydot
         output.SetFromVector(out)
+
+    def _monitor_scatter(self, present: tuple[bool, ...]):
+        """Where each block of the monitor goes, for one set of evaluated tasks: the activation
+        entries of absent tasks (0), and the activation, reference and achieved entries of the
+        present ones, in layout order."""
+        zeros, a_idx, x_idx, achieved_idx = [], [], [], []
+        i = 0
+        for (_, dim), here in zip(self.layout, present, strict=True):
+            rows = list(range(i, i + dim))
+            if here:
+                a_idx += rows
+                x_idx += [r + dim for r in rows]
+                achieved_idx += [r + 2 * dim for r in rows]
+            else:
+                zeros += rows
+            i += 3 * dim
+        return tuple(np.array(ix, dtype=np.int64) for ix in (zeros, a_idx, x_idx, achieved_idx))
 
     def CalcFrameTwists(self, context: Context, output: BasicVector) -> None:
         s = self._snapshot.Eval(context)
