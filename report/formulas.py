@@ -89,7 +89,7 @@ FORMULAS: dict[str, str] = {
     r"r_{\min} B^{\uparrow}(|\theta|; 0, \theta_f)\right),\ r_{\max}\right)$",
     "landing_gate": r"$\dot{\bar{x}}_{land} = g\ \mathrm{clip}(\gamma\,(h_c - h)),\quad g = \prod_i "
     r"B^{\downarrow}(m_i; m_i^{open}, m_i^{closed})$, $m$: |misalignment|, base-nodule distance",
-    "workspace": r"$d = \|(p_{WN} - p_{WB})_h\|,\quad J_{ws} = -u^T J_{v,WB},\quad a_{ws} = "
+    "workspace": r"$d = \|(p_{WN} - p_{WB})_h\|,\quad J_{ws} = -u^T J_{v,WV},\quad a_{ws} = "
     r"B^{\uparrow}(d; d_{\max} - \delta, d_{\max}),\quad \dot{\bar{x}}_{ws} ="
     r" \mathrm{sat}(\gamma\,(d_{\max} - \delta - \beta - d))$",
     "frozen": r"$J_{frz} = [0_{6 \times 7},\ I_6],\quad \dot{\bar{x}}_{frz} = 0$ (vehicle twist zero)",

@@ -1,7 +1,7 @@
 # Mission 1 with altimeter outages (none: no reading, the last value held): 2 s during the
 # navigation and 2 s during the landing's descent. The vehicle holds its depth while the reading is stale.
 mission: uvms
-description: "Mission 1, altimeter outages 4-6 s (navigation) and 15-17 s (landing), outage_mode: none."
+description: "Mission 1, altimeter outages 4-6 s (navigation) and 25-27 s (landing), outage_mode: none."
 duration_s: 60.0
 uvms:
   eta0: [8.5, 38.5, -36.0, 0.0, -0.06, 0.5]
@@ -12,6 +12,6 @@ uvms:
   landing: {gated: true}
   workspace: {enabled: true}
   altimeter:
-    outages_s: [[4.0, 6.0], [15.0, 17.0]]
+    outages_s: [[4.0, 6.0], [25.0, 27.0]]
     outage_mode: none
     max_age_s: 0.3

@@ -2,18 +2,21 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from diagrams.plants.uvms import NODULE_P_W
 from diagrams.run import simulate
 from diagrams.scenario import ScenarioError, load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 OUTAGE_S = (5.0, 7.0)
-"""During the landing's descent when the run starts at the waypoint (the descent starts at ~3 s)."""
+"""During the landing's descent when the run starts at the waypoint facing the nodule (the descent
+starts at ~3 s)."""
 STALE_DESCENT_TOL_M = 0.005
 """Largest drop of the vehicle's z while the reading is stale [m] (measured: 1.5 mm in ex1_dropout)."""
 
@@ -22,6 +25,10 @@ def _landing_run(mode: str):
     s = load_scenario(ROOT / "scenarios" / "ex1_dropout.yaml")
     s.recording.meshcat_recording = False
     s.duration_s = 16.0
+    # At a waypoint facing the nodule: the descent waits for the alignment (0.05 rad/s from the
+    # lab's heading, 11 s).
+    x, y = s.uvms.navigation_goal[:2]
+    s.uvms.navigation_goal[5] = math.atan2(NODULE_P_W[1] - y, NODULE_P_W[0] - x)
     s.uvms.eta0 = list(s.uvms.navigation_goal)
     s.uvms.altimeter = replace(s.uvms.altimeter, outages_s=[list(OUTAGE_S)], outage_mode=mode)
     return simulate(s)

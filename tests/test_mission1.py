@@ -23,6 +23,7 @@ from diagrams.plants.terrain import Terrain
 from diagrams.plants.uvms import NODULE_P_W, ROBUST_ARM_Q_MAX_RAD, ROBUST_ARM_Q_MIN_RAD, X_WV_from_eta
 from diagrams.run import build, simulate
 from diagrams.scenario import load_scenario
+from diagrams.sweep import command_steps
 from report.tables import MARKER, readme_tables
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -353,6 +354,28 @@ def test_q4_gated_lands_aligned(gain):
 def test_q4_lab_small_gain_lands_misaligned():
     m = simulate(_quiet(load_scenario(SCENARIOS / "ex1_q4_gain0001_lab.yaml"))).metrics
     assert abs(m["landing"]["landed_misalignment_deg"]) > 20.0
+
+
+def test_landing_command_changes_per_step_within_the_transition_bound():
+    # From the lab's waypoint, 33 deg off the nodule. When the workspace task asked the yaw for the
+    # base-nodule distance, the yaw rate grew as 1 / lever as the vehicle turned to face the
+    # nodule, hit its limit (velocity scale 0.35) and turned to translation within three steps:
+    # 0.43 x the yaw-rate limit in one step at 2.17 s.
+    s = _quiet(load_scenario(SCENARIOS / "ex1.yaml"))
+    s.uvms.eta0 = list(s.uvms.navigation_goal)
+    s.duration_s = 3.0
+    out = simulate(s)
+    log = out.log
+    assert list(out.metrics["switch_times_s"]) == ["landing"]
+    landing = log["phase"] == list(log["phase_names"]).index("landing")
+    assert np.mean(log["A/workspace"][landing, 0] > 0.99) > 0.5  # the workspace task acts
+    steps = command_steps(
+        log, np.hstack([log["qdot"], log["nu"]]), out.sim.extra["ydot_max"], s.dt_s, s.transition_time_s
+    )
+    # A bell transition over T = 1 s at dt = 5 ms allows pi / (2 T) dt 2 = 0.0157 x the limit per step.
+    assert steps["bell_bound_ratio"] == pytest.approx(math.pi / 2.0 * 0.005 * 2.0)
+    assert steps["max_command_step_ratio"] <= steps["bell_bound_ratio"]
+    assert np.min(log["velocity_scale"]) == 1.0
 
 
 @pytest.mark.slow

@@ -162,6 +162,28 @@ def test_workspace_jacobian_matches_finite_differences(seed):
     np.testing.assert_allclose(v.J @ ydot, fd, atol=1e-6)
 
 
+@pytest.mark.parametrize("seed", range(8))
+def test_workspace_with_a_hull_frame_moves_the_hull_only(seed):
+    rng, X_H, J_H, ydot = random_case(seed)
+    p_HB_W = X_H[:3, :3] @ np.array([0.6, 0.1, -0.4])  # the arm base, fixed on the hull
+    X_B = pose(X_H[:3, :3], X_H[:3, 3] + p_HB_W)
+    J_B = np.vstack([J_H[:3], J_H[3:] - np.cross(p_HB_W, J_H[:3].T).T])  # v_B = v_H + omega x p_HB
+    p_N = X_B[:3, 3] + np.concatenate([rng.uniform(-3, 3, 2), [-1.0]])
+    frames = {"arm_base": (X_B, J_B), "vehicle": (X_H, J_H)}
+    hull = WorkspaceTask("ws", "arm_base", p_N, 1.0, 0.2, hull_frame="vehicle").evaluate(snap(frames))
+    full = WorkspaceTask("ws", "arm_base", p_N, 1.0, 0.2).evaluate(snap(frames))
+    # The distance's rate under the hull's translation alone (no rotation of the hull).
+    J_translation = np.vstack([np.zeros((3, N)), J_H[3:]])
+    fd = fd_rate(lambda X: horizontal_distance_m(X[:3, 3], p_N), X_B, J_translation, ydot)
+    np.testing.assert_allclose(hull.J @ ydot, fd, atol=1e-6)
+    # What it leaves out is the rotation's part, which the full Jacobian has.
+    fd_full = fd_rate(lambda X: horizontal_distance_m(X[:3, 3], p_N), X_B, J_B, ydot)
+    np.testing.assert_allclose(full.J @ ydot, fd_full, atol=1e-6)
+    assert abs((full.J @ ydot - hull.J @ ydot)[0]) > 1e-3
+    np.testing.assert_array_equal(hull.a, full.a)
+    np.testing.assert_array_equal(hull.xdot, full.xdot)
+
+
 @pytest.mark.parametrize("axes", [(0, 1, 2), (0, 1), (2,)])
 def test_frame_position_jacobian_and_reference(axes):
     _, X, J, ydot = random_case(3)

@@ -159,6 +159,7 @@ def build_mission(
         p.workspace_max_speed_m_s,
         p.workspace_beyond_m,
         drift,
+        hull_frame="vehicle",
     )
     alignment = AlignmentTask(
         "alignment",

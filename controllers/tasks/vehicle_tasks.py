@@ -352,6 +352,15 @@ class WorkspaceTask(Task):
     ``J = -u^T J_WB[v]``. Activation: increasing bell over ``[max - buffer, max]``. Reference
     [m/s]: ``gain ((max - buffer - beyond) - d)``, saturated at ``max_speed``, plus ``u . c`` with
     ``c`` the drift [m/s, world] when ``drift_value`` names it (the drift alone changes ``d`` by ``-u . c``).
+
+    ``hull_frame`` (the vehicle frame H), if given, makes the task move the hull only:
+    ``J = -u^T J_WH[v]``, without the part of ``v_WB`` that the hull's rotation gives B
+    (``omega x p_HB``). Once aligned to the target the arm base lies near the line through the yaw
+    axis and the target, where yaw no longer changes ``d``: with that part, ``d`` asked of the yaw
+    and the position hold below pinned the hull, the yaw rate grew as ``1 / lever`` until iCAT
+    damped the hold and the command turned from yaw to translation within three steps (a jump of
+    0.29-0.42 x the yaw-rate limit, mission 1's largest). Rotation still changes ``d``; the
+    feedback on ``d`` absorbs it.
     """
 
     kind = TaskKind.INEQUALITY
@@ -367,6 +376,7 @@ class WorkspaceTask(Task):
         max_speed_m_s: float = 0.3,
         beyond_m: float = 0.0,
         drift_value: str | None = None,
+        hull_frame: str | None = None,
     ):
         super().__init__(name, 1, ("d",))
         if not 0.0 < buffer_m < max_m:
@@ -379,6 +389,7 @@ class WorkspaceTask(Task):
         self.max_speed = float(max_speed_m_s)
         self.target = self.max - self.buffer - float(beyond_m)
         self.drift_value = drift_value
+        self.hull_frame = hull_frame
 
     def distance_m(self, s: Snapshot) -> float:
         return horizontal_distance_m(s.frame(self.frame).p_WF, self.p_WN)
@@ -388,7 +399,8 @@ class WorkspaceTask(Task):
         r = self.p_WN - f.p_WF
         d = float(np.hypot(r[0], r[1]))
         u = np.array([r[0], r[1], 0.0]) / d if d > 1e-12 else np.zeros(3)
-        J = -(u @ f.J_WF[3:])[None, :]
+        moved = f if self.hull_frame is None else s.frame(self.hull_frame)
+        J = -(u @ moved.J_WF[3:])[None, :]
         a = np.atleast_1d(increasing_bell(d, self.max - self.buffer, self.max, check=False))
         xdot = _saturate(self.gain * (self.target - d), self.max_speed)
         if self.drift_value is not None:
