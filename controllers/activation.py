@@ -28,6 +28,13 @@ def decreasing_bell(x, xmin, xmax, check: bool = True) -> np.ndarray:
     return 0.5 * (1.0 + np.cos(np.pi * _unit(x, xmin, xmax, check)))
 
 
+def increasing_bell_scalar(x: float, xmin: float, xmax: float) -> float:
+    """:func:`increasing_bell` of one value (bounds not checked), in plain floats (NaN stays NaN:
+    ``max(nan, 0.0)`` is ``nan``)."""
+    u = min(max((x - xmin) / (xmax - xmin), 0.0), 1.0)
+    return 0.5 * (1.0 - math.cos(math.pi * u))
+
+
 def decreasing_bell_scalar(x: float, xmin: float, xmax: float) -> float:
     """:func:`decreasing_bell` of one value (bounds not checked), in plain floats."""
     u = min(max((x - xmin) / (xmax - xmin), 0.0), 1.0)

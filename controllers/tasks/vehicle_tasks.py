@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.activation import decreasing_bell, increasing_bell
+from controllers.activation import decreasing_bell_scalar, increasing_bell, increasing_bell_scalar
 from controllers.snapshot import Snapshot
 from controllers.task import Task, TaskKind, TaskValue
 from controllers.tasks.min_altitude import altitude_is_fresh
@@ -24,7 +24,8 @@ _ONE = np.ones(1)
 
 def wrap_rad(a: float) -> float:
     """An angle wrapped to (-pi, pi] [rad]."""
-    return float(np.pi - np.mod(np.pi - a, 2.0 * np.pi))
+    # Python's float % is numpy's mod (the result takes the divisor's sign), without its overhead.
+    return math.pi - (math.pi - float(a)) % (2.0 * math.pi)
 
 
 def _saturate(x: float, limit: float) -> float:
@@ -40,15 +41,13 @@ def tilt_rad(R_WV: np.ndarray) -> float:
 def yaw_rad(R_WV: np.ndarray) -> float:
     """Heading: the angle about world z of the vehicle x axis' horizontal projection [rad]
     (equals the yaw of ``R = Rz(yaw) Ry(pitch) Rx(roll)``)."""
-    return float(np.arctan2(R_WV[1, 0], R_WV[0, 0]))
+    return math.atan2(float(R_WV[1, 0]), float(R_WV[0, 0]))
 
 
 def roll_pitch_rad(R_WV: np.ndarray) -> tuple[float, float]:
     """Roll and pitch [rad] of ``R = Rz(yaw) Ry(pitch) Rx(roll)``."""
-    return (
-        float(np.arctan2(R_WV[2, 1], R_WV[2, 2])),
-        float(np.arctan2(-R_WV[2, 0], np.hypot(R_WV[2, 1], R_WV[2, 2]))),
-    )
+    r20, r21, r22 = R_WV[2].tolist()
+    return math.atan2(r21, r22), math.atan2(-r20, math.hypot(r21, r22))
 
 
 def misalignment_rad(X_WV: np.ndarray, p_WN: np.ndarray) -> float:
@@ -70,9 +69,9 @@ def _yaw_rate_row(R_WF: np.ndarray) -> np.ndarray:
     With ``x`` F's x axis and ``h`` its horizontal projection, ``d yaw/dt = e_z . (h x xdot) / |h|^2``
     and ``xdot = omega x x``, which gives ``a = e_z - x_z h / |h|^2``.
     """
-    x = R_WF[:, 0]
-    h2 = x[0] * x[0] + x[1] * x[1]
-    return np.array([-x[2] * x[0] / h2, -x[2] * x[1] / h2, 1.0])
+    x0, x1, x2 = R_WF[:, 0].tolist()
+    h2 = x0 * x0 + x1 * x1
+    return np.array([-x2 * x0 / h2, -x2 * x1 / h2, 1.0])
 
 
 class HorizontalAttitudeTask(Task):
@@ -119,7 +118,7 @@ class HorizontalAttitudeTask(Task):
             J = ((-zy / sin_tilt) * f.J_WF[0] + (zx / sin_tilt) * f.J_WF[1])[None, :]
         else:
             J = np.zeros((1, f.J_WF.shape[1]))
-        a = np.atleast_1d(increasing_bell(tilt, self.max - self.buffer, self.max, check=False))
+        a = np.array([increasing_bell_scalar(tilt, self.max - self.buffer, self.max)])
         return TaskValue(J, np.array([_saturate(self.gain * (self.target - tilt), self.max_rate)]), a)
 
 
@@ -177,8 +176,9 @@ class AttitudeTask(Task):
     def evaluate(self, s: Snapshot) -> TaskValue:
         f = s.frame(self.frame)
         roll, pitch = roll_pitch_rad(f.R_WF)
-        cy, sy = np.cos(yaw_rad(f.R_WF)), np.sin(yaw_rad(f.R_WF))
-        T = np.array([[cy / np.cos(pitch), sy / np.cos(pitch), 0.0], [-sy, cy, 0.0]])
+        yaw = yaw_rad(f.R_WF)
+        cy, sy, cp = math.cos(yaw), math.sin(yaw), math.cos(pitch)
+        T = np.array([[cy / cp, sy / cp, 0.0], [-sy, cy, 0.0]])
         e = (wrap_rad(self.goal[0] - roll), self.goal[1] - pitch)
         xdot = np.array(
             [_saturate(self.gain * e[0], self.max_rate), _saturate(self.gain * e[1], self.max_rate)]
@@ -236,7 +236,7 @@ class AlignmentTask(Task):
         m = abs(theta)
         rate = self.gain * m
         if self.min_rate > 0.0:
-            rate = max(rate, self.min_rate * float(increasing_bell(m, 0.0, self.floor_full, check=False)))
+            rate = max(rate, self.min_rate * increasing_bell_scalar(m, 0.0, self.floor_full))
         return -float(np.sign(theta)) * min(rate, self.max_rate)
 
     def evaluate(self, s: Snapshot) -> TaskValue:
@@ -264,7 +264,7 @@ class DescentGate:
     closed_at: float
 
     def factor(self, s: Snapshot) -> float:
-        return float(decreasing_bell(self.measure(s), self.open_at, self.closed_at, check=False))
+        return decreasing_bell_scalar(float(self.measure(s)), self.open_at, self.closed_at)
 
 
 class LandingTask(Task):
