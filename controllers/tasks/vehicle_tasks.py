@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.activation import decreasing_bell_scalar, increasing_bell, increasing_bell_scalar
+from controllers.activation import decreasing_bell_scalar, increasing_bell_scalar
 from controllers.snapshot import Snapshot
 from controllers.task import Task, TaskKind, TaskValue
 from controllers.tasks.min_altitude import altitude_is_fresh
@@ -53,14 +53,14 @@ def roll_pitch_rad(R_WV: np.ndarray) -> tuple[float, float]:
 def misalignment_rad(X_WV: np.ndarray, p_WN: np.ndarray) -> float:
     """Signed angle about world z from the vehicle x axis' horizontal projection to the horizontal
     projection of the vehicle-to-target vector ``p_WN - p_WV`` [rad], in (-pi, pi]."""
-    x = X_WV[:3, 0]
-    d = p_WN - X_WV[:3, 3]
-    return float(np.arctan2(x[0] * d[1] - x[1] * d[0], x[0] * d[0] + x[1] * d[1]))
+    (x0, _, _, p0), (x1, _, _, p1) = X_WV[:2].tolist()
+    d0, d1 = float(p_WN[0]) - p0, float(p_WN[1]) - p1
+    return math.atan2(x0 * d1 - x1 * d0, x0 * d0 + x1 * d1)
 
 
 def horizontal_distance_m(p_WA: np.ndarray, p_WB: np.ndarray) -> float:
     """Distance between two points projected on the horizontal plane [m]."""
-    return float(np.hypot(p_WB[0] - p_WA[0], p_WB[1] - p_WA[1]))
+    return math.hypot(float(p_WB[0]) - float(p_WA[0]), float(p_WB[1]) - float(p_WA[1]))
 
 
 def _yaw_rate_row(R_WF: np.ndarray) -> np.ndarray:
@@ -237,19 +237,22 @@ class AlignmentTask(Task):
         rate = self.gain * m
         if self.min_rate > 0.0:
             rate = max(rate, self.min_rate * increasing_bell_scalar(m, 0.0, self.floor_full))
-        return -float(np.sign(theta)) * min(rate, self.max_rate)
+        sign = (theta > 0.0) - (theta < 0.0)  # np.sign in plain floats (0 at 0)
+        return -float(sign) * min(rate, self.max_rate)
 
     def evaluate(self, s: Snapshot) -> TaskValue:
         f = s.frame(self.frame)
-        d = self.p_WN - f.p_WF
-        dh2 = d[0] * d[0] + d[1] * d[1]
+        (_, _, _, p0), (_, _, _, p1) = f.X_WF[:2].tolist()
+        d0, d1 = float(self.p_WN[0]) - p0, float(self.p_WN[1]) - p1
+        dh2 = d0 * d0 + d1 * d1
         if dh2 < 1e-12:  # straight above the target: no bearing to align to
             return TaskValue(np.zeros((1, s.n)), np.zeros(1), _ONE)
-        bearing = np.array([d[1], -d[0], 0.0]) / dh2
-        J = bearing @ f.J_WF[3:] - _yaw_rate_row(f.R_WF) @ f.J_WF[:3]
+        b0, b1 = d1 / dh2, -d0 / dh2  # the bearing row [d_y, -d_x, 0] / |d_h|^2
+        J = b0 * f.J_WF[3] + b1 * f.J_WF[4] - _yaw_rate_row(f.R_WF) @ f.J_WF[:3]
         xdot = self.rate_rad_s(misalignment_rad(f.X_WF, self.p_WN))
         if self.drift_value is not None:
-            xdot -= float(bearing @ np.asarray(s.value(self.drift_value), dtype=float))
+            c = s.value(self.drift_value)
+            xdot -= b0 * float(c[0]) + b1 * float(c[1])
         return TaskValue(J[None, :], np.array([xdot]), _ONE)
 
 
@@ -396,13 +399,15 @@ class WorkspaceTask(Task):
 
     def evaluate(self, s: Snapshot) -> TaskValue:
         f = s.frame(self.frame)
-        r = self.p_WN - f.p_WF
-        d = float(np.hypot(r[0], r[1]))
-        u = np.array([r[0], r[1], 0.0]) / d if d > 1e-12 else np.zeros(3)
+        (_, _, _, p0), (_, _, _, p1) = f.X_WF[:2].tolist()
+        r0, r1 = float(self.p_WN[0]) - p0, float(self.p_WN[1]) - p1
+        d = math.hypot(r0, r1)
+        u0, u1 = (r0 / d, r1 / d) if d > 1e-12 else (0.0, 0.0)
         moved = f if self.hull_frame is None else s.frame(self.hull_frame)
-        J = -(u @ moved.J_WF[3:])[None, :]
-        a = np.atleast_1d(increasing_bell(d, self.max - self.buffer, self.max, check=False))
+        J = -(u0 * moved.J_WF[3] + u1 * moved.J_WF[4])[None, :]
+        a = np.array([increasing_bell_scalar(d, self.max - self.buffer, self.max)])
         xdot = _saturate(self.gain * (self.target - d), self.max_speed)
         if self.drift_value is not None:
-            xdot += float(u @ np.asarray(s.value(self.drift_value), dtype=float))
+            c = s.value(self.drift_value)
+            xdot += u0 * float(c[0]) + u1 * float(c[1])
         return TaskValue(J, np.array([xdot]), a)
