@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.icat import reg_pinv
+from controllers.icat import reg_pinv_of_svd
 from controllers.se3 import pose_error
 
 
@@ -33,10 +33,14 @@ def weighted_twist(x_a: np.ndarray, x_b: np.ndarray, mu_a: float, mu_b: float) -
 def null_space_projector(C: np.ndarray) -> np.ndarray:
     """``I - C^# C``, the orthogonal projector onto the null space of ``C``, from its SVD
     (directions whose singular value is below rounding, ``max(shape) eps s_max``, count as null)."""
-    _, s, Vt = np.linalg.svd(C)
-    tol = max(C.shape) * np.finfo(float).eps * (s[0] if s.size else 0.0)
+    return _null_space_projector_of_svd(C.shape, *np.linalg.svd(C, full_matrices=False)[1:])
+
+
+def _null_space_projector_of_svd(shape: tuple[int, int], s: np.ndarray, Vt: np.ndarray) -> np.ndarray:
+    # The thin SVD holds every direction of the row space (rank <= min(shape)): the rest is null.
+    tol = max(shape) * np.finfo(float).eps * (s[0] if s.size else 0.0)
     V_r = Vt[: int(np.sum(s > tol))].T
-    return np.eye(C.shape[1]) - V_r @ V_r.T
+    return np.eye(shape[1]) - V_r @ V_r.T
 
 
 @dataclass(frozen=True)
@@ -94,8 +98,9 @@ def achieving_references(
     pair is well conditioned unless both arms are singular along one direction).
     """
     C = np.hstack([M_a, -M_b])
-    r = null_space_projector(C) @ np.concatenate([x_a, x_b])
-    p = reg_pinv(C) @ (np.asarray(dV, dtype=float) + c_b - c_a)
+    U, s, Vt = np.linalg.svd(C, full_matrices=False)  # one SVD for the projector and RegPinv
+    r = _null_space_projector_of_svd(C.shape, s, Vt) @ np.concatenate([x_a, x_b])
+    p = reg_pinv_of_svd(U, s, Vt) @ (np.asarray(dV, dtype=float) + c_b - c_a)
     return References(r[:6], r[6:], p[:6], p[6:])
 
 

@@ -32,7 +32,18 @@ def reg_pinv(M: np.ndarray, lam: float = DEFAULT_LAMBDA, threshold: float = DEFA
     M = np.asarray(M, dtype=float)
     if M.size == 0:
         return np.zeros(M.shape[::-1])
-    U, s, Vt = np.linalg.svd(M, full_matrices=False)
+    return reg_pinv_of_svd(*np.linalg.svd(M, full_matrices=False), lam, threshold)
+
+
+def reg_pinv_of_svd(
+    U: np.ndarray,
+    s: np.ndarray,
+    Vt: np.ndarray,
+    lam: float = DEFAULT_LAMBDA,
+    threshold: float = DEFAULT_THRESHOLD,
+) -> np.ndarray:
+    """:func:`reg_pinv` of ``M = U diag(s) Vt`` from its thin SVD (for callers that need the SVD
+    for something else too)."""
     p = np.where(s < threshold, lam * 0.5 * (1.0 + np.cos(np.pi * s / threshold)), 0.0)
     denom = s * s + p
     # s = 0 with lam = 0 would divide 0 by 0: such a direction is simply not inverted.
