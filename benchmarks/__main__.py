@@ -63,7 +63,11 @@ def print_b(b: dict) -> None:
                 rows.append([name, fmt(t["median_us"]), fmt(t["p95_us"]), fmt(t["cpu_mean_us"])])
         if "cooperative_step_live" in m:
             t = m["cooperative_step_live"]
-            rows.append([f"{mission}: whole step, live", fmt(t["median_us"]), fmt(t["p95_us"]), "-"])
+            rows.append(
+                [f"{mission}: step (2 agents + broker), live", fmt(t["median_us"]), fmt(t["p95_us"]), "-"]
+            )
+            t = m["broker_policy_live"]
+            rows.append([f"{mission}: broker policy alone, live", fmt(t["median_us"]), fmt(t["p95_us"]), "-"])
     print(table(rows, ["B: mission/controller/action", "p50 us", "p95 us", "cpu us"]))
 
 

@@ -50,6 +50,27 @@ class _Recorder:
         del self.hierarchy.solve
 
 
+class _LiveClock:
+    """Wraps a callable (``solve_with_map`` of a hierarchy, the broker's ``cooperate``): the live
+    duration [ns] of every call, keyed by the control step's time ``key(args)`` [s]."""
+
+    def __init__(self, owner, name: str, key) -> None:
+        self.owner, self.name, self.key = owner, name, key
+        self.wrapped = getattr(owner, name)
+        self.per_step: dict[float, int] = {}
+        setattr(owner, name, self)
+
+    def __call__(self, *args, **kwargs):
+        t0 = time.perf_counter_ns()
+        out = self.wrapped(*args, **kwargs)
+        t = round(self.key(args), 9)
+        self.per_step[t] = self.per_step.get(t, 0) + time.perf_counter_ns() - t0
+        return out
+
+    def restore(self) -> None:
+        setattr(self.owner, self.name, self.wrapped)
+
+
 def replay(recorder: _Recorder, action: str, problem: MissionSteps) -> Timing:
     """Time the hierarchy's solve on the recorded inputs of ``action`` (current action)."""
     calls = [c for c in recorder.calls if c[1].current == action]
@@ -79,9 +100,17 @@ def run(problem: MissionSteps | None = None) -> dict:
             scenario.duration_s = problem.duration_s
         sim = build(scenario, None)
         recorders = {name: _Recorder(h) for name, h in sim.hierarchies.items()}
+        clocks = []
+        if len(recorders) > 1:  # the cooperative step: every agent's solves and the broker's policy
+            import diagrams.systems.broker as broker
+
+            clocks = [_LiveClock(h, "solve_with_map", lambda a: a[0].t) for h in sim.hierarchies.values()]
+            clocks.append(_LiveClock(broker, "cooperate", lambda a: a[0].t_s))
         run_simulation(sim)
         for r in recorders.values():
             r.restore()
+        for c in clocks:
+            c.restore()
         entry: dict = {"scenario": path.name, "controllers": {}}
         for name, rec in recorders.items():
             n = rec.calls[0][0].n if rec.calls else None
@@ -93,11 +122,19 @@ def run(problem: MissionSteps | None = None) -> dict:
             live = Timing.of([c[3] for c in rec.calls])
             entry["controllers"][name] = {"n": n, "actions": actions, "live_all_steps": live.as_dict()}
         if len(recorders) > 1:
+            # A cooperative step: both agents' solves (alone, their maps, with the broker's twist)
+            # and the broker's policy, summed per control step over the steps that cooperate.
             per_step: dict[float, int] = {}
             for rec in recorders.values():
                 for s, _, _, ns in rec.calls:
-                    per_step[s.t] = per_step.get(s.t, 0) + ns
-            entry["cooperative_step_live"] = Timing.of(list(per_step.values())).as_dict()
+                    t = round(s.t, 9)
+                    per_step[t] = per_step.get(t, 0) + ns
+            for c in clocks:
+                for t, ns in c.per_step.items():
+                    per_step[t] = per_step.get(t, 0) + ns
+            coop_steps = set(clocks[-1].per_step)  # the steps where the broker computed a reply
+            entry["cooperative_step_live"] = Timing.of([per_step[t] for t in sorted(coop_steps)]).as_dict()
+            entry["broker_policy_live"] = Timing.of(list(clocks[-1].per_step.values())).as_dict()
             out["headline"][f"{mission}_step_median_us"] = entry["cooperative_step_live"]["median_us"]
         out["missions"][mission] = entry
         for m, action in problem.headline:
