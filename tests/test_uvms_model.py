@@ -352,3 +352,15 @@ def test_x_vb_is_the_spec_mounting():
         np.testing.assert_allclose(X, X_VB_spec, atol=1e-15)
     # A point 1 m along the base's x axis lies 0.15 m behind the vehicle origin, 0.42 m below it.
     np.testing.assert_allclose(uv.X_VB.multiply([1.0, 0.0, 0.0]), [-0.15, 0.0, -0.42], atol=1e-15)
+
+
+def test_scalar_height_equals_the_vectorised_height():
+    """height_at_m (plain floats, the sea current's per-step check) is height_m at one point."""
+
+    rng = np.random.default_rng(3)
+    for terrain in (Terrain(), Terrain.plane(-3.0, 0.05, -0.02, (1.0, 2.0)), Terrain.flat(-2.0)):
+        x, y = rng.uniform(-20.0, 20.0, 200), rng.uniform(-20.0, 20.0, 200)
+        expected = terrain.height_m(x, y)
+        got = np.array([terrain.height_at_m(float(a), float(b)) for a, b in zip(x, y, strict=True)])
+        np.testing.assert_allclose(got, expected, rtol=0.0, atol=1e-12)
+        assert np.ptp(expected) > 0.0 or terrain.undulations == ()

@@ -75,7 +75,7 @@ def sea_current(uvms: Uvms, current_W: np.ndarray, landed_altitude_m: float):
         p2 = pz + s * (
             2 * (x * z - w * y) * bx + 2 * (y * z + w * x) * by + (w * w - x * x - y * y + z * z) * bz
         )
-        if p2 - uvms.terrain.height_m(p0, p1) > landed_altitude_m:
+        if p2 - uvms.terrain.height_at_m(p0, p1) > landed_altitude_m:
             v[v_idx] = current_W
         return v
 

@@ -103,6 +103,15 @@ class Terrain:
             z = z + u.amplitude_m * (np.sin(kx * dx + ky * dy + u.phase_rad) - math.sin(u.phase_rad))
         return float(z) if np.ndim(z) == 0 else z
 
+    def height_at_m(self, x: float, y: float) -> float:
+        """:meth:`height_m` of one point, in plain floats (a control step's sea-current check)."""
+        dx, dy = x - self.reference_xy_m[0], y - self.reference_xy_m[1]
+        z = self.base_depth_m + self.slope_x * dx + self.slope_y * dy
+        for u in self.undulations:
+            kx, ky = u.wavevector_rad_m
+            z += u.amplitude_m * (math.sin(kx * dx + ky * dy + u.phase_rad) - math.sin(u.phase_rad))
+        return z
+
     def gradient(self, x, y) -> np.ndarray:
         """``(dh/dx, dh/dy)`` (dimensionless), shape ``broadcast(x, y).shape + (2,)``."""
         dx, dy = self._offsets(x, y)
