@@ -166,6 +166,11 @@ class AltimeterConfig:
     """In an outage: ``none`` (no reading, the last value is held) or ``nan`` (NaN readings)."""
     max_age_s: float = 0.3
     """A reading older than this [s] (or NaN) is stale: the vehicle holds its depth until a fresh one."""
+    hold_ramp_in_s: float = 0.2
+    """The depth hold ramps in (bell) over the reading's last this-many seconds before max_age_s,
+    complete when it goes stale (a NaN reading is stale at once: no ramp); 0 is a step."""
+    hold_ramp_out_s: float = 0.5
+    """The depth hold ramps out (bell) over this time [s] once the reading is fresh again; 0 is a step."""
 
 
 @dataclass
@@ -531,6 +536,13 @@ def _sanity_uvms(u: UvmsConfig, need) -> None:
         "uvms.altimeter.max_age_s",
         f"must be > the sample period 1/rate_hz = {1.0 / alt.rate_hz:g} s",
     )
+    need(
+        0.0 <= alt.hold_ramp_in_s <= alt.max_age_s - 1.0 / alt.rate_hz + 1e-9,
+        "uvms.altimeter.hold_ramp_in_s",
+        f"must be in [0, max_age_s - 1/rate_hz] = [0, {alt.max_age_s - 1.0 / alt.rate_hz:g}] s"
+        " (a reading is never distrusted between two samples)",
+    )
+    need(alt.hold_ramp_out_s >= 0.0, "uvms.altimeter.hold_ramp_out_s", "must be >= 0")
     _check_min_altitude(u.min_altitude, "uvms.min_altitude", need)
     need(u.min_altitude.h_min_m > 0.0, "uvms.min_altitude.h_min_m", "must be > 0 above the seabed")
     _check_joint_limits(u.joint_limits, _ROBUST_ARM_RANGE_RAD, "uvms.joint_limits", need)

@@ -91,6 +91,41 @@ def test_resumes_and_lands(run):
     assert "fixed_base_manipulation" in out.metrics["switch_times_s"]
 
 
+def _largest_step_ratio(out, t0_s: float, t1_s: float) -> tuple[float, float]:
+    """The largest per-step change of the command in ``[t0_s, t1_s]`` [x its limit], and when."""
+    log = out.log
+    ydot = np.hstack([log["qdot"], log["nu"]])
+    steps = np.max(np.abs(np.diff(ydot, axis=0)) / out.sim.extra["ydot_max"], axis=1)
+    t = log["t"][1:]
+    w = (t >= t0_s) & (t <= t1_s)
+    k = int(np.argmax(np.where(w, steps, -1.0)))
+    return float(steps[k]), float(t[k])
+
+
+ONSET_STEP_MAX = 0.05
+"""Largest per-step command change [x limit] while the hold ramps in (measured 0.028-0.031 with
+hold_ramp_in_s = 0.2 s; 0.30 with the step the hold was)."""
+
+
+def test_the_hold_ramps_in_and_out_without_a_jump(run):
+    mode, out = run
+    alt = out.sim.scenario.uvms.altimeter
+    dt = out.sim.scenario.dt_s
+    # Readings back at OUTAGE_S[1]: the hold fades over hold_ramp_out_s, within what a bell
+    # transition of 1 s allows (pi / (2 T) dt 2 = 0.0157 x limit; measured 0.011-0.012, 0.30 before).
+    back, _ = _largest_step_ratio(out, OUTAGE_S[1], OUTAGE_S[1] + alt.hold_ramp_out_s + 0.5)
+    assert back <= math.pi / 2.0 * dt * 2.0
+    onset, t_onset = _largest_step_ratio(out, OUTAGE_S[0] - 0.5, OUTAGE_S[0] + alt.max_age_s + 0.1)
+    if mode == "none":
+        # The reading ages: the hold is complete when it goes stale, with no jump on the way.
+        assert onset <= ONSET_STEP_MAX
+    else:
+        # A NaN reading is stale at once: nothing to ramp on, the descent stops in one step.
+        k = np.searchsorted(out.log["t"], OUTAGE_S[0])
+        descent = -out.log["nu"][k - 1, 5] / out.sim.extra["ydot_max"][12]
+        assert descent > 0.1 and onset >= 0.9 * descent and t_onset == pytest.approx(OUTAGE_S[0] + dt)
+
+
 def test_summary_counts_equal_the_log(run):
     mode, out = run
     log, a = out.log, out.metrics["altimeter"]
@@ -115,6 +150,9 @@ def test_summary_counts_equal_the_log(run):
         ("{outages_s: [[1.0, .nan]]}", "uvms.altimeter.outages_s[0][1]"),
         ("{outage_mode: zero}", "uvms.altimeter.outage_mode"),
         ("{max_age_s: 0.05}", "uvms.altimeter.max_age_s"),
+        ("{hold_ramp_in_s: 0.25}", "uvms.altimeter.hold_ramp_in_s"),
+        ("{hold_ramp_in_s: -0.1}", "uvms.altimeter.hold_ramp_in_s"),
+        ("{hold_ramp_out_s: -1.0}", "uvms.altimeter.hold_ramp_out_s"),
     ],
 )
 def test_bad_outage_fields_name_the_field(tmp_path, altimeter, field):

@@ -23,6 +23,7 @@ from controllers.tasks import (
     VehicleFrozenTask,
     WorkspaceTask,
 )
+from controllers.tasks.min_altitude import StaleDepthHoldTask, altitude_trust
 from controllers.tasks.vehicle_tasks import (
     horizontal_distance_m,
     misalignment_rad,
@@ -182,6 +183,27 @@ def test_workspace_with_a_hull_frame_moves_the_hull_only(seed):
     assert abs((full.J @ ydot - hull.J @ ydot)[0]) > 1e-3
     np.testing.assert_array_equal(hull.a, full.a)
     np.testing.assert_array_equal(hull.xdot, full.xdot)
+
+
+def test_altitude_trust_ramps_before_stale_and_after_the_return():
+    def trust(h, age, resumed=math.inf, ramp_in=0.2, ramp_out=0.5):
+        values = {"h": np.array([h]), "age": np.array([age]), "back": np.array([resumed])}
+        return altitude_trust(snap({}, values), "h", "age", 0.3, ramp_in, "back", ramp_out)
+
+    assert trust(1.0, 0.0) == trust(1.0, 0.1) == 1.0  # between two samples: trusted
+    assert trust(1.0, 0.2) == pytest.approx(0.5, abs=1e-15)  # half way through the bell
+    assert trust(1.0, 0.3) == pytest.approx(0.0, abs=1e-15)  # gone when it goes stale
+    assert trust(1.0, 0.31) == 0.0 and trust(math.nan, 0.0) == 0.0  # stale: old, or NaN at once
+    assert trust(1.0, 0.0, resumed=0.0) == 0.0
+    assert trust(1.0, 0.0, resumed=0.25) == pytest.approx(0.5, abs=1e-15)
+    assert trust(1.0, 0.0, resumed=0.5) == 1.0
+    assert trust(1.0, 0.2, ramp_in=0.0) == 1.0 and trust(1.0, 0.0, resumed=0.0, ramp_out=0.0) == 1.0
+    hold = StaleDepthHoldTask("hold", "vehicle", "h", "age", 0.3, None, 0.2, "back", 0.5)
+    X = pose(np.eye(3), np.zeros(3))
+    for age, resumed in ((0.0, math.inf), (0.22, math.inf), (0.0, 0.1), (0.4, 0.0)):
+        values = {"h": np.array([1.0]), "age": np.array([age]), "back": np.array([resumed])}
+        s = snap({"vehicle": (X, np.eye(6, N))}, values)
+        assert hold.evaluate(s).a[0] == pytest.approx(1.0 - trust(1.0, age, resumed), abs=1e-15)
 
 
 @pytest.mark.parametrize("axes", [(0, 1, 2), (0, 1), (2,)])

@@ -102,6 +102,10 @@ class UvmsParams:
     plan: str = "complete"
     altitude_max_age_s: float = 0.3
     """An altimeter reading older than this [s] (or NaN) is stale: the vehicle holds its depth."""
+    altitude_hold_ramp_in_s: float = 0.0
+    """The depth hold ramps in over the last this-many seconds of the reading's age (0: a step)."""
+    altitude_hold_ramp_out_s: float = 0.0
+    """The depth hold ramps out over this time [s] once the reading is fresh again (0: a step)."""
 
 
 def build_mission(
@@ -138,7 +142,15 @@ def build_mission(
         altitude_value="altitude_m",
     )
     depth_hold = StaleDepthHoldTask(
-        "stale_depth_hold", "vehicle", "altitude_m", "altitude_age_s", p.altitude_max_age_s, drift
+        "stale_depth_hold",
+        "vehicle",
+        "altitude_m",
+        "altitude_age_s",
+        p.altitude_max_age_s,
+        drift,
+        p.altitude_hold_ramp_in_s,
+        "altitude_resumed_s",
+        p.altitude_hold_ramp_out_s,
     )
     horizontal_attitude = HorizontalAttitudeTask(
         "horizontal_attitude",
@@ -201,6 +213,9 @@ def build_mission(
         drift,
         "altitude_age_s",
         p.altitude_max_age_s,
+        p.altitude_hold_ramp_in_s,
+        "altitude_resumed_s",
+        p.altitude_hold_ramp_out_s,
     )
     position = FramePositionTask(
         "vehicle_position",

@@ -81,13 +81,40 @@ def altitude_is_fresh(s: Snapshot, altitude_value: str, age_value: str | None, m
     return age_value is None or float(s.value(age_value)[0]) <= max_age_s
 
 
+def altitude_trust(
+    s: Snapshot,
+    altitude_value: str,
+    age_value: str | None,
+    max_age_s: float,
+    ramp_in_s: float = 0.0,
+    resumed_value: str | None = None,
+    ramp_out_s: float = 0.0,
+) -> float:
+    """How far the altimeter reading is trusted, in [0, 1]: 0 when stale (see
+    :func:`altitude_is_fresh`); as the reading ages, a decreasing bell over the last ``ramp_in_s``
+    [s] before ``max_age_s``, so the trust is gone exactly when the reading goes stale; once fresh
+    again, an increasing bell over ``ramp_out_s`` [s] of ``resumed_value`` (the time since it turned
+    fresh again [s]). A ramp of 0 is a step. A NaN reading is stale at once: no ramp can precede it.
+    """
+    if not altitude_is_fresh(s, altitude_value, age_value, max_age_s):
+        return 0.0
+    trust = 1.0
+    if age_value is not None and ramp_in_s > 0.0:
+        trust = decreasing_bell_scalar(float(s.value(age_value)[0]), max_age_s - ramp_in_s, max_age_s)
+    if resumed_value is not None and ramp_out_s > 0.0:
+        trust *= 1.0 - decreasing_bell_scalar(float(s.value(resumed_value)[0]), 0.0, ramp_out_s)
+    return trust
+
+
 class StaleDepthHoldTask(Task):
     """Hold the depth of frame F while the altimeter reading is stale (inequality, 1 row).
 
     Stale: NaN, or older than ``max_age_s`` [s] (see :func:`altitude_is_fresh`). ``J`` = the
     linear z row of ``J_WF``; reference [m/s]: ``-c_z``, the vertical drift cancelled when
-    ``drift_value`` names it (world [m/s]), else 0. Activation 1 while stale, 0 with a fresh
-    reading: the vehicle never moves down (nor up) on data it does not have.
+    ``drift_value`` names it (world [m/s]), else 0. Activation ``1 -`` :func:`altitude_trust`: 1
+    while stale, 0 with a trusted reading, and bells between over ``ramp_in_s`` (complete when the
+    reading goes stale) and ``ramp_out_s`` (after it returns, read from ``resumed_value``), so the
+    command does not jump: the vehicle never moves down (nor up) on data it does not have.
     """
 
     kind = TaskKind.INEQUALITY
@@ -100,15 +127,37 @@ class StaleDepthHoldTask(Task):
         age_value: str,
         max_age_s: float,
         drift_value: str | None = None,
+        ramp_in_s: float = 0.0,
+        resumed_value: str | None = None,
+        ramp_out_s: float = 0.0,
     ):
         super().__init__(name, 1, ("z",))
         if not max_age_s > 0.0:
             raise ValueError(f"task {name!r}: max_age_s must be > 0, got {max_age_s}")
+        if not (0.0 <= ramp_in_s < max_age_s and ramp_out_s >= 0.0):
+            raise ValueError(
+                f"task {name!r}: need 0 <= ramp_in_s < max_age_s and ramp_out_s >= 0,"
+                f" got {ramp_in_s}, {ramp_out_s}"
+            )
         self.frame = frame
         self.altitude_value = altitude_value
         self.age_value = age_value
         self.max_age_s = float(max_age_s)
         self.drift_value = drift_value
+        self.ramp_in_s = float(ramp_in_s)
+        self.resumed_value = resumed_value
+        self.ramp_out_s = float(ramp_out_s)
+
+    def trust(self, s: Snapshot) -> float:
+        return altitude_trust(
+            s,
+            self.altitude_value,
+            self.age_value,
+            self.max_age_s,
+            self.ramp_in_s,
+            self.resumed_value,
+            self.ramp_out_s,
+        )
 
     def fresh(self, s: Snapshot) -> bool:
         return altitude_is_fresh(s, self.altitude_value, self.age_value, self.max_age_s)
@@ -116,5 +165,5 @@ class StaleDepthHoldTask(Task):
     def evaluate(self, s: Snapshot) -> TaskValue:
         f = s.frame(self.frame)
         v = 0.0 if self.drift_value is None else -float(s.value(self.drift_value)[2])
-        a = 0.0 if self.fresh(s) else 1.0
+        a = 1.0 - self.trust(s)
         return TaskValue(f.J_WF[_VZ : _VZ + 1], np.array([v]), np.array([a]))

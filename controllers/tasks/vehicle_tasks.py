@@ -16,7 +16,7 @@ import numpy as np
 from controllers.activation import decreasing_bell_scalar, increasing_bell_scalar
 from controllers.snapshot import Snapshot
 from controllers.task import Task, TaskKind, TaskValue
-from controllers.tasks.min_altitude import altitude_is_fresh
+from controllers.tasks.min_altitude import altitude_trust
 
 _VZ = 5  # the linear z row of a [omega; v] Jacobian
 _ONE = np.ones(1)
@@ -280,7 +280,9 @@ class LandingTask(Task):
     gates' factors (1 without gates: the lab's landing, independent of the alignment), minus
     the vertical drift when ``drift_value`` names one [m/s]. With ``age_value`` (the reading's age
     [s]) the descent is gated off while the reading is stale (older than ``max_age_s`` or NaN): the
-    reference is then the drift cancellation alone, the depth held.
+    reference is then the drift cancellation alone, the depth held. The descent is multiplied by
+    :func:`altitude_trust` (bells over ``ramp_in_s`` and ``ramp_out_s``, as the depth hold's), so it
+    fades out before the reading goes stale and back in after it returns.
     """
 
     kind = TaskKind.EQUALITY
@@ -297,6 +299,9 @@ class LandingTask(Task):
         drift_value: str | None = None,
         age_value: str | None = None,
         max_age_s: float = math.inf,
+        ramp_in_s: float = 0.0,
+        resumed_value: str | None = None,
+        ramp_out_s: float = 0.0,
     ):
         super().__init__(name, 1, ("h",))
         for g in gates:
@@ -311,6 +316,9 @@ class LandingTask(Task):
         self.drift_value = drift_value
         self.age_value = age_value
         self.max_age_s = float(max_age_s)
+        self.ramp_in_s = float(ramp_in_s)
+        self.resumed_value = resumed_value
+        self.ramp_out_s = float(ramp_out_s)
 
     def gate(self, s: Snapshot) -> float:
         g = 1.0
@@ -320,9 +328,18 @@ class LandingTask(Task):
 
     def evaluate(self, s: Snapshot) -> TaskValue:
         f = s.frame(self.frame)
-        if altitude_is_fresh(s, self.altitude_value, self.age_value, self.max_age_s):
+        trust = altitude_trust(
+            s,
+            self.altitude_value,
+            self.age_value,
+            self.max_age_s,
+            self.ramp_in_s,
+            self.resumed_value,
+            self.ramp_out_s,
+        )
+        if trust > 0.0:
             h = float(s.value(self.altitude_value)[0])
-            v = self.gate(s) * _saturate(self.gain * (self.contact - h), self.max_speed)
+            v = trust * self.gate(s) * _saturate(self.gain * (self.contact - h), self.max_speed)
         else:
             v = 0.0
         if self.drift_value is not None:

@@ -35,6 +35,7 @@ from diagrams.systems.controller import TpikController
 from diagrams.systems.drift_observer import DriftObserver
 from diagrams.systems.integrator import KinematicIntegrator
 from diagrams.systems.kinematics import AgentView, KinematicsSystem
+from diagrams.systems.reading_watch import ReadingWatch
 from diagrams.systems.supervisor import MissionSupervisor
 
 TWIST_FRAMES = ("vehicle", "tool")
@@ -134,6 +135,8 @@ def uvms_params(scenario: Scenario, uvms: Uvms) -> UvmsParams:
         drift_compensation=u.drift_observer.enabled,
         plan=u.plan,
         altitude_max_age_s=u.altimeter.max_age_s,
+        altitude_hold_ramp_in_s=u.altimeter.hold_ramp_in_s,
+        altitude_hold_ramp_out_s=u.altimeter.hold_ramp_out_s,
     )
 
 
@@ -157,14 +160,19 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
         command_map,
         uvms.arm_position_indices,
         {"vehicle": uvms.vehicle_body.body_frame(), "arm_base": uvms.arm_base_frame, "tool": uvms.tool_frame},
-        values={"altitude_m": "altitude", "altitude_age_s": "altitude_age", "drift_m_s": "drift"},
+        values={
+            "altitude_m": "altitude",
+            "altitude_age_s": "altitude_age",
+            "altitude_resumed_s": "altitude_resumed",
+            "drift_m_s": "drift",
+        },
     )
     kinematics = builder.AddNamedSystem(
         "kinematics",
         KinematicsSystem(
             plant,
             [agent],
-            {"altitude": 1, "altitude_age": 1, "drift": 3},
+            {"altitude": 1, "altitude_age": 1, "altitude_resumed": 1, "drift": 3},
             logged_frames=[("uvms", "vehicle"), ("uvms", "tool"), ("uvms", "arm_base")],
         ),
     )
@@ -197,6 +205,10 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
     builder.Connect(integrator.GetOutputPort("q"), sensor.GetInputPort("q"))
     builder.Connect(sensor.GetOutputPort("altitude"), kinematics.GetInputPort("altitude"))
     builder.Connect(sensor.GetOutputPort("age_s"), kinematics.GetInputPort("altitude_age"))
+    watch = builder.AddNamedSystem("altimeter_watch", ReadingWatch(alt.max_age_s, scenario.dt_s))
+    builder.Connect(sensor.GetOutputPort("altitude"), watch.GetInputPort("altitude"))
+    builder.Connect(sensor.GetOutputPort("age_s"), watch.GetInputPort("age_s"))
+    builder.Connect(watch.GetOutputPort("resumed_s"), kinematics.GetInputPort("altitude_resumed"))
     observer = builder.AddNamedSystem(
         "drift_observer",
         DriftObserver(
