@@ -274,6 +274,7 @@ if COMPILED:
         again after normalizing its remainder, so what is appended is orthogonal to rounding; an
         extra direction is harmless (it only adds zero eigenvalues), a missing one is not."""
         n = Z.shape[1]
+        v = np.empty(n)
         for i in range(X.shape[0]):
             if k >= n:
                 return k
@@ -282,29 +283,42 @@ if COMPILED:
             peak = np.max(np.abs(X[i]))
             if not peak > 0.0:
                 continue
-            v = X[i] / peak
-            v = v / np.sqrt(v @ v)
+            for c in range(n):
+                v[c] = X[i, c] / peak
+            scale = 1.0 / np.sqrt(v @ v)
+            for c in range(n):
+                v[c] *= scale
             # Project out the span; a remainder below half the input is renormalized and projected
             # again (each pass cuts what lies outside by at least half). A row whose remainder stays
             # inside after four passes lies in the span to ~1e-16^2: it adds nothing.
             for _ in range(4):
                 for j in range(k):
-                    v = v - (Z[j] @ v) * Z[j]
+                    d = 0.0
+                    for c in range(n):
+                        d += Z[j, c] * v[c]
+                    for c in range(n):
+                        v[c] -= d * Z[j, c]
                 norm_v = np.sqrt(v @ v)
                 if not norm_v > 0.0:
                     break
+                for c in range(n):
+                    v[c] /= norm_v
                 if norm_v > 0.5:
-                    Z[k] = v / norm_v
+                    Z[k] = v
                     k += 1
                     break
-                v = v / norm_v
         return k
 
     @_jit
     def _solve_nb(a_all, J_all, x_all, starts, n, lam, threshold, eta):  # pragma: no cover - compiled
         eye = np.eye(n)
-        Z = np.zeros((n, n))  # orthonormal rows spanning every active row of X so far
+        # Orthonormal rows spanning the active rows of X of the levels so far, built only when a
+        # level's P1 needs them (a single active level never does): rows wait in X_rows until then.
+        Z = np.zeros((n, n))
         nz = 0
+        X_rows = np.empty((a_all.shape[0], n))
+        n_rows = 0
+        n_done = 0
         Q = np.eye(n)
         rho = np.zeros(n)
         q_is_eye = True
@@ -326,7 +340,11 @@ if COMPILED:
                     x[k] = x_all[i]
                     k += 1
             X = J @ Q
-            nz = _extend_basis_nb(Z, nz, X)
+            X_rows[n_rows : n_rows + m] = X
+            n_rows += m
+            if not q_is_eye:
+                nz = _extend_basis_nb(Z, nz, X_rows[n_done:n_rows])
+                n_done = n_rows
             P2, P1 = _level_nb(X, a, Q, eye, q_is_eye, Z[:nz], lam, threshold, eta)
             rho = rho + Q @ (P2 @ (X @ (P1 @ (x - J @ rho))))
             Q = Q - Q @ (P2 @ X)
@@ -388,6 +406,9 @@ if COMPILED:
         q_is_eye = True
         Z = np.zeros((n, n))
         nz = 0
+        X_rows = np.empty((a_all.shape[0], n))
+        n_rows = 0
+        n_done = 0
         for level in range(starts.shape[0] - 1):
             lo, hi = starts[level], starts[level + 1]
             m = 0
@@ -408,7 +429,11 @@ if COMPILED:
             J = J_all[idx]
             x = x_all[idx]
             X = J @ Q
-            nz = _extend_basis_nb(Z, nz, X)
+            X_rows[n_rows : n_rows + m] = X
+            n_rows += m
+            if not q_is_eye:
+                nz = _extend_basis_nb(Z, nz, X_rows[n_done:n_rows])
+                n_done = n_rows
             P2, P1 = _level_nb(X, a, Q, eye, q_is_eye, Z[:nz], lam, threshold, eta)
             if not found and level != task_level:
                 rho = rho + Q @ (P2 @ (X @ (P1 @ (x - J @ rho))))

@@ -163,7 +163,8 @@ def stacked_hierarchy() -> UnifiedHierarchy:
 )
 def test_compiled_map_equals_the_numpy_map(seed, in_buffer, height, coop, stacked, task_factor):
     """The numba kernel's (ydot, K) against the level-by-level numpy recursion, to 1e-12 (the
-    tolerance of tests/test_icat_reference.py), for either task, with rows dropped and stacked."""
+    tolerance of tests/test_icat_reference.py; for K, 1e-12 of its largest entry), for either
+    task, with rows dropped and stacked."""
     rng = np.random.default_rng(seed)
     h = stacked_hierarchy() if stacked else hierarchy()
     s = snapshot(rng, in_buffer, height, coop)
@@ -174,6 +175,7 @@ def test_compiled_map_equals_the_numpy_map(seed, in_buffer, height, coop, stacke
         got, K = h._solve_with_map_compiled(s, state, task, params, task_factor)
         want, K_ref = h._solve_with_map_numpy(s, state, task, params, task_factor)
         np.testing.assert_allclose(got.ydot, want.ydot, rtol=0.0, atol=1e-12)
-        np.testing.assert_allclose(K, K_ref, rtol=0.0, atol=1e-12)
+        # K's entries reach ~1e2 where RegPinv damps (slope 1/lambda): 1e-12 of its own scale.
+        np.testing.assert_allclose(K, K_ref, rtol=0.0, atol=1e-12 * max(1.0, np.abs(K_ref).max()))
         assert np.abs(K_ref).max() > 0.0 or task == "coop_twist"
         assert set(got.records) == set(want.records)
