@@ -1,0 +1,59 @@
+"""The benchmarks run and count what they claim (a short problem B on every mission, and problem C's
+copy of the README's main command), asserting nothing about time."""
+
+from __future__ import annotations
+
+import ast
+import math
+from pathlib import Path
+
+from benchmarks import problem_b, problem_c
+from report.ex1_runs import EX1_RUNS
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_problem_b_times_every_mission_and_the_whole_cooperative_step():
+    """6 s of each nominal run (mission 3 cooperates from about 3 s): every action that ran is timed,
+    and mission 3's step counts both agents' solves and the broker's policy."""
+    out = problem_b.run(problem_b.MissionSteps(warmup_steps=5, timed_steps=30, duration_s=6.0))
+    assert set(out["missions"]) == {"uvms", "bimanual", "cooperative"}
+    for mission in out["missions"].values():
+        for controller in mission["controllers"].values():
+            assert controller["actions"], controller
+            for t in controller["actions"].values():
+                assert t["count"] == 30 and math.isfinite(t["median_us"]) and t["median_us"] > 0.0
+    coop = out["missions"]["cooperative"]
+    step, broker = coop["cooperative_step_live"], coop["broker_policy_live"]
+    assert step["count"] > 100 and step["count"] == broker["count"]
+    solves = sum(c["live_all_steps"]["median_us"] for c in coop["controllers"].values())
+    # The step holds the broker and at least the two final solves (their maps come on top).
+    assert step["median_us"] > broker["median_us"] and step["median_us"] > 0.9 * solves
+    assert out["headline"]["bimanual_carry_median_us"] > 0.0
+
+
+def _nox_runs() -> dict[str, list[str]]:
+    """Each mission session of noxfile.py -> the scenario names it runs."""
+    tree = ast.parse((ROOT / "noxfile.py").read_text())
+    runs = {}
+    for node in tree.body:
+        if isinstance(node, ast.FunctionDef) and node.name in ("ex2", "ex3"):
+            call = next(
+                n
+                for n in ast.walk(node)
+                if isinstance(n, ast.Call) and getattr(n.func, "id", "") == "_run_scenarios"
+            )
+            runs[node.name] = [a.value for a in call.args[1:]]
+    return runs
+
+
+def test_problem_c_runs_what_the_main_command_runs():
+    """Problem C times the README's main command by running its sessions' commands itself: they
+    must stay the same scenarios as noxfile.py's (ex1: report.ex1_runs.EX1_RUNS)."""
+    steps = dict(problem_c.MissionRuns().main_command_steps)
+    assert list(steps) == ["ex1", "ex2", "ex3", "report"]
+    assert "run_all" in steps["ex1"][0][1]
+    for session, names in _nox_runs().items():
+        (argv,) = steps[session]
+        assert [a for a in argv if a.startswith("scenarios/")] == [f"scenarios/{n}.yaml" for n in names]
+    assert "--run" in (ROOT / "noxfile.py").read_text() and len(EX1_RUNS) == 9
