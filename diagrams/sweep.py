@@ -145,6 +145,32 @@ def draw_uvms_start(scenario: Scenario, rng: np.random.Generator, index: int) ->
     return "start", {"eta0": scenario.uvms.eta0, "current_m_s": scenario.uvms.current_m_s}
 
 
+_Q6_WAYPOINT = [9.3321, 38.2471, -38.0, 0.0, -0.06, 0.5]
+"""Q6's waypoint, 3 m from the nodule: without the workspace task the base lands 2.1 m from it."""
+UVMS_SINGULAR_CASES = (
+    (
+        "arm stretched to its reach: landed 2.1 m from the nodule (Q6 waypoint, no workspace task)",
+        True,
+        False,
+    ),
+    ("arm starts stretched straight up (q = 0: joints 1, 3, 5, 7 on one axis), nominal mission", False, True),
+    ("both: starts straight up and lands out of reach", True, True),
+)
+"""Mission 1 with the ROBUST arm singular: driven to its reach at a nodule it cannot reach (the
+tool task asks for the lost direction until the end of the run), and started straight up."""
+
+
+def draw_uvms_singular(scenario: Scenario, rng: np.random.Generator, index: int) -> tuple[str, dict]:
+    """Case ``index`` of ``UVMS_SINGULAR_CASES`` (no randomness: the seed only names the draw)."""
+    name, out_of_reach, straight_up = UVMS_SINGULAR_CASES[index % len(UVMS_SINGULAR_CASES)]
+    if out_of_reach:
+        scenario.uvms.navigation_goal = list(_Q6_WAYPOINT)
+        scenario.uvms.workspace.enabled = False
+    if straight_up:
+        scenario.uvms.q0_rad = [0.0] * 7
+    return ("outside" if out_of_reach else "inside"), {"case": name}
+
+
 BROKER_FAULTS = (
     ("message loss 10 %", {"loss_probability": 0.1}),
     ("message loss 30 %", {"loss_probability": 0.3}),
@@ -189,6 +215,16 @@ SWEEPS: dict[str, SweepSpec] = {
         duration_s=120.0,
         draw=draw_uvms_start,
         description="mission 1: random vehicle starts (position, heading, attitude) with a sea current",
+    ),
+    "mission1_singular": SweepSpec(
+        name="mission1_singular",
+        mission="uvms",
+        base="ex1.yaml",
+        runs=len(UVMS_SINGULAR_CASES),
+        duration_s=60.0,
+        draw=draw_uvms_singular,
+        description="mission 1 with the arm singular: stretched to its reach at an unreachable nodule, "
+        "started straight up",
     ),
     "mission3_goals": SweepSpec(
         name="mission3_goals",

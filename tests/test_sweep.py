@@ -274,6 +274,39 @@ def test_near_singular_the_command_stays_bounded_and_smooth(case, duration_s):
         assert record["action_switches"] == 1
 
 
+def test_uvms_arm_stretched_to_its_reach_stays_bounded_and_smooth():
+    """Case 0 of mission1_singular (the Q6 waypoint without the workspace task: the nodule lies
+    2.1 m from the arm base), started low over the landing spot facing the nodule so that it lands
+    at once: the tool task then drives the arm to its reach for the rest of the run. The arm's
+    smallest singular value drops to 0.05 (iCAT damps below 0.1). Speeds within the limits, no NaN,
+    and no step changes the command by more than a bell transition allows (0.0157 x limit)."""
+    from diagrams.missions.uvms import arm_can_reach
+    from diagrams.run import simulate
+    from diagrams.sweep import measure_uvms
+
+    draw = make_draws(SWEEPS["mission1_singular"], duration_s=16.0)[0]
+    u = draw.scenario.uvms
+    assert not u.workspace.enabled and u.navigation_goal[:2] == [9.3321, 38.2471]
+    u.navigation_goal[2], u.navigation_goal[5] = -38.36, -0.295  # 0.85 m up, facing the nodule
+    u.eta0 = list(u.navigation_goal)
+    out = simulate(draw.scenario)
+    log = out.log
+    manipulating = log["phase"] == list(log["phase_names"]).index("fixed_base_manipulation")
+    assert manipulating.sum() * draw.scenario.dt_s > 5.0
+    uvms = out.sim.extra["uvms"]
+    assert not arm_can_reach(uvms, log["X_WB"][-1], uvms.nodule_p_W)
+    counts = measure_uvms(out)
+    assert counts["nan_commands"] == 0 and counts["speed_limit_exceedances"] == 0
+    assert counts["joint_limit_crossings"] == 0 and counts["max_speed_ratio"] <= 1.0
+    assert counts["max_command_step_ratio"] <= counts["bell_bound_ratio"]
+    # Still reaching for it at the end, as far as the arm goes: the tool has stopped short,
+    # the arm (nearly) singular.
+    assert log["tool_nodule_distance_m"][-1] > 1.0
+    kin = out.sim.diagram.GetSubsystemByName("kinematics")
+    snapshot = kin.snapshot(uvms.positions(log["eta"][-1], log["q"][-1]), log["t"][-1], "uvms", {})
+    assert np.linalg.svd(snapshot.frame("tool").J_WF[:, :7], compute_uv=False)[-1] < 0.1
+
+
 def test_uvms_starts_are_valid_and_varied():
     draws = make_draws(SWEEPS["mission1_starts"])
     assert len(draws) == 50
