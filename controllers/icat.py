@@ -310,51 +310,6 @@ if COMPILED:
         return k
 
     @_jit
-    def _solve_nb(a_all, J_all, x_all, starts, n, lam, threshold, eta):  # pragma: no cover - compiled
-        eye = np.eye(n)
-        # Orthonormal rows spanning the active rows of X of the levels so far, built only when a
-        # level's P1 needs them (a single active level never does): rows wait in X_rows until then.
-        Z = np.zeros((n, n))
-        nz = 0
-        X_rows = np.empty((a_all.shape[0], n))
-        n_rows = 0
-        n_done = 0
-        Q = np.eye(n)
-        rho = np.zeros(n)
-        q_is_eye = True
-        for level in range(starts.shape[0] - 1):
-            m = 0
-            for i in range(starts[level], starts[level + 1]):
-                if a_all[i] != 0.0:
-                    m += 1
-            if m == 0:
-                continue
-            a = np.empty(m)
-            J = np.empty((m, n))
-            x = np.empty(m)
-            k = 0
-            for i in range(starts[level], starts[level + 1]):
-                if a_all[i] != 0.0:
-                    a[k] = a_all[i]
-                    J[k] = J_all[i]
-                    x[k] = x_all[i]
-                    k += 1
-            X = J @ Q
-            X_rows[n_rows : n_rows + m] = X
-            n_rows += m
-            if not q_is_eye:
-                nz = _extend_basis_nb(Z, nz, X_rows[n_done:n_rows])
-                n_done = n_rows
-            P2, P1 = _level_nb(X, a, Q, eye, q_is_eye, Z[:nz], lam, threshold, eta)
-            rho = rho + Q @ (P2 @ (X @ (P1 @ (x - J @ rho))))
-            Q = Q - Q @ (P2 @ X)
-            q_is_eye = False
-        if not rho.any():
-            return np.zeros(n)
-        Rp2, Rp1 = _residual_nb(Q, eye, q_is_eye, lam, threshold, eta)
-        return rho - Q @ (Rp2 @ (Q.T @ (Q @ (Rp1 @ (Q.T @ rho)))))
-
-    @_jit
     def _level_nb(X, a, Q, eye, q_is_eye, Z, lam, threshold, eta):  # pragma: no cover - compiled
         """``(P2, P1)`` of one level from ``X = J Q`` and its active rows' activations ``a``; ``Z``:
         orthonormal rows spanning this level's and every level above's rows of ``X``. ``R = I - Q``
@@ -393,22 +348,27 @@ if COMPILED:
         return Rp2, _reg_pinv_psd_nb(M + eta * (R.T @ R), lam, threshold)
 
     @_jit
-    def _solve_map_nb(
+    def _kernel_nb(
         a_all, J_all, x_all, starts, n, lam, threshold, eta, task_level, row0, dim
     ):  # pragma: no cover - compiled
-        """``_solve_nb`` and ``K = d ydot / d xdot`` of the ``dim`` rows from ``row0`` of level
-        ``task_level`` (their columns of ``G``, then ``I - G J`` below, then the residual's)."""
+        """The hierarchy's command ``ydot`` and ``K = d ydot / d xdot`` of the ``dim`` rows from
+        ``row0`` of level ``task_level`` (their columns of ``G``, then ``I - G J`` below, then the
+        residual's); ``task_level = -1``, ``dim = 0``: the command alone, every level in vector
+        form. One kernel for both: numba compiles each for about ten seconds."""
         eye = np.eye(n)
+        # Counters and flags start from runtime values, not literals: a literal True or 0 passed
+        # to a compiled callee makes numba compile that callee twice (once for the literal).
+        zero = starts[0] - starts[0]
         Q = np.eye(n)
         rho = np.zeros(n)
         K = np.zeros((n, dim))
         found = False
-        q_is_eye = True
+        q_is_eye = zero == 0
         Z = np.zeros((n, n))
-        nz = 0
+        nz = zero
         X_rows = np.empty((a_all.shape[0], n))
-        n_rows = 0
-        n_done = 0
+        n_rows = zero
+        n_done = zero
         for level in range(starts.shape[0] - 1):
             lo, hi = starts[level], starts[level + 1]
             m = 0
@@ -450,11 +410,20 @@ if COMPILED:
                     found = True
             Q = Q - Q @ (P2 @ X)
             q_is_eye = False
+        if dim == 0:
+            if not rho.any():  # no level asked for anything: the command is exactly zero
+                return np.zeros(n), K
+            Rp2, Rp1 = _residual_nb(Q, eye, q_is_eye, lam, threshold, eta)
+            return rho - Q @ (Rp2 @ (Q.T @ (Q @ (Rp1 @ (Q.T @ rho))))), K
         Rp2, Rp1 = _residual_nb(Q, eye, q_is_eye, lam, threshold, eta)
         G = Q @ (Rp2 @ (Q.T @ (Q @ (Rp1 @ Q.T))))
         if rho.any():
             rho = rho - G @ rho
         return rho, K - G @ K
+
+    def _solve_nb(a_all, J_all, x_all, starts, n, lam, threshold, eta):  # pragma: no cover - compiled
+        """The command of the hierarchy (the kernel without a map)."""
+        return _kernel_nb(a_all, J_all, x_all, starts, n, lam, threshold, eta, -1, 0, 0)[0]
 
 
 def _part(A, J, xdot, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -537,7 +506,7 @@ def solve_levels_with_map(
     if a.size == 0:
         return np.zeros(n), np.zeros((n, dim))
     try:
-        return _solve_map_nb(a, J, x, starts, n, lam, threshold, eta, task_level, row0, dim)
+        return _kernel_nb(a, J, x, starts, n, lam, threshold, eta, task_level, row0, dim)
     except np.linalg.LinAlgError:  # LAPACK refuses non-finite input: NaN, as in numpy
         return np.full(n, np.nan), np.full((n, dim), np.nan)
 

@@ -162,8 +162,8 @@ def stacked_hierarchy() -> UnifiedHierarchy:
     st.sampled_from([None, 1.0, 0.3]),
 )
 def test_compiled_map_equals_the_numpy_map(seed, in_buffer, height, coop, stacked, task_factor):
-    """The numba kernel's (ydot, K) against the level-by-level numpy recursion, to 1e-12 (the
-    tolerance of tests/test_icat_reference.py; for K, 1e-12 of its largest entry), for either
+    """The numba kernel's (ydot, K) against the level-by-level numpy recursion, to 1e-12 or ten
+    times the numpy map's own one-ulp spread (as tests/test_icat_reference.py does), for either
     task, with rows dropped and stacked."""
     rng = np.random.default_rng(seed)
     h = stacked_hierarchy() if stacked else hierarchy()
@@ -174,8 +174,16 @@ def test_compiled_map_equals_the_numpy_map(seed, in_buffer, height, coop, stacke
     for task in ("object_twist", "coop_twist"):
         got, K = h._solve_with_map_compiled(s, state, task, params, task_factor)
         want, K_ref = h._solve_with_map_numpy(s, state, task, params, task_factor)
-        np.testing.assert_allclose(got.ydot, want.ydot, rtol=0.0, atol=1e-12)
-        # K's entries reach ~1e2 where RegPinv damps (slope 1/lambda): 1e-12 of its own scale.
-        np.testing.assert_allclose(K, K_ref, rtol=0.0, atol=1e-12 * max(1.0, np.abs(K_ref).max()))
+        # Where RegPinv damps (slope 1/lambda = 1e4) the numpy map itself moves by ~1e-12 when the
+        # Jacobian changes by one ulp: the tolerance is ten times that spread, at least 1e-12.
+        spread_y, spread_K = 0.0, 0.0
+        for sign in (-1.0, 1.0):
+            J = s.frame("object").J_WF * (1.0 + sign * 2.3e-16 * rng.choice([-1.0, 1.0], (6, N)))
+            bumped = Snapshot(s.t, N, s.q, {"object": FrameState(s.frame("object").X_WF, J)}, s.values)
+            y_b, K_b = h._solve_with_map_numpy(bumped, state, task, params, task_factor)
+            spread_y = max(spread_y, float(np.abs(y_b.ydot - want.ydot).max()))
+            spread_K = max(spread_K, float(np.abs(K_b - K_ref).max()))
+        np.testing.assert_allclose(got.ydot, want.ydot, rtol=0.0, atol=max(1e-12, 10.0 * spread_y))
+        np.testing.assert_allclose(K, K_ref, rtol=0.0, atol=max(1e-12, 10.0 * spread_K))
         assert np.abs(K_ref).max() > 0.0 or task == "coop_twist"
         assert set(got.records) == set(want.records)
