@@ -36,10 +36,13 @@ def null_space_projector(C: np.ndarray) -> np.ndarray:
     return _null_space_projector_of_svd(C.shape, *np.linalg.svd(C, full_matrices=False)[1:])
 
 
+_EPS = float(np.finfo(float).eps)
+
+
 def _null_space_projector_of_svd(shape: tuple[int, int], s: np.ndarray, Vt: np.ndarray) -> np.ndarray:
     # The thin SVD holds every direction of the row space (rank <= min(shape)): the rest is null.
-    tol = max(shape) * np.finfo(float).eps * (s[0] if s.size else 0.0)
-    V_r = Vt[: int(np.sum(s > tol))].T
+    tol = max(shape) * _EPS * (float(s[0]) if s.size else 0.0)
+    V_r = Vt[: int(np.count_nonzero(s > tol))].T
     return np.eye(shape[1]) - V_r @ V_r.T
 
 
@@ -116,15 +119,15 @@ def pair_scale(
     """
     s = 1.0
     for D, e, x in zip(rate_maps, rate_offsets, twists, strict=True):
-        d = D @ x
-        if np.any(np.abs(e) > 1.0):
+        # Per joint in plain floats (a handful of joints, every control step).
+        e_list = e.tolist()
+        if any(abs(ei) > 1.0 for ei in e_list):
             return 0.0
-        up = d > 0.0
-        down = d < 0.0
-        if up.any():
-            s = min(s, float(np.min((1.0 - e[up]) / d[up])))
-        if down.any():
-            s = min(s, float(np.min((-1.0 - e[down]) / d[down])))
+        for di, ei in zip((D @ x).tolist(), e_list, strict=True):
+            if di > 0.0:
+                s = min(s, (1.0 - ei) / di)
+            elif di < 0.0:
+                s = min(s, (-1.0 - ei) / di)
     return max(s, 0.0)
 
 
