@@ -15,6 +15,8 @@ Q4_RUNS = {
     (variant, gain): f"ex1_q4_gain{tag}_{variant}" for tag, gain in GAINS for variant in ("lab", "gated")
 }
 Q6_RUNS = {"without": "ex1_q6_no_workspace", "with": "ex1_q6_workspace"}
+DROPOUT_RUNS = ("ex1_dropout", "ex1_dropout_nan")
+"""Altimeter outages during the descent (``nox -s robustness`` runs them: optional here)."""
 EXPECTED = (NOMINAL, *Q4_RUNS.values(), *Q6_RUNS.values())
 SCREENSHOTS = [NOMINAL, Q6_RUNS["without"]]
 """Runs whose scene is rendered at the key instants."""
@@ -181,6 +183,38 @@ def q6_figure(runs: dict[str, Run]) -> F.Figure:
     return fig
 
 
+def _stale_spans(run: Run) -> list[tuple[float, float]]:
+    """``(start, end)`` [s] of every stretch of stale altimeter samples, from the full log."""
+    t, stale = run.log["t"], np.asarray(run.log["altitude_stale"], dtype=bool)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], stale.astype(int), [0]])))
+    dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
+    return [(float(t[k0]), float(t[k1 - 1]) + dt) for k0, k1 in zip(edges[::2], edges[1::2], strict=True)]
+
+
+def dropout_figure(runs: list[Run]) -> F.Figure:
+    """Per dropout run: the altimeter reading and the true altitude, and the vehicle's heave
+    command with the stale depth hold's activation, stale stretches shaded."""
+    fig, axes = F.new_figure(2 * len(runs), 1, 1.6)
+    for i, run in enumerate(runs):
+        log = run.plot_log
+        t = log["t"]
+        top, bottom = axes[2 * i], axes[2 * i + 1]
+        top.plot(t, log["altitude_m"], drawstyle="steps-post", label=f"{run.name}: altimeter (held reading)")
+        top.plot(t, log["true_altitude_m"], linestyle="--", label="true altitude")
+        bottom.plot(t, log["nu"][:, 5], color="tab:blue", label="vehicle v_z command [m/s]")
+        bottom.plot(
+            t, log["A/stale_depth_hold"][:, 0], color="tab:purple", label="stale_depth_hold activation [-]"
+        )
+        for t0, t1 in _stale_spans(run):  # the caption names the shading (legends list lines)
+            for ax in (top, bottom):
+                ax.axvspan(t0, t1, color="grey", alpha=0.25)
+        F.time_axes(top, "altitude [m]", run.switches, xlabel=False)
+        F.time_axes(bottom, "v_z [m/s], activation [-]", run.switches, xlabel=i == len(runs) - 1)
+        for ax in (top, bottom):
+            F.finish(ax, ncol=3)
+    return fig
+
+
 def _run_numbers(run: Run) -> dict:
     return {
         "name": run.name,
@@ -279,6 +313,15 @@ def section(runs: dict[str, Run], book: F.FigureBook, links) -> dict:
                 "workspace task.",
             )
         ctx["q6"] = q6
+        dropout = [runs[name] for name in DROPOUT_RUNS if name in runs]
+        ctx["dropout"] = {"runs": [_run_numbers(r) for r in dropout]}
+        if dropout:
+            ctx["dropout"]["figure"] = book.add(
+                "fig-ex1-dropout",
+                dropout_figure(dropout),
+                "Altimeter outages during the descent: reading and true altitude; the vehicle's heave "
+                "command and the stale depth hold's activation (grey: reading stale).",
+            )
         ctx["present"] = present
     except Exception as e:  # results written by another version of mission 1: say so, build the rest
         del book.figures[n_figures:]

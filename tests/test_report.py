@@ -23,9 +23,10 @@ from report.build import build_report
 ROOT = Path(__file__).resolve().parents[1]
 UNIT = re.compile(r"\[[^\]]+\]")
 QUESTIONS = {"mission1": 6, "mission2": 4, "mission3": 2}
-SHORT_S = {"ex2": 6.5, "ex2_stress": 6.0, "ex1": 2.0, "ex3": 6.0}
+SHORT_S = {"ex2": 6.5, "ex2_stress": 6.0, "ex1": 2.0, "ex3": 6.0, "ex1_dropout": 6.5}
 """Long enough to reach carry (the grasp switch is near 4.8 s), short enough for the suite; mission 1
-only navigates in 2 s (its later questions then say what the run did not reach)."""
+only navigates in 2 s (its later questions then say what the run did not reach); ex1_dropout's first
+outage (4-6 s, during navigation) is over by 6.5 s."""
 HIERARCHY_TABLES = {
     "tab-m2-hierarchy": (("ex2", "ex2_stress"), "tpik"),
     "tab-m1-hierarchy": (("ex1",), "tpik"),
@@ -373,3 +374,12 @@ def test_pdf_pages_are_not_blank(report, tmp_path):
     assert len(pages) >= 10
     for page in pages:
         _not_blank(page, 0.002)
+
+
+def test_altimeter_outage_section_quotes_the_summary_and_shows_the_figure(html, results):
+    summary = json.loads((results / "ex1_dropout" / "summary.json").read_text())
+    a = summary["metrics"]["altimeter"]
+    assert a["stale_samples"] > 300  # the 2 s outage, less the reading's max age
+    text = re.sub(r"<[^>]+>", "", html[html.index('id="m1-dropout"') :])
+    assert f"{a['stale_samples']} stale" in text and "ex1_dropout_nan" not in text.split("Figure")[0]
+    assert 'id="fig-ex1-dropout"' in html
