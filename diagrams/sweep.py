@@ -171,6 +171,22 @@ def draw_uvms_singular(scenario: Scenario, rng: np.random.Generator, index: int)
     return ("outside" if out_of_reach else "inside"), {"case": name}
 
 
+def draw_altimeter_dropout(scenario: Scenario, rng: np.random.Generator, index: int) -> tuple[str, dict]:
+    """Mission 1 from a random start (as ``mission1_starts``) with one or two altimeter outages of
+    0.5-3 s starting anywhere in the first 40 s (navigation and landing), readings absent or NaN."""
+    label, values = draw_uvms_start(scenario, rng, index)
+    outages, t = [], 0.0
+    for _ in range(int(rng.integers(1, 3))):
+        start = round(float(rng.uniform(t + 2.0, t + 20.0)), 2)
+        length = round(float(rng.uniform(0.5, 3.0)), 2)
+        outages.append([start, round(start + length, 2)])
+        t = start + length
+    scenario.uvms.altimeter.outages_s = outages
+    scenario.uvms.altimeter.outage_mode = str(rng.choice(["none", "nan"]))
+    values = {**values, "outages_s": outages, "outage_mode": scenario.uvms.altimeter.outage_mode}
+    return "dropout", values
+
+
 BROKER_FAULTS = (
     ("message loss 10 %", {"loss_probability": 0.1}),
     ("message loss 30 %", {"loss_probability": 0.3}),
@@ -225,6 +241,15 @@ SWEEPS: dict[str, SweepSpec] = {
         draw=draw_uvms_singular,
         description="mission 1 with the arm singular: stretched to its reach at an unreachable nodule, "
         "started straight up",
+    ),
+    "mission1_dropout": SweepSpec(
+        name="mission1_dropout",
+        mission="uvms",
+        base="ex1.yaml",
+        runs=20,
+        duration_s=120.0,
+        draw=draw_altimeter_dropout,
+        description="mission 1: random starts with one or two altimeter outages (absent or NaN readings)",
     ),
     "mission3_goals": SweepSpec(
         name="mission3_goals",
@@ -392,6 +417,8 @@ def measure_uvms(outcome) -> dict:
         "min_altitude_margin_m": alt_margin,
         "nan_commands": count_non_finite(log["qdot"], log["nu"]),
         **_frozen_vehicle_drift(log),
+        "stale_altimeter_samples": outcome.metrics["altimeter"]["stale_samples"],
+        "max_descent_while_stale_m": outcome.metrics["altimeter"]["max_descent_while_stale_m"],
     }
 
 
@@ -579,6 +606,13 @@ def totals(spec: SweepSpec, records: list[dict]) -> dict:
         ),
         "errors": sum(r["status"] == "error" for r in records),
         "failed_draws": [r["index"] for r in records if r["failed"]],
+        "stale_altimeter_samples": sum(r.get("stale_altimeter_samples", 0) for r in ok)
+        if spec.mission == "uvms"
+        else None,
+        "max_descent_while_stale_m": max(
+            (r["max_descent_while_stale_m"] for r in ok if r.get("max_descent_while_stale_m") is not None),
+            default=None,
+        ),
     }
 
 
@@ -595,6 +629,8 @@ TABLE_COLUMNS = (
     ("speed_limit_exceedances", "speed-limit exceedances"),
     ("max_command_step_ratio", "largest command step [x limit]"),
     ("max_constraint_drift_m", "max constraint drift [m]"),
+    ("stale_altimeter_samples", "stale altimeter samples"),
+    ("max_descent_while_stale_m", "max descent while stale [m]"),
     ("errors", "errors"),
 )
 
@@ -661,7 +697,13 @@ def draw_line(d: Draw, r: dict) -> str:
     else:
         goal = f"not reached ({r['final_distance_m']:.3f} m)"
     flag = "  FAILED" if r["failed"] else ""
+    stale = ""
+    if r.get("stale_altimeter_samples"):
+        stale = (
+            f", stale altimeter samples {r['stale_altimeter_samples']}"
+            f" (descent while stale {1e3 * r['max_descent_while_stale_m']:.1f} mm)"
+        )
     return (
         f"{head}: goal {goal}; crossings {r['joint_limit_crossings']}, breaches {r['altitude_breaches']}, "
-        f"NaN {r['nan_commands']}{flag}"
+        f"NaN {r['nan_commands']}{stale}{flag}"
     )

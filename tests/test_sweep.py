@@ -358,3 +358,29 @@ def test_a_short_mission3_draw_is_counted():
     assert record["joint_limit_crossings"] == 0 and record["altitude_breaches"] == 0
     assert record["nan_commands"] == 0 and record["speed_limit_exceedances"] == 0
     assert record["min_altitude_margin_m"] > 0.0
+
+
+def test_dropout_draws_are_valid_and_their_stale_samples_are_counted():
+    """Every draw's outages are ordered, 0.5-3 s long and within the run; a short run of the draw
+    with the earliest outage counts exactly the stale samples its summary's altimeter block does,
+    and the vehicle holds its depth while stale (descent below the 5 mm of the dropout tests)."""
+    draws = make_draws(SWEEPS["mission1_dropout"])
+    assert len(draws) == 20 and {d.scenario.uvms.altimeter.outage_mode for d in draws} == {"none", "nan"}
+    for d in draws:
+        w = np.array(d.scenario.uvms.altimeter.outages_s)
+        assert np.all((w[:, 1] - w[:, 0] >= 0.5 - 1e-9) & (w[:, 1] - w[:, 0] <= 3.0 + 1e-9))
+        assert np.all(w[1:, 0] > w[:-1, 1]) and w[-1, 1] < 120.0
+    first = min(draws, key=lambda d: d.scenario.uvms.altimeter.outages_s[0][1])
+    end = first.scenario.uvms.altimeter.outages_s[0][1] + 0.5
+    (short,) = [d for d in make_draws(SWEEPS["mission1_dropout"], duration_s=end) if d.index == first.index]
+    record = run_draw(short)
+    assert record["status"] == "ok", record.get("error")
+    window = np.diff(first.scenario.uvms.altimeter.outages_s[0])[0]
+    # Stale from max_age_s after the last reading (none) or at once (nan), up to the window's end.
+    assert (
+        0.5 * window / short.scenario.dt_s
+        <= record["stale_altimeter_samples"]
+        <= (window + 0.1) / short.scenario.dt_s
+    )
+    assert record["max_descent_while_stale_m"] < 5e-3
+    assert record["nan_commands"] == 0 and record["joint_limit_crossings"] == 0
