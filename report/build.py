@@ -104,6 +104,9 @@ def build_report(
         t = time.perf_counter()
         sections[key] = module.section(runs, book, links)
         timings[key] = time.perf_counter() - t
+    from report import robustness
+
+    sections["robustness"] = robustness.section(results_dir)
     t = time.perf_counter()
     book.render(out_dir)
     timings["svg"] = time.perf_counter() - t

@@ -263,7 +263,32 @@ def test_report_from_no_results_says_so_everywhere(tmp_path):
     for mission in QUESTIONS:
         body = text.split(f'<section id="{mission}"', 1)[1].split("</section>", 1)[0]
         assert "Not run" in body, mission
+    body = text.split('<section id="robustness"', 1)[1].split("</section>", 1)[0]
+    assert "Not run" in body and "nox -s robustness" in body
     assert not r.book.figures
+
+
+def test_robustness_table_holds_the_sweep_totals(tmp_path):
+    """A real one-draw sweep written where nox -s robustness writes it: the report's table shows its
+    totals, one column per sweep."""
+    from diagrams.sweep import SWEEPS, make_draws, run_draws, totals, write_robustness
+
+    spec = SWEEPS["mission2_goals"]
+    records = run_draws(make_draws(spec, runs=1, duration_s=0.5))
+    summary = totals(spec, records)
+    write_robustness(
+        tmp_path / "results" / "robustness" / "robustness.json",
+        {spec.name: {"master_seed": 0, "totals": summary, "draws": records}},
+    )
+    text = build_report(
+        tmp_path / "results", tmp_path / "build", pdf=False, screenshots=False
+    ).html_path.read_text()
+    body = text.split('<section id="robustness"', 1)[1].split("</section>", 1)[0]
+    assert 'id="tab-robustness"' in body and "mission2 goals" in body and "Targets met" in body
+    cells = re.findall(r"<tr><td>([^<]*)</td><td>([^<]*)</td></tr>", body)
+    rows = dict(cells)
+    assert rows["runs"] == "1" and rows["NaN commands"] == str(summary["nan_commands"]) == "0"
+    assert rows["joint-limit crossings"] == "0" and rows["errors"] == "0"
 
 
 def test_cli_report_subcommand(tmp_path, capsys):
