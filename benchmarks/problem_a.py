@@ -5,17 +5,22 @@ Every contender gets the same Panda (example-robot-data's URDF, cleaned as the p
 the same tool frame, the same start, the same targets and the same feedback: a desired tool
 twist of ``gain_1_s`` times the pose error, no feed-forward (pink's task gain is the fraction of
 the error removed per step, so it gets ``gain_1_s * dt_s``). A step is: target update,
-kinematics, solve and forward-Euler integration. Tracking errors are measured afterwards on the
-positions each contender produced, with one Drake plant, outside the timed loop.
+kinematics, solve and forward-Euler integration. The timed steps run in rounds of consecutive
+steps, each contender in turn, so that the machine's changes of speed fall on all of them alike
+(on a shared machine one contender timed after another saw its median move by 40 %). Tracking
+errors are measured afterwards on the positions each contender produced, with one Drake plant,
+outside the timed loop.
 """
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from benchmarks.harness import SplitClock, Timing, time_steps, timing
+from benchmarks.harness import SplitClock, Timing
 from controllers.se3 import pose_error
 from diagrams.plants.panda_cell import PANDA_Q0_RAD, X_EE_TOOL, make_parser, panda_urdf_text
 
@@ -31,6 +36,9 @@ class CircleTracking:
     """Pose feedback every contender applies [1/s] (pink: ``gain_1_s * dt_s`` per step)."""
     warmup_steps: int = 300
     timed_steps: int = 2000
+    rounds: int = 10
+    """The timed steps run in this many rounds, each contender in turn (a rotating order), so that
+    a change of the machine's speed during the run falls on every contender alike."""
     q0_rad: tuple[float, ...] = tuple(PANDA_Q0_RAD)
     circle_axes: tuple[tuple[float, ...], tuple[float, ...]] = ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
     """The circle's plane in world (two orthonormal directions); it starts at the initial tool pose."""
@@ -76,6 +84,54 @@ class ContenderResult:
         }
 
 
+@dataclass
+class Contender:
+    """A contender ready to run: ``step(i)`` does step ``i`` (target update, kinematics, solve,
+    integration) and records its positions; ``final()`` records the positions after the last one."""
+
+    name: str
+    step: Callable[[int], None]
+    final: Callable[[], None]
+    q: np.ndarray = field(repr=False)
+    solve_clock: SplitClock | None = None
+    failures: Callable[[], int] = lambda: 0
+
+
+def interleaved(contenders: list[Contender], problem: CircleTracking) -> dict[str, ContenderResult]:
+    """Warm every contender up, then time ``timed_steps`` steps of each in ``rounds`` rounds of
+    consecutive steps, the contenders in a rotating order; returns each one's result."""
+    for c in contenders:
+        for i in range(problem.warmup_steps):
+            c.step(i)
+    per_round = -(-problem.timed_steps // problem.rounds)
+    samples = {c.name: [] for c in contenders}
+    cpu = dict.fromkeys(samples, 0)
+    clock = time.perf_counter_ns
+    done = 0
+    for r in range(problem.rounds):
+        n = min(per_round, problem.timed_steps - done)
+        if n <= 0:
+            break
+        order = contenders[r % len(contenders) :] + contenders[: r % len(contenders)]
+        for c in order:
+            out = samples[c.name]
+            cpu0 = time.process_time_ns()
+            for i in range(problem.warmup_steps + done, problem.warmup_steps + done + n):
+                t0 = clock()
+                c.step(i)
+                out.append(clock() - t0)
+            cpu[c.name] += time.process_time_ns() - cpu0
+        done += n
+    results = {}
+    for c in contenders:
+        c.final()
+        solve = None if c.solve_clock is None else Timing.of(c.solve_clock.last(problem.timed_steps))
+        results[c.name] = ContenderResult(
+            c.name, Timing.of(samples[c.name], cpu[c.name]), solve, c.q, failures=c.failures()
+        )
+    return results
+
+
 def _drake_panda():
     """A model-only Drake plant of one Panda with the project's tool frame."""
     from pydrake.multibody.plant import MultibodyPlant
@@ -94,7 +150,7 @@ def _limits(plant) -> tuple[np.ndarray, np.ndarray]:
     return plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
 
 
-def run_tpik(problem: CircleTracking, targets: np.ndarray) -> ContenderResult:
+def tpik_contender(problem: CircleTracking, targets: np.ndarray) -> Contender:
     """tpik-lab: the project's snapshot builder and unified hierarchy (joint limits, tool pose,
     residual damping), forward Euler."""
     from controllers.hierarchy import Action, ActionState, SolverParams, UnifiedHierarchy
@@ -126,12 +182,13 @@ def run_tpik(problem: CircleTracking, targets: np.ndarray) -> ContenderResult:
             ydot = hierarchy.solve(s, state, params).ydot
         q = q + problem.dt_s * ydot
 
-    samples = time_steps(step, problem.warmup_steps, problem.timed_steps)
-    qs[-1] = q
-    return ContenderResult("tpik-lab", timing(samples), Timing.of(solve_clock.last(problem.timed_steps)), qs)
+    def final() -> None:
+        qs[-1] = q
+
+    return Contender("tpik-lab", step, final, qs, solve_clock)
 
 
-def run_pink(problem: CircleTracking, targets: np.ndarray, solver: str) -> ContenderResult:
+def pink_contender(problem: CircleTracking, targets: np.ndarray, solver: str) -> Contender:
     """pink (Pinocchio + a QP solver): a FrameTask and the configuration limit, ``integrate_inplace``."""
     import pink
     import pinocchio as pin
@@ -165,14 +222,13 @@ def run_pink(problem: CircleTracking, targets: np.ndarray, solver: str) -> Conte
             v = pink.solve_ik(configuration, [task], problem.dt_s, solver=solver, limits=limits)
         configuration.integrate_inplace(v, problem.dt_s)
 
-    samples = time_steps(step, problem.warmup_steps, problem.timed_steps)
-    qs[-1] = configuration.q
-    return ContenderResult(
-        f"pink_{solver}", timing(samples), Timing.of(solve_clock.last(problem.timed_steps)), qs
-    )
+    def final() -> None:
+        qs[-1] = configuration.q
+
+    return Contender(f"pink_{solver}", step, final, qs, solve_clock)
 
 
-def run_drake(problem: CircleTracking, targets: np.ndarray) -> ContenderResult:
+def drake_contender(problem: CircleTracking, targets: np.ndarray) -> Contender:
     """Drake's ``DoDifferentialInverseKinematics`` (its QP; kinematics inside the call) with the
     joint position limits, tracking the desired world twist ``gain * pose_error``."""
     from pydrake.multibody.inverse_kinematics import (
@@ -203,9 +259,10 @@ def run_drake(problem: CircleTracking, targets: np.ndarray) -> ContenderResult:
             return
         q = q + problem.dt_s * result.joint_velocities
 
-    samples = time_steps(step, problem.warmup_steps, problem.timed_steps)
-    qs[-1] = q
-    return ContenderResult("drake_diffik", timing(samples), None, qs, failures=failures)
+    def final() -> None:
+        qs[-1] = q
+
+    return Contender("drake_diffik", step, final, qs, None, lambda: failures)
 
 
 def tracking_errors(
@@ -233,26 +290,26 @@ def run(problem: CircleTracking | None = None, contenders: tuple[str, ...] | Non
     plant.SetPositions(ctx, np.array(problem.q0_rad))
     X_WT0 = plant.CalcRelativeTransform(ctx, plant.world_frame(), tool).GetAsMatrix4()
     targets = problem.targets(X_WT0)
-    runners = {
-        "tpik-lab": lambda: run_tpik(problem, targets),
-        "pink_daqp": lambda: run_pink(problem, targets, "daqp"),
-        "pink_quadprog": lambda: run_pink(problem, targets, "quadprog"),
-        "drake_diffik": lambda: run_drake(problem, targets),
+    makers = {
+        "tpik-lab": lambda: tpik_contender(problem, targets),
+        "pink_daqp": lambda: pink_contender(problem, targets, "daqp"),
+        "pink_quadprog": lambda: pink_contender(problem, targets, "quadprog"),
+        "drake_diffik": lambda: drake_contender(problem, targets),
     }
-    results: dict[str, ContenderResult] = {}
+    ready: list[Contender] = []
     skipped: dict[str, str] = {}
-    for name, runner in runners.items():
+    for name, make in makers.items():
         if contenders is not None and name not in contenders:
             continue
         try:
-            r = runner()
+            ready.append(make())
         except ImportError as e:  # a contender's package is missing: say so, measure the others
             skipped[name] = f"{type(e).__name__}: {e}"
-            continue
+    results = interleaved(ready, problem)
+    for r in results.values():
         e_m, e_rad = tracking_errors(problem, targets, r.q)
         r.final_error_m, r.max_error_m = float(e_m[-1]), float(e_m.max())
         r.final_error_rad, r.max_error_rad = float(e_rad[-1]), float(e_rad.max())
-        results[name] = r
     out = {
         "problem": {k: v for k, v in problem.__dict__.items()},
         "contenders": {name: r.as_dict() for name, r in results.items()},
