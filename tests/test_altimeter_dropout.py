@@ -18,7 +18,8 @@ OUTAGE_S = (5.0, 7.0)
 """During the landing's descent when the run starts at the waypoint facing the nodule (the descent
 starts at ~3 s)."""
 STALE_DESCENT_TOL_M = 0.005
-"""Largest drop of the vehicle's z while the reading is stale [m] (measured: 1.5 mm in ex1_dropout)."""
+"""Largest drop of the vehicle's z while the reading is stale [m] (measured: 0 with outage_mode none, the hold
+ramping in before the reading goes stale; 1.7 mm with nan, stale at once)."""
 
 
 def _landing_run(mode: str):
