@@ -188,21 +188,41 @@ class UnifiedHierarchy:
             for level in self.levels
         )
 
+    def _evaluated(
+        self, s: Snapshot, state: ActionState, task: str | None = None, task_factor: float | None = None
+    ) -> tuple[dict[str, TaskRecord], list[list[TaskRecord]], tuple[int, int]]:
+        """Every task with a non-zero factor evaluated: its record by name, the non-empty levels
+        in order, and where ``task``'s rows start (index into those levels, row; ``(-1, 0)`` when
+        it was not evaluated). ``task_factor`` replaces ``task``'s transition factor."""
+        plan = self.factors(state, s.t)
+        if task is not None and task_factor is not None:
+
+            def factor(t: Task) -> float:
+                return float(task_factor) if t.name == task else self.transition_factor(t, state, s.t)
+
+            plan = tuple(tuple((t, f) for t in level if (f := factor(t)) > 0.0) for level in self.levels)
+        records: dict[str, TaskRecord] = {}
+        levels: list[list[TaskRecord]] = []
+        where = (-1, 0)
+        for level in plan:
+            parts: list[TaskRecord] = []
+            row = 0
+            for t, f in level:
+                value = t.evaluate(s)
+                a = value.a if f == 1.0 else value.a * f
+                parts.append(record := TaskRecord(a, value.J, value.xdot))
+                records[t.name] = record
+                if t.name == task:
+                    where = (len(levels), row)
+                row += t.dim
+            if parts:
+                levels.append(parts)
+        return records, levels, where
+
     def solve(self, s: Snapshot, state: ActionState, params: SolverParams | None = None) -> Solution:
         """Evaluate the tasks with a non-zero transition factor and run iCAT over the levels."""
         params = params or SolverParams()
-        records: dict[str, TaskRecord] = {}
-        levels: list[list[TaskRecord]] = []
-        for level in self.factors(state, s.t):
-            if not level:
-                continue
-            parts: list[TaskRecord] = []
-            for task, factor in level:
-                value = task.evaluate(s)
-                a = value.a if factor == 1.0 else value.a * factor
-                parts.append(record := TaskRecord(a, value.J, value.xdot))
-                records[task.name] = record
-            levels.append(parts)
+        records, levels, _ = self._evaluated(s, state)
         rho = icat.solve_levels(levels, s.n, params.lam, params.threshold, params.eta)
         return Solution(rho, records)
 
@@ -229,27 +249,7 @@ class UnifiedHierarchy:
         return self._solve_with_map_numpy(s, state, task, params, task_factor)
 
     def _solve_with_map_compiled(self, s, state, task, params, task_factor):
-        records: dict[str, TaskRecord] = {}
-        levels: list[list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = []
-        where = (-1, 0)
-        for level in self.levels:
-            parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
-            row = 0
-            for t in level:
-                factor = self.transition_factor(t, state, s.t)
-                if t.name == task and task_factor is not None:
-                    factor = float(task_factor)
-                if factor <= 0.0:
-                    continue
-                value = t.evaluate(s)
-                a = value.a * factor
-                records[t.name] = TaskRecord(a, value.J, value.xdot)
-                parts.append((a, value.J, value.xdot))
-                if t.name == task:
-                    where = (len(levels), row)
-                row += t.dim
-            if parts:
-                levels.append(parts)
+        records, levels, where = self._evaluated(s, state, task, task_factor)
         dim = self.tasks[task].dim
         if where[0] < 0:  # not evaluated: K is 0 and the solve is the plain one
             ydot = icat.solve_levels(levels, s.n, params.lam, params.threshold, params.eta)
@@ -261,34 +261,18 @@ class UnifiedHierarchy:
 
     def _solve_with_map_numpy(self, s, state, task, params, task_factor):
         n = s.n
+        dim = self.tasks[task].dim
         Q = icat.identity(n)
         rho = np.zeros(n)
-        K = np.zeros((n, self.tasks[task].dim))
+        K = np.zeros((n, dim))
         found = False
-        records: dict[str, TaskRecord] = {}
-        for level in self.levels:
-            parts: list[TaskRecord] = []
-            rows = None
-            m = 0
-            for t in level:
-                factor = self.transition_factor(t, state, s.t)
-                if t.name == task and task_factor is not None:
-                    factor = float(task_factor)
-                if factor <= 0.0:
-                    continue
-                value = t.evaluate(s)
-                record = TaskRecord(value.a * factor, value.J, value.xdot)
-                records[t.name] = record
-                parts.append(record)
-                if t.name == task:
-                    rows = slice(m, m + t.dim)
-                m += t.dim
-            if not parts:
-                continue
+        records, levels, where = self._evaluated(s, state, task, task_factor)
+        for i, parts in enumerate(levels):
+            rows = slice(where[1], where[1] + dim) if i == where[0] else None
             if len(parts) == 1:
-                a, J, xdot = parts[0].a, parts[0].J, parts[0].xdot
+                a, J, xdot = parts[0]
             else:
-                a, J, xdot = icat.stack_levels([(p.a, p.J, p.xdot) for p in parts])
+                a, J, xdot = icat.stack_levels(parts)
             if not found and rows is None:
                 Q, rho = icat.icat_level(a, J, Q, rho, xdot, params.lam, params.threshold, params.eta)
                 continue

@@ -635,16 +635,18 @@ TABLE_COLUMNS = (
 )
 
 
-def table_markdown(rows: Iterable[dict]) -> str:
-    def cell(v) -> str:
-        if v is None:
-            return "-"
-        if isinstance(v, float):
-            return f"{v:.3g}"
-        return str(v)
+def table_cell(v) -> str:
+    """One value of the totals table as printed (README, report): ``-`` for None, 3 digits."""
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.3g}"
+    return str(v)
 
+
+def table_markdown(rows: Iterable[dict]) -> str:
     lines = ["| " + " | ".join(h for _, h in TABLE_COLUMNS) + " |", "|" + "---|" * len(TABLE_COLUMNS)]
-    lines += ["| " + " | ".join(cell(r.get(k)) for k, _ in TABLE_COLUMNS) + " |" for r in rows]
+    lines += ["| " + " | ".join(table_cell(r.get(k)) for k, _ in TABLE_COLUMNS) + " |" for r in rows]
     return "\n".join(lines)
 
 

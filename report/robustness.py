@@ -5,19 +5,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from diagrams.sweep import TABLE_COLUMNS
+from diagrams.sweep import TABLE_COLUMNS, table_cell
 from report.tables import Table
 
 ROBUSTNESS_JSON = Path("robustness") / "robustness.json"
 """Where ``nox -s robustness`` (``tpik-lab sweep``) writes its counts, under the results folder."""
-
-
-def _cell(v) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, float):
-        return f"{v:.3g}"
-    return str(v)
 
 
 def section(results_dir: Path) -> dict:
@@ -33,7 +25,7 @@ def section(results_dir: Path) -> dict:
         # One column per sweep, one row per count: fifteen counts side by side overflow a page.
         table = Table(
             ("", *(r["sweep"].replace("_", " ") for r in rows)),
-            tuple((h, *(_cell(r.get(k)) for r in rows)) for k, h in TABLE_COLUMNS if k != "sweep"),
+            tuple((h, *(table_cell(r.get(k)) for r in rows)) for k, h in TABLE_COLUMNS if k != "sweep"),
             f"The sweeps of {path.parent.name}/{path.name} (master seed {', '.join(seeds)}): totals over "
             "every draw. Targets: 0 joint-limit crossings, 0 altitude breaches, 0 NaN commands, 0 errors.",
             "tab-robustness",

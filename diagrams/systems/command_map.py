@@ -26,10 +26,6 @@ class JointCommandMap:
         """``M`` (nv x n) with ``v = M ydot``."""
         return self._M
 
-    def jacobian(self, J_v: np.ndarray, plant_context: Context) -> np.ndarray:
-        """A Jacobian w.r.t. plant velocities, re-expressed w.r.t. ``ydot`` (``J_v M``)."""
-        return J_v[:, self.velocity_indices]
-
 
 class VehicleArmCommandMap:
     """UVMS: ``ydot = [qdot (arm) [rad/s]; omega_V [rad/s]; v_V [m/s]]``, the vehicle twist
@@ -78,6 +74,3 @@ class VehicleArmCommandMap:
         M[self._w_rows, self._w_cols] = R
         M[self._v_rows, self._v_cols] = R
         return M
-
-    def jacobian(self, J_v: np.ndarray, plant_context: Context) -> np.ndarray:
-        return J_v @ self.velocity_matrix(plant_context)
