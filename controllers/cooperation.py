@@ -9,11 +9,12 @@ reference ``y``.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.icat import reg_pinv_of_svd
+from controllers.icat import DEFAULT_LAMBDA, DEFAULT_THRESHOLD, reg_pinv_of_svd
 from controllers.se3 import pose_error
 
 
@@ -202,17 +203,62 @@ def cooperate(
 ) -> tuple[CooperativeReply, CooperativeReply]:
     """One broker computation: weights, weighted twist, feasible pair, the references that make
     both agents' achieved twists agree, one scale for the pair, and each agent's share of the
-    correction that pulls the estimates together (only from messages of the same instant)."""
+    correction that pulls the estimates together (only from messages of the same instant).
+
+    Runs the compiled kernel when numba is installed (see :data:`COMPILED`), else
+    :func:`cooperate_numpy`: the same math, the same numbers to rounding."""
+    params = params or PolicyParams()
+    if not COMPILED:
+        return cooperate_numpy(a, b, params)
+    if not params.mu0 > 0.0:
+        weights(a.V_WO_desired, a.V_WO_noncoop, b.V_WO_noncoop, params.mu0)  # raises, naming mu0
+    dV_a, dV_b = _correction(a, b, params)
+    ideal = a.achieved_map is None and b.achieved_map is None
+    out = _policy_nb(
+        a.V_WO_desired,
+        b.V_WO_desired,
+        a.V_WO_noncoop,
+        b.V_WO_noncoop,
+        params.mu0,
+        a.H,
+        b.H,
+        _or(a.achieved_map, _EYE6),
+        _or(b.achieved_map, _EYE6),
+        _or(a.achieved_offset, _ZERO6),
+        _or(b.achieved_offset, _ZERO6),
+        dV_a,
+        dV_b,
+        ideal,
+        a.rate_map,
+        a.rate_offset,
+        b.rate_map,
+        b.rate_offset,
+    )
+    finite, y_a, y_b, xbar, mu_a, mu_b, s = out
+    if not finite:  # the numpy path says what numpy says of it
+        return cooperate_numpy(a, b, params)
+    t = min(a.t_s, b.t_s)
+    return CooperativeReply(t, y_a, mu_a, xbar, s), CooperativeReply(t, y_b, mu_b, xbar, s)
+
+
+def _correction(a: AgentMessage, b: AgentMessage, params: PolicyParams) -> tuple[np.ndarray, np.ndarray]:
+    if a.t_s == b.t_s:
+        return rigid_correction(a.X_WO, b.X_WO, params.rigid_gain_1_s)
+    # Estimates of different instants differ by the motion in between (1 mm per step at
+    # 0.2 m/s): correcting on them would pull the grasp apart. Wait for a matching pair.
+    return _ZERO6, _ZERO6
+
+
+def cooperate_numpy(
+    a: AgentMessage, b: AgentMessage, params: PolicyParams | None = None
+) -> tuple[CooperativeReply, CooperativeReply]:
+    """:func:`cooperate` in numpy, by the documented functions one after the other (the
+    reference of the compiled kernel, and the path without numba)."""
     params = params or PolicyParams()
     xbar = 0.5 * (a.V_WO_desired + b.V_WO_desired)
     mu_a, mu_b = weights(xbar, a.V_WO_noncoop, b.V_WO_noncoop, params.mu0)
     pair = feasible_pair(a.H, b.H, weighted_twist(a.V_WO_noncoop, b.V_WO_noncoop, mu_a, mu_b))
-    if a.t_s == b.t_s:
-        dV_a, dV_b = rigid_correction(a.X_WO, b.X_WO, params.rigid_gain_1_s)
-    else:
-        # Estimates of different instants differ by the motion in between (1 mm per step at
-        # 0.2 m/s): correcting on them would pull the grasp apart. Wait for a matching pair.
-        dV_a = dV_b = np.zeros(6)
+    dV_a, dV_b = _correction(a, b, params)
     if a.achieved_map is None and b.achieved_map is None:
         ref = References(pair.x_a, pair.x_b, dV_a, dV_b)  # both achieve their twist exactly
     else:
@@ -244,3 +290,119 @@ _ZERO6 = np.zeros(6)
 
 def _or(value: np.ndarray | None, default: np.ndarray) -> np.ndarray:
     return default if value is None else value
+
+
+try:
+    if os.environ.get("TPIK_LAB_NO_NUMBA"):
+        raise ImportError("TPIK_LAB_NO_NUMBA is set")
+    import numba
+except ImportError:  # the numpy path alone: same numbers, slower
+    numba = None
+
+COMPILED = numba is not None
+"""Whether :func:`cooperate` runs the compiled kernel (numba); ``TPIK_LAB_NO_NUMBA=1`` turns it off."""
+
+if COMPILED:
+    # cooperate_numpy's steps in one compiled call: its two 6 x 12 SVDs are a fifth of its time,
+    # numpy's per-call overhead on 6-vectors (some 40 calls) and the dataclasses the rest.
+
+    @numba.njit(cache=True, error_model="numpy", nogil=True)
+    def _null_projection_nb(U, s, Vt, w):  # pragma: no cover - compiled
+        """``(I - C^# C) w`` from the thin SVD of C (null below ``max(shape) eps s_max``)."""
+        tol = max(U.shape[0], Vt.shape[1]) * _EPS * (s[0] if s.size else 0.0)
+        out = w.copy()
+        for k in range(s.size):
+            if s[k] > tol:
+                c = 0.0
+                for j in range(w.size):
+                    c += Vt[k, j] * w[j]
+                for j in range(w.size):
+                    out[j] -= c * Vt[k, j]
+        return out
+
+    @numba.njit(cache=True, error_model="numpy", nogil=True)
+    def _scale_nb(D, e0, p, r, scale):  # pragma: no cover - compiled
+        """pair_scale's bound of one agent on ``scale``; -1 where a joint is over its limit at zero twist."""
+        e = e0 + D @ p
+        d = D @ r
+        for i in range(e.size):
+            if abs(e[i]) > 1.0:
+                return -1.0
+        for i in range(e.size):
+            if d[i] > 0.0:
+                scale = min(scale, (1.0 - e[i]) / d[i])
+            elif d[i] < 0.0:
+                scale = min(scale, (-1.0 - e[i]) / d[i])
+        return scale
+
+    @numba.njit(cache=True, error_model="numpy", nogil=True)
+    def _policy_nb(
+        xbar_a, xbar_b, x_a, x_b, mu0, H_a, H_b, M_a, M_b, c_a, c_b, dV_a, dV_b, ideal, D_a, e_a, D_b, e_b
+    ):  # pragma: no cover - compiled
+        """cooperate_numpy's numbers: ``(finite inputs, y_a, y_b, xbar, mu_a, mu_b, scale)``."""
+        finite = (
+            np.all(np.isfinite(xbar_a))
+            and np.all(np.isfinite(xbar_b))
+            and np.all(np.isfinite(x_a))
+            and np.all(np.isfinite(x_b))
+            and np.all(np.isfinite(H_a))
+            and np.all(np.isfinite(H_b))
+            and np.all(np.isfinite(M_a))
+            and np.all(np.isfinite(M_b))
+            and np.all(np.isfinite(c_a))
+            and np.all(np.isfinite(c_b))
+            and np.all(np.isfinite(dV_a))
+            and np.all(np.isfinite(dV_b))
+            and np.all(np.isfinite(D_a))
+            and np.all(np.isfinite(e_a))
+            and np.all(np.isfinite(D_b))
+            and np.all(np.isfinite(e_b))
+        )
+        if not finite:
+            z6 = np.zeros(6)
+            return False, z6, z6, z6, 0.0, 0.0, 0.0
+        # Weights and the weighted twist.
+        xbar = 0.5 * (xbar_a + xbar_b)
+        mu_a = mu0 + np.sqrt(np.sum((xbar - x_a) ** 2))
+        mu_b = mu0 + np.sqrt(np.sum((xbar - x_b) ** 2))
+        xhat = (mu_a * x_a + mu_b * x_b) / (mu_a + mu_b)
+        # The feasible pair: z = (I - C^# C) [xhat; xhat], C = [H_a, -H_b].
+        C = np.empty((6, 12))
+        C[:, :6] = H_a
+        C[:, 6:] = -H_b
+        U, s, Vt = np.linalg.svd(C, full_matrices=False)
+        w = np.empty(12)
+        w[:6] = xhat
+        w[6:] = xhat
+        z = _null_projection_nb(U, s, Vt, w)
+        r = np.empty(12)
+        r[:6] = H_a @ z[:6]
+        r[6:] = H_b @ z[6:]
+        # The references whose achieved twists agree (achieving_references).
+        p = np.empty(12)
+        if ideal:
+            p[:6] = dV_a
+            p[6:] = dV_b
+        else:
+            C[:, :6] = M_a
+            C[:, 6:] = -M_b
+            U, s, Vt = np.linalg.svd(C, full_matrices=False)
+            r = _null_projection_nb(U, s, Vt, r)
+            # RegPinv of C (icat.reg_pinv_of_svd, course defaults) applied to dV + c_b - c_a.
+            u = (dV_a - dV_b) + c_b - c_a
+            p[:] = 0.0
+            for k in range(s.size):
+                sk = s[k]
+                bell = DEFAULT_LAMBDA * 0.5 * (1.0 + np.cos(np.pi * sk / DEFAULT_THRESHOLD))
+                denom = sk * sk + (bell if sk < DEFAULT_THRESHOLD else 0.0)
+                if denom > 0.0:
+                    c = (sk / denom) * (U[:, k] @ u)
+                    for j in range(12):
+                        p[j] += c * Vt[k, j]
+        r_a, r_b, p_a, p_b = r[:6], r[6:], p[:6], p[6:]
+        # One scale for the pair (pair_scale), the fixed part joining the offsets.
+        scale = _scale_nb(D_a, e_a, p_a, r_a, 1.0)
+        if scale >= 0.0:
+            scale = _scale_nb(D_b, e_b, p_b, r_b, scale)
+        scale = max(scale, 0.0)
+        return True, scale * r_a + p_a, scale * r_b + p_b, xbar, mu_a, mu_b, scale

@@ -9,12 +9,19 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context
 
 from controllers.cooperation import AgentMessage
-from controllers.hierarchy import ActionState, SolverParams, UnifiedHierarchy
+from controllers.hierarchy import ActionState, Solution, SolverParams, TaskRecord, UnifiedHierarchy
 from controllers.limits import scale_to_limits
+from controllers.mission import MissionState
 from controllers.missions.cooperative import COOP_ACTIVE, COOP_TASK, COOP_TWIST, HOLD, OBJECT_TASK
 from controllers.snapshot import Snapshot
 from diagrams.systems.broker import Reception
-from diagrams.systems.controller import DEFAULT_SOLVER, ControllerOutput, TpikController, compute_command
+from diagrams.systems.controller import (
+    DEFAULT_SOLVER,
+    ControllerOutput,
+    NonFiniteCommandError,
+    TpikController,
+    compute_command,
+)
 
 _ZERO6 = np.zeros(6)
 _OFF = np.zeros(1)
@@ -35,13 +42,19 @@ COOPERATION_SIGNALS = (
 @dataclass(frozen=True)
 class FirstSolve:
     """The non-cooperative solve of one step and what the agent tells the broker (None when the
-    agent's action holds no cooperative twist)."""
+    agent's action holds no cooperative twist), with the snapshot and mission version it was
+    computed from, and its cooperative solve's offset (the solution at a zero twist) and map
+    ``T = d ydot / d V_WO_coop`` (n x 6), from which the second step builds its command."""
 
     def __deepcopy__(self, memo):
         return self
 
     message: AgentMessage | None
     V_WO_desired: np.ndarray
+    snapshot: Snapshot | None = None
+    version: int | None = None
+    offset: Solution | None = None
+    T: np.ndarray | None = None
 
 
 class CooperativeTpikController(TpikController):
@@ -54,7 +67,9 @@ class CooperativeTpikController(TpikController):
     reference to ``ydot``, safety above it), the desired twist, the object estimate, and the
     joint-rate and object-twist maps and offsets of the cooperative solve (so the broker can
     scale the pair, and send references whose achieved twists agree when iCAT damps one);
-    (2) solve with the broker's twist on top. ``message`` reads only ``snapshot`` and
+    (2) the command with the broker's twist on top: the cooperative solve is affine in that
+    twist, so it is the offset plus ``T`` times the twist from step (1), not a third solve
+    (:meth:`cooperative_command`). ``message`` reads only ``snapshot`` and
     ``mission_state`` (its declared prerequisites), so the loop through the broker is not
     algebraic. Broker silent beyond its timeout: solve ``hold`` (joints still, safety on).
     """
@@ -71,8 +86,7 @@ class CooperativeTpikController(TpikController):
         self._reception = self.DeclareAbstractInputPort(
             "reception", AbstractValue.Make(Reception(None, 0.0, False))
         )
-        self._first_inputs = None
-        self._first = None
+        self._first: FirstSolve | None = None
         own_inputs = {self._snapshot.ticket(), self._mission.ticket()}
         self._first_port = self.DeclareAbstractOutputPort(
             "first_solve",
@@ -93,10 +107,11 @@ class CooperativeTpikController(TpikController):
     def cooperating(self, action: ActionState) -> bool:
         return COOP_TASK in self.hierarchy.action(action.current).tasks
 
-    def first_solve(self, s: Snapshot, action: ActionState) -> FirstSolve:
-        """Step (1): the non-cooperative solve and the message to the broker."""
+    def first_solve(self, s: Snapshot, action: ActionState, version: int | None = None) -> FirstSolve:
+        """Step (1): the non-cooperative solve and the message to the broker (``version``: the
+        mission state's, kept with the result)."""
         if not self.cooperating(action):
-            return FirstSolve(None, _ZERO6)
+            return FirstSolve(None, _ZERO6, s, version)
         h, params = self.hierarchy, self._params
         alone = replace(s, values={**s.values, COOP_TWIST: _ZERO6, COOP_ACTIVE: _OFF})
         # H says what the arm can do with its safety tasks above: the object task counts at
@@ -122,15 +137,45 @@ class CooperativeTpikController(TpikController):
             obj.J_WF @ T,
             obj.J_WF @ offset.ydot,
         )
-        return FirstSolve(message, desired)
+        return FirstSolve(message, desired, s, version, offset, T)
+
+    def cooperative_command(
+        self, first: FirstSolve, twist: np.ndarray, action: ActionState
+    ) -> ControllerOutput:
+        """Step (2): the command of the cooperative solve with the broker's ``twist`` [rad/s; m/s],
+        ``ydot = offset + T twist`` (exact: iCAT is affine in each reference; equal to a solve with
+        the twist up to rounding), scaled into the velocity limits. Its records are the offset's,
+        the cooperative task asking ``twist``. A non-finite command raises
+        :class:`NonFiniteCommandError` naming the cause, as :func:`compute_command` does."""
+        offset = first.offset
+        twist = np.asarray(twist, dtype=float)
+        ydot = offset.ydot + first.T @ twist
+        records = offset.records
+        coop = records.get(COOP_TASK)
+        if coop is not None:
+            records = {**records, COOP_TASK: TaskRecord(coop.a, coop.J, twist)}
+        if not np.all(np.isfinite(ydot)):
+            bad = [
+                name
+                for name, r in records.items()
+                if not (np.all(np.isfinite(r.J)) and np.all(np.isfinite(r.xdot)))
+            ]
+            cause = f"non-finite Jacobian or reference in tasks {bad}" if bad else "singular hierarchy"
+            raise NonFiniteCommandError(
+                f"at t = {first.snapshot.t:.3f} s in action {action.current!r}: {cause}"
+            )
+        limited, scale = scale_to_limits(ydot, self._ydot_max)
+        return ControllerOutput(limited, scale, Solution(ydot, records))
+
+    def _first_of(self, s: Snapshot, mission: MissionState) -> FirstSolve:
+        """Step (1) for this snapshot and mission version: the cached one if it is theirs."""
+        first = self._first
+        if first is None or first.snapshot is not s or first.version != mission.version:
+            first = self._first = self.first_solve(s, mission.action, mission.version)
+        return first
 
     def CalcFirstSolve(self, context: Context, output) -> None:
-        s = self._snapshot.Eval(context)
-        mission = self._mission.Eval(context)
-        if not _same(self._first_inputs, (s, mission.version)):
-            self._first = self.first_solve(s, mission.action)
-            self._first_inputs = (s, mission.version)
-        output.set_value(self._first)
+        output.set_value(self._first_of(self._snapshot.Eval(context), self._mission.Eval(context)))
 
     def CalcResult(self, context: Context, output) -> None:
         s = self._snapshot.Eval(context)
@@ -147,8 +192,7 @@ class CooperativeTpikController(TpikController):
                 self._last = compute_command(self.hierarchy, s, hold, self._ydot_max, self._params)
             else:
                 twist = reception.reply.V_WO_coop if reception.reply is not None else _ZERO6
-                coop = replace(s, values={**s.values, COOP_TWIST: twist, COOP_ACTIVE: _ON})
-                self._last = compute_command(self.hierarchy, coop, action, self._ydot_max, self._params)
+                self._last = self.cooperative_command(self._first_of(s, mission), twist, action)
             self._last_inputs = key
         output.set_value(self._last)
 
