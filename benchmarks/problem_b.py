@@ -4,13 +4,16 @@ damping) of each mission's hierarchy, per action, replayed on the inputs of its 
 The nominal run is simulated once with a recorder on every controller's hierarchy; then each
 action's recorded ``(snapshot, action state)`` pairs are solved again in order, warm-up first,
 each solve timed alone. Missions with several controllers (mission 3) also get the live time of
-a whole control step's solves (every agent, every solve in that step), summed per step.
+a whole control step, summed per step over the steps where the broker computed a reply: every
+agent's first solve (its solves and maps), its command with the broker's twist (the affine map
+of the first solve, or the ``hold`` solve when the broker timed out), and the broker's policy.
 """
 
 from __future__ import annotations
 
 import copy
 import time
+import types
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,24 +54,53 @@ class _Recorder:
 
 
 class _LiveClock:
-    """Wraps a callable (``solve_with_map`` of a hierarchy, the broker's ``cooperate``): the live
-    duration [ns] of every call, keyed by the control step's time ``key(args)`` [s]."""
+    """Wraps a callable (an agent's ``first_solve`` or ``cooperative_command``, the broker's
+    ``cooperate``): the live duration [ns] and the number of its calls, keyed by the control
+    step's time ``key(args)`` [s]."""
 
     def __init__(self, owner, name: str, key) -> None:
         self.owner, self.name, self.key = owner, name, key
         self.wrapped = getattr(owner, name)
         self.per_step: dict[float, int] = {}
+        self.calls: dict[float, int] = {}
+        # On an instance, the wrapper shadows its class's method; on a module, it replaces the name.
+        self.shadows = not isinstance(owner, types.ModuleType) and name not in vars(owner)
         setattr(owner, name, self)
 
     def __call__(self, *args, **kwargs):
         t0 = time.perf_counter_ns()
         out = self.wrapped(*args, **kwargs)
+        ns = time.perf_counter_ns() - t0
         t = round(self.key(args), 9)
-        self.per_step[t] = self.per_step.get(t, 0) + time.perf_counter_ns() - t0
+        self.per_step[t] = self.per_step.get(t, 0) + ns
+        self.calls[t] = self.calls.get(t, 0) + 1
         return out
 
     def restore(self) -> None:
-        setattr(self.owner, self.name, self.wrapped)
+        if self.shadows:
+            delattr(self.owner, self.name)
+        else:
+            setattr(self.owner, self.name, self.wrapped)
+
+
+def _cooperative_clocks(sim) -> dict[str, list[_LiveClock]]:
+    """Clocks on every part of a cooperative control step, by part (see the module docstring)."""
+    import diagrams.systems.broker as broker
+    import diagrams.systems.cooperative_controller as coop
+
+    agents = [s for s in sim.diagram.GetSystems() if isinstance(s, coop.CooperativeTpikController)]
+    return {
+        "first_solve": [_LiveClock(c, "first_solve", lambda a: a[0].t) for c in agents],
+        "command": [_LiveClock(c, "cooperative_command", lambda a: a[0].snapshot.t) for c in agents]
+        # The timed-out agents' hold solve (the controller module's name, used for nothing else).
+        + [_LiveClock(coop, "compute_command", lambda a: a[1].t)],
+        "broker_policy": [_LiveClock(broker, "cooperate", lambda a: a[0].t_s)],
+    }
+
+
+def _per_step(clocks: list[_LiveClock], steps: list[float], field: str) -> list[int]:
+    """The sum over ``clocks`` of ``field`` (ns or calls) at each of ``steps``."""
+    return [sum(getattr(c, field).get(t, 0) for c in clocks) for t in steps]
 
 
 def replay(recorder: _Recorder, action: str, problem: MissionSteps) -> Timing:
@@ -100,17 +132,13 @@ def run(problem: MissionSteps | None = None) -> dict:
             scenario.duration_s = problem.duration_s
         sim = build(scenario, None)
         recorders = {name: _Recorder(h) for name, h in sim.hierarchies.items()}
-        clocks = []
-        if len(recorders) > 1:  # the cooperative step: every agent's solves and the broker's policy
-            import diagrams.systems.broker as broker
-
-            clocks = [_LiveClock(h, "solve_with_map", lambda a: a[0].t) for h in sim.hierarchies.values()]
-            clocks.append(_LiveClock(broker, "cooperate", lambda a: a[0].t_s))
+        parts = _cooperative_clocks(sim) if len(recorders) > 1 else {}
         run_simulation(sim)
         for r in recorders.values():
             r.restore()
-        for c in clocks:
-            c.restore()
+        for clocks in parts.values():
+            for c in clocks:
+                c.restore()
         entry: dict = {"scenario": path.name, "controllers": {}}
         for name, rec in recorders.items():
             n = rec.calls[0][0].n if rec.calls else None
@@ -121,20 +149,19 @@ def run(problem: MissionSteps | None = None) -> dict:
                     actions[action] = timing.as_dict()
             live = Timing.of([c[3] for c in rec.calls])
             entry["controllers"][name] = {"n": n, "actions": actions, "live_all_steps": live.as_dict()}
-        if len(recorders) > 1:
-            # A cooperative step: both agents' solves (alone, their maps, with the broker's twist)
-            # and the broker's policy, summed per control step over the steps that cooperate.
-            per_step: dict[float, int] = {}
-            for rec in recorders.values():
-                for s, _, _, ns in rec.calls:
-                    t = round(s.t, 9)
-                    per_step[t] = per_step.get(t, 0) + ns
-            for c in clocks:
-                for t, ns in c.per_step.items():
-                    per_step[t] = per_step.get(t, 0) + ns
-            coop_steps = set(clocks[-1].per_step)  # the steps where the broker computed a reply
-            entry["cooperative_step_live"] = Timing.of([per_step[t] for t in sorted(coop_steps)]).as_dict()
-            entry["broker_policy_live"] = Timing.of(list(clocks[-1].per_step.values())).as_dict()
+        if parts:
+            # A cooperative step: every part of it, summed per control step over the steps where
+            # the broker computed a reply; the calls per step say that none was left out.
+            steps = sorted(parts["broker_policy"][0].per_step)
+            ns = {part: _per_step(clocks, steps, "per_step") for part, clocks in parts.items()}
+            calls = {part: _per_step(clocks, steps, "calls") for part, clocks in parts.items()}
+            total = [sum(ns[part][k] for part in ns) for k in range(len(steps))]
+            entry["cooperative_step_live"] = Timing.of(total).as_dict()
+            entry["cooperative_step_parts_live"] = {part: Timing.of(v).as_dict() for part, v in ns.items()}
+            entry["cooperative_step_calls"] = {
+                part: {"min": min(v, default=0), "max": max(v, default=0)} for part, v in calls.items()
+            }
+            entry["broker_policy_live"] = entry["cooperative_step_parts_live"]["broker_policy"]
             out["headline"][f"{mission}_step_median_us"] = entry["cooperative_step_live"]["median_us"]
         out["missions"][mission] = entry
         for m, action in problem.headline:

@@ -19,6 +19,7 @@ from controllers.missions.cooperative import AGENTS, COOP_ACTIVE, COOP_TASK, COO
 from controllers.se3 import pose_error
 from diagrams.run import build, simulate
 from diagrams.scenario import load_scenario
+from diagrams.systems.controller import NonFiniteCommandError, compute_command
 from report.tables import readme_tables, scenario_table
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -87,32 +88,105 @@ def test_each_agent_has_its_own_seven_joint_hierarchy():
     assert left.tasks["joint_limits"].dim == 7
 
 
+def _cooperating_step(outcome, arm: str = "right", index: int = 300):
+    """The run's diagram, its ``arm`` controller, and the snapshot and action state of the run's
+    ``index``-th cooperating step (rebuilt from its log)."""
+    sim = outcome.sim
+    kin = sim.diagram.GetSubsystemByName("kinematics")
+    ctrl = sim.diagram.GetSubsystemByName(f"tpik_{arm}")
+    log = outcome.log
+    coop = np.flatnonzero(_mask(log, "cooperate"))
+    k = coop[index]
+    cell = sim.extra["cell"]
+    q_plant = cell.positions(log["q_left"][k], log["q_right"][k], RigidTransform(sim.extra["X_WO0"]))
+    memory = {f"X_TO_{a}": np.linalg.inv(log[f"X_WT_{a}"][k]) @ log["X_WO"][k] for a in AGENTS}
+    s = kin.snapshot(q_plant, log["t"][k], arm, memory)
+    action = ActionState("cooperate", "go_to", float(log["t"][coop[0]]))
+    return sim, ctrl, s, action
+
+
+def _with_twist(s, twist):
+    return replace(s, values={**s.values, COOP_TWIST: np.asarray(twist, float), COOP_ACTIVE: np.ones(1)})
+
+
 def test_second_solve_is_the_reported_affine_map_of_the_twist(nominal):
     # The agent reports (T, offset) of its cooperative solve before knowing the twist; the
     # solve with any twist must be exactly offset + T x (what the broker's pair scale relies on).
-    sim = build(scenario())
-    kin = sim.diagram.GetSubsystemByName("kinematics")
-    ctrl = sim.diagram.GetSubsystemByName("tpik_right")
-    log = nominal.log
-    k = np.flatnonzero(_mask(log, "cooperate"))[300]
-    cell = sim.extra["cell"]
-    q_plant = cell.positions(log["q_left"][k], log["q_right"][k], RigidTransform(sim.extra["X_WO0"]))
-    memory = {f"X_TO_{arm}": np.linalg.inv(log[f"X_WT_{arm}"][k]) @ log["X_WO"][k] for arm in AGENTS}
-    s = kin.snapshot(q_plant, log["t"][k], "right", memory)
-    action = ActionState("cooperate", "go_to", float(log["t"][np.flatnonzero(_mask(log, "cooperate"))[0]]))
+    sim, ctrl, s, action = _cooperating_step(nominal)
     first = ctrl.first_solve(s, action)
     msg = first.message
     rng = np.random.default_rng(0)
     for _ in range(3):
         x = rng.standard_normal(6) * 0.1
-        s2 = replace(s, values={**s.values, COOP_TWIST: x, COOP_ACTIVE: np.ones(1)})
-        ydot = ctrl.hierarchy.solve(s2, action).ydot
+        ydot = ctrl.hierarchy.solve(_with_twist(s, x), action).ydot
         np.testing.assert_allclose(
             ydot / sim.extra["ydot_max"], msg.rate_offset + msg.rate_map @ x, atol=1e-10
         )
         # The constraint on top: the object frame does the twist.
         np.testing.assert_allclose(s.frame("object").J_WF @ ydot, x, atol=1e-6)
     assert COOP_TASK in ctrl.hierarchy.action("cooperate").tasks
+
+
+@pytest.mark.parametrize(("run", "arm", "index"), [("nominal", "left", 300), ("stalled", "left", -1)])
+def test_command_from_the_broker_twist_is_the_solve_with_it(run, arm, index, request):
+    """The second step builds the command from the first solve's offset and map, with no solve:
+    it must be the command of the hierarchy solved with that twist (to rounding), its records
+    those of that solve (the monitor logs them), velocity scaling included."""
+    sim, ctrl, s, action = _cooperating_step(request.getfixturevalue(run), arm, index)
+    ydot_max = sim.extra["ydot_max"]
+    first = ctrl.first_solve(s, action)
+    if run == "stalled":
+        # Stretched and damped: the tasks below leak into the cooperative solve (measured 8.4e-6
+        # rad/s; about 1e-86 in the nominal run, where only T carries the command).
+        assert np.max(np.abs(first.offset.ydot)) > 1e-6
+    rng = np.random.default_rng(1)
+    scales = []
+    for size in (0.0, 0.02, 0.1, 0.5, 2.0):  # the largest twists exceed the joint-rate limits
+        x = rng.standard_normal(6) * size
+        out = ctrl.cooperative_command(first, x, action)
+        direct = compute_command(ctrl.hierarchy, _with_twist(s, x), action, ydot_max, ctrl._params)
+        np.testing.assert_allclose(out.solution.ydot, direct.solution.ydot, rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(out.ydot, direct.ydot, rtol=0.0, atol=1e-12)
+        assert abs(out.scale - direct.scale) <= 1e-12
+        assert list(out.solution.records) == list(direct.solution.records)
+        for name, r in direct.solution.records.items():
+            mine = out.solution.records[name]
+            for got, want in zip(mine, r, strict=True):
+                np.testing.assert_array_equal(got, want, err_msg=name)
+        scales.append(out.scale)
+    assert scales[0] == 1.0 and min(scales) < 0.5, scales
+    with pytest.raises(NonFiniteCommandError, match=r"in action 'cooperate'.*coop_twist"):
+        ctrl.cooperative_command(first, np.array([0.0, 0.0, np.nan, 0.0, 0.0, 0.0]), action)
+
+
+def test_command_in_the_loop_is_that_of_the_current_step():
+    """In the diagram, the command a cooperating agent sends is the hierarchy solved on the
+    current snapshot with the twist the broker delivered (the first solve it reuses is this
+    step's, not a cached older one)."""
+    s = scenario()
+    s.duration_s = T_GRASP_S + 1.0
+    sim = build(s)
+    simulator = Simulator(sim.diagram)
+    simulator.Initialize()
+    ydot_max = sim.extra["ydot_max"]
+    checked = 0
+    for t in (T_GRASP_S + 0.5, T_GRASP_S + 0.5 + s.dt_s, T_GRASP_S + 1.0):
+        simulator.AdvanceTo(t)
+        root = simulator.get_context()
+        for arm in AGENTS:
+            ctrl = sim.diagram.GetSubsystemByName(f"tpik_{arm}")
+            context = ctrl.GetMyContextFromRoot(root)
+            snap = ctrl.GetInputPort("snapshot").Eval(context)
+            mission = ctrl.GetInputPort("mission_state").Eval(context)
+            reception = ctrl.GetInputPort("reception").Eval(context)
+            assert mission.action.current == "cooperate" and not reception.timed_out
+            result = ctrl.GetOutputPort("result").Eval(context)
+            coop = _with_twist(snap, reception.reply.V_WO_coop)
+            direct = compute_command(ctrl.hierarchy, coop, mission.action, ydot_max, ctrl._params)
+            np.testing.assert_allclose(result.ydot, direct.ydot, rtol=0.0, atol=1e-12)
+            assert np.linalg.norm(result.ydot) > 1e-3  # the pair moves
+            checked += 1
+    assert checked == 6
 
 
 def test_nominal_object_ends_at_its_goal_and_end_holds_still(nominal):
