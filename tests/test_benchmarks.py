@@ -26,9 +26,18 @@ def test_problem_b_times_every_mission_and_the_whole_cooperative_step():
     coop = out["missions"]["cooperative"]
     step, broker = coop["cooperative_step_live"], coop["broker_policy_live"]
     assert step["count"] > 100 and step["count"] == broker["count"]
-    solves = sum(c["live_all_steps"]["median_us"] for c in coop["controllers"].values())
-    # The step holds the broker and at least the two final solves (their maps come on top).
-    assert step["median_us"] > broker["median_us"] and step["median_us"] > 0.9 * solves
+    # Every timed step holds both agents' first solves and commands and the broker's policy, and
+    # its time is the sum of theirs (the means add up).
+    parts = coop["cooperative_step_parts_live"]
+    assert set(parts) == {"first_solve", "command", "broker_policy"}
+    expected_calls = {"first_solve": 2, "command": 2, "broker_policy": 1}
+    for part, calls in coop["cooperative_step_calls"].items():
+        assert calls == {"min": expected_calls[part], "max": expected_calls[part]}, part
+        assert parts[part]["count"] == step["count"] and parts[part]["median_us"] > 0.0
+    assert math.isclose(step["mean_us"], sum(p["mean_us"] for p in parts.values()), rel_tol=1e-9)
+    # The first solves hold at least two hierarchy solves each.
+    solves = min(c["live_all_steps"]["median_us"] for c in coop["controllers"].values())
+    assert parts["first_solve"]["median_us"] > 2.0 * solves
     assert out["headline"]["bimanual_carry_median_us"] > 0.0
 
 

@@ -10,10 +10,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from controllers.cooperation import (
+    COMPILED,
     AgentMessage,
     PolicyParams,
     achieving_references,
     cooperate,
+    cooperate_numpy,
     feasible_pair,
     null_space_projector,
     pair_scale,
@@ -267,3 +269,96 @@ def test_broker_sends_a_damped_agent_the_references_that_match_the_other():
     # Along x: the nearest (r_a, r_b) with 0.3 r_a = r_b, in closed form.
     assert v_b[3] == pytest.approx(0.3 * 0.2 * 1.3 / 1.09, rel=1e-12)
     np.testing.assert_allclose(np.delete(v_a, 3), np.delete(x, 3), atol=1e-15)
+
+
+def _conditioned(rng, smallest: float, zeros: int) -> np.ndarray:
+    """A random 6 x 6 map whose singular values spread log-evenly from 1 down to ``smallest``,
+    the last ``zeros`` of them exactly 0 (rank deficient)."""
+    U, _ = np.linalg.qr(rng.standard_normal((6, 6)))
+    V, _ = np.linalg.qr(rng.standard_normal((6, 6)))
+    s = np.logspace(0.0, np.log10(smallest), 6)
+    s[6 - zeros :] = 0.0
+    return (U * s) @ V.T
+
+
+def _random_message(
+    rng, t: float, X_WO: np.ndarray, H: np.ndarray, damped: bool, rates: float, over: bool
+) -> AgentMessage:
+    rate_offset = rng.uniform(-0.9, 0.9, 7)
+    if over:  # one joint beyond its limit at zero twist
+        rate_offset[rng.integers(7)] = rng.choice([-1.2, 1.2])
+    if damped:  # the cooperative solve does part of its reference (singular values crossing 0.01)
+        achieved_map = _conditioned(rng, 1e-3, 0) + np.eye(6) * rng.uniform(0.0, 0.02)
+        achieved_offset = rng.standard_normal(6) * 1e-3
+    else:
+        achieved_map = achieved_offset = None
+    return AgentMessage(
+        t,
+        rng.standard_normal(6) * 0.2,
+        H,
+        rng.standard_normal(6) * 0.2,
+        X_WO,
+        rng.standard_normal((7, 6)) * rates,
+        rate_offset,
+        achieved_map,
+        achieved_offset,
+    )
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    seeds,
+    st.sampled_from([1.0, 1e-3, 1e-8, 1e-12]),
+    st.integers(0, 3),
+    st.sampled_from([(False, False), (True, False), (False, True), (True, True)]),
+    st.sampled_from([0.0, 1.0, 3.0, 10.0]),
+    st.sampled_from([(False, False)] * 4 + [(True, False), (False, True)]),
+    st.booleans(),
+    st.booleans(),
+)
+def test_compiled_policy_gives_the_numpy_policy_numbers(
+    seed, smallest, zeros, damped, rates, over, same_instant, shared
+):
+    """cooperate (the compiled kernel when numba is there) against cooperate_numpy, the documented
+    functions in turn: well- and ill-conditioned and rank-deficient H, damped achieved maps
+    (singular values across RegPinv's threshold) or ideal ones, joint-rate limits that do not
+    bind, bind, or are already exceeded, estimates of one instant or two. (Measured, 4,000 draws:
+    the scale is 0, 1 and strictly between in about 37, 46 and 17 % of them; at most 2e-16 apart.)"""
+    rng = np.random.default_rng(seed)
+    X_WO = pose(random_rotation(rng), rng.uniform(-1.0, 1.0, 3))
+    # The other's estimate within 0.1 mm and 0.1 mrad (the grasp's drift in mission 3).
+    w, p = rng.uniform(-1e-4, 1e-4, (2, 3))
+    X_WO_b = pose(rotation_exp(w) @ X_WO[:3, :3], X_WO[:3, 3] + p)
+    H_a = _conditioned(rng, smallest, zeros)
+    # Both arms weak along the same directions (a large feasible pair), or each its own.
+    H_b = (
+        H_a @ (np.eye(6) + 0.1 * rng.standard_normal((6, 6)))
+        if shared
+        else _conditioned(rng, smallest, zeros)
+    )
+    t_b = 1.0 if same_instant else 0.995
+    a = _random_message(rng, 1.0, X_WO, H_a, damped[0], rates, over[0])
+    b = _random_message(rng, t_b, X_WO_b, H_b, damped[1], rates, over[1])
+    params = PolicyParams(mu0=0.02, rigid_gain_1_s=20.0)
+    got, want = cooperate(a, b, params), cooperate_numpy(a, b, params)
+    for g, w in zip(got, want, strict=True):
+        size = max(1.0, float(np.max(np.abs(w.V_WO_coop))))
+        np.testing.assert_allclose(g.V_WO_coop, w.V_WO_coop, rtol=0.0, atol=1e-12 * size)
+        assert abs(g.mu - w.mu) <= 1e-12 and abs(g.scale - w.scale) <= 1e-12
+        np.testing.assert_array_equal(g.V_WO_desired, w.V_WO_desired)
+        assert g.t_s == w.t_s
+
+
+def test_compiled_policy_runs_and_checks_mu0():
+    # Without numba the two are one path: say so rather than compare a path with itself.
+    if not COMPILED:
+        pytest.skip("numba is not installed (or TPIK_LAB_NO_NUMBA is set)")
+    a = _message(np.ones(6) * 0.1, np.eye(6), np.ones(6) * 0.1)
+    with pytest.raises(ValueError, match="mu0"):
+        cooperate(a, a, PolicyParams(mu0=0.0))
+    # A non-finite message gives what the numpy path gives (the kernel does not hide it).
+    bad = replace(a, H=np.full((6, 6), np.nan))
+    with pytest.raises(np.linalg.LinAlgError):
+        cooperate_numpy(bad, a)
+    with pytest.raises(np.linalg.LinAlgError):
+        cooperate(bad, a)
