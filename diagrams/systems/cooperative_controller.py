@@ -1,4 +1,4 @@
-"""A TPIK controller that solves twice in one control step: alone, then with the broker's twist."""
+"""A TPIK controller that solves alone, then commands with the broker's twist (affine), each step."""
 
 from __future__ import annotations
 
