@@ -13,6 +13,7 @@ from controllers import icat
 from controllers.snapshot import Snapshot
 from controllers.task import Task
 
+_F64 = np.float64  # arrays numba returns carry equal dtypes, not the same object: compare types
 
 @dataclass(frozen=True)
 class Action:
@@ -68,9 +69,31 @@ class TaskRecord(NamedTuple):
     xdot: np.ndarray
 
 
-@dataclass(frozen=True)
-class Solution:
-    """The command ``ydot`` (n) and, for every task that was evaluated, what it asked."""
+class _Evaluated(NamedTuple):
+    """The tasks of one step as they entered the solver: each record by name (in priority
+    order), where a mapped task's rows start (index among the non-empty levels, row; ``(-1, 0)``
+    when it was not evaluated), and the rows as :func:`icat.solve_stacked` takes them (every
+    task's ``a``, ``J``, ``xdot`` in order, and each non-empty level's first row, and the end)."""
+
+    records: dict[str, TaskRecord]
+    where: tuple[int, int]
+    a_rows: list[np.ndarray]
+    J_rows: list[np.ndarray]
+    x_rows: list[np.ndarray]
+    starts: list[int]
+    sizes: list[int]
+    """How many tasks each non-empty level holds."""
+
+    def levels(self) -> list[list[TaskRecord]]:
+        """The records grouped by non-empty level (what the numpy path takes)."""
+        records = list(self.records.values())
+        bounds = np.cumsum([0, *self.sizes])
+        return [records[i:j] for i, j in zip(bounds[:-1], bounds[1:], strict=True)]
+
+
+class Solution(NamedTuple):
+    """The command ``ydot`` (n) and, for every task that was evaluated, what it asked (a named
+    tuple, like :class:`TaskRecord`: one per solve)."""
 
     ydot: np.ndarray
     records: dict[str, TaskRecord]
@@ -190,10 +213,9 @@ class UnifiedHierarchy:
 
     def _evaluated(
         self, s: Snapshot, state: ActionState, task: str | None = None, task_factor: float | None = None
-    ) -> tuple[dict[str, TaskRecord], list[list[TaskRecord]], tuple[int, int]]:
-        """Every task with a non-zero factor evaluated: its record by name, the non-empty levels
-        in order, and where ``task``'s rows start (index into those levels, row; ``(-1, 0)`` when
-        it was not evaluated). ``task_factor`` replaces ``task``'s transition factor."""
+    ) -> _Evaluated:
+        """Every task with a non-zero factor evaluated (see :class:`_Evaluated`); ``task_factor``
+        replaces ``task``'s transition factor, and ``where`` says where ``task``'s rows start."""
         plan = self.factors(state, s.t)
         if task is not None and task_factor is not None:
 
@@ -201,30 +223,60 @@ class UnifiedHierarchy:
                 return float(task_factor) if t.name == task else self.transition_factor(t, state, s.t)
 
             plan = tuple(tuple((t, f) for t in level if (f := factor(t)) > 0.0) for level in self.levels)
+        n = s.n
         records: dict[str, TaskRecord] = {}
-        levels: list[list[TaskRecord]] = []
+        a_rows: list[np.ndarray] = []
+        J_rows: list[np.ndarray] = []
+        x_rows: list[np.ndarray] = []
+        starts = [0]
+        sizes: list[int] = []
+        rows = 0
         where = (-1, 0)
+        ndarray, f64, conforming = np.ndarray, _F64, icat.conforming
         for level in plan:
-            parts: list[TaskRecord] = []
-            row = 0
+            if not level:
+                continue
+            level_row0 = rows
             for t, f in level:
-                value = t.evaluate(s)
-                a = value.a if f == 1.0 else value.a * f
-                parts.append(record := TaskRecord(a, value.J, value.xdot))
-                records[t.name] = record
+                J, xdot, a = t.evaluate(s)
+                if f != 1.0:
+                    a = a * f
+                # What every task returns (float arrays of shapes m x n, m, m) goes as it is;
+                # anything else is converted and checked (icat.conforming).
+                if not (
+                    type(J) is ndarray
+                    and type(a) is ndarray
+                    and type(xdot) is ndarray
+                    and J.dtype.type is f64
+                    and a.dtype.type is f64
+                    and xdot.dtype.type is f64
+                    and J.ndim == 2
+                    and J.shape[1] == n
+                    and a.shape == xdot.shape == (J.shape[0],)
+                ):
+                    a, J, xdot = conforming(a, J, xdot, n)
+                records[t.name] = TaskRecord(a, J, xdot)
+                a_rows.append(a)
+                J_rows.append(J)
+                x_rows.append(xdot)
                 if t.name == task:
-                    where = (len(levels), row)
-                row += t.dim
-            if parts:
-                levels.append(parts)
-        return records, levels, where
+                    where = (len(starts) - 1, rows - level_row0)
+                rows += J.shape[0]
+            starts.append(rows)
+            sizes.append(len(level))
+        return _Evaluated(records, where, a_rows, J_rows, x_rows, starts, sizes)
 
     def solve(self, s: Snapshot, state: ActionState, params: SolverParams | None = None) -> Solution:
         """Evaluate the tasks with a non-zero transition factor and run iCAT over the levels."""
         params = params or SolverParams()
-        records, levels, _ = self._evaluated(s, state)
-        rho = icat.solve_levels(levels, s.n, params.lam, params.threshold, params.eta)
-        return Solution(rho, records)
+        e = self._evaluated(s, state)
+        if icat.COMPILED:
+            rho = icat.solve_stacked(
+                e.a_rows, e.J_rows, e.x_rows, e.starts, s.n, params.lam, params.threshold, params.eta
+            )[0]
+        else:
+            rho = icat.solve_levels(e.levels(), s.n, params.lam, params.threshold, params.eta)
+        return Solution(rho, e.records)
 
     def solve_with_map(
         self,
@@ -249,15 +301,13 @@ class UnifiedHierarchy:
         return self._solve_with_map_numpy(s, state, task, params, task_factor)
 
     def _solve_with_map_compiled(self, s, state, task, params, task_factor):
-        records, levels, where = self._evaluated(s, state, task, task_factor)
+        e = self._evaluated(s, state, task, task_factor)
         dim = self.tasks[task].dim
-        if where[0] < 0:  # not evaluated: K is 0 and the solve is the plain one
-            ydot = icat.solve_levels(levels, s.n, params.lam, params.threshold, params.eta)
-            return Solution(ydot, records), np.zeros((s.n, dim))
-        ydot, K = icat.solve_levels_with_map(
-            levels, s.n, where[0], where[1], dim, params.lam, params.threshold, params.eta
-        )
-        return Solution(ydot, records), K
+        stacked = (e.a_rows, e.J_rows, e.x_rows, e.starts, s.n, params.lam, params.threshold, params.eta)
+        if e.where[0] < 0:  # not evaluated: K is 0 and the solve is the plain one
+            return Solution(icat.solve_stacked(*stacked)[0], e.records), np.zeros((s.n, dim))
+        ydot, K = icat.solve_stacked(*stacked, e.where[0], e.where[1], dim)
+        return Solution(ydot, e.records), K
 
     def _solve_with_map_numpy(self, s, state, task, params, task_factor):
         n = s.n
@@ -266,7 +316,8 @@ class UnifiedHierarchy:
         rho = np.zeros(n)
         K = np.zeros((n, dim))
         found = False
-        records, levels, where = self._evaluated(s, state, task, task_factor)
+        e = self._evaluated(s, state, task, task_factor)
+        records, levels, where = e.records, e.levels(), e.where
         for i, parts in enumerate(levels):
             rows = slice(where[1], where[1] + dim) if i == where[0] else None
             if len(parts) == 1:

@@ -7,10 +7,11 @@ reference ``xdot`` (m). Units are the task's: ``J ydot`` and ``xdot`` share them
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterable, Sequence
 
 import numpy as np
+
+from controllers import jit
 
 DEFAULT_LAMBDA = 1e-4
 """Peak damping added to a vanishing squared singular value (course default)."""
@@ -196,21 +197,46 @@ def _solve_numpy(levels, n: int, lam: float, threshold: float, eta: float) -> np
     return residual_damping(Q, rho, lam, threshold, eta)
 
 
-try:
-    if os.environ.get("TPIK_LAB_NO_NUMBA"):
-        raise ImportError("TPIK_LAB_NO_NUMBA is set")
-    import numba
-except ImportError:  # the numpy path alone: same numbers, slower
-    numba = None
-
-COMPILED = numba is not None
+COMPILED = jit.COMPILED
 """Whether ``solve`` runs the compiled kernel (numba); ``TPIK_LAB_NO_NUMBA=1`` turns it off."""
 
 if COMPILED:
     # The same operations as the numpy path, in the same order, as one compiled call per
     # hierarchy: numpy's per-call overhead (about 1 us for each of ~25 calls per level) is most
     # of a level's time at these sizes. cache=True keeps the machine code between processes.
-    _jit = numba.njit(cache=True, error_model="numpy", nogil=True)
+    _jit = jit.jit
+
+    # Products written out: at these sizes (n <= 14) BLAS's per-call cost (~0.3 us) is most of a
+    # product's time, and the kernel does ~20 per level.
+    @_jit
+    def _mm(A, B):  # pragma: no cover - compiled
+        m, k = A.shape
+        n = B.shape[1]
+        C = np.zeros((m, n))
+        for i in range(m):
+            for p in range(k):
+                aip = A[i, p]
+                for j in range(n):
+                    C[i, j] += aip * B[p, j]
+        return C
+
+    @_jit
+    def _mv(A, x):  # pragma: no cover - compiled
+        m, k = A.shape
+        y = np.zeros(m)
+        for i in range(m):
+            t = 0.0
+            for p in range(k):
+                t += A[i, p] * x[p]
+            y[i] = t
+        return y
+
+    @_jit
+    def _dot(u, v):  # pragma: no cover - compiled
+        t = 0.0
+        for i in range(u.shape[0]):
+            t += u[i] * v[i]
+        return t
 
     @_jit
     def _damped_inverse_nb(w, lam, threshold):  # pragma: no cover - compiled
@@ -254,7 +280,7 @@ if COMPILED:
                 for k in range(c, i):
                     t -= L[i, k] * Y[k, c]
                 Y[i, c] = t / L[i, i]
-        return Y.T @ Y
+        return _mm(Y.T, Y)
 
     @_jit
     def _reg_pinv_psd_nb(M, lam, threshold):  # pragma: no cover - compiled
@@ -265,7 +291,7 @@ if COMPILED:
         if M.shape[0] > 0 and _cholesky_nb(M, threshold).shape[0] > 0:
             return _cholesky_inverse_nb(_cholesky_nb(M, 0.0))
         w, V = np.linalg.eigh(M)
-        return (V * _damped_inverse_nb(w, lam, threshold)) @ V.T
+        return _mm(V * _damped_inverse_nb(w, lam, threshold), V.T)
 
     @_jit
     def _extend_basis_nb(Z, k, X):  # pragma: no cover - compiled
@@ -285,7 +311,7 @@ if COMPILED:
                 continue
             for c in range(n):
                 v[c] = X[i, c] / peak
-            scale = 1.0 / np.sqrt(v @ v)
+            scale = 1.0 / np.sqrt(_dot(v, v))
             for c in range(n):
                 v[c] *= scale
             # Project out the span; a remainder below half the input is renormalized and projected
@@ -298,7 +324,7 @@ if COMPILED:
                         d += Z[j, c] * v[c]
                     for c in range(n):
                         v[c] -= d * Z[j, c]
-                norm_v = np.sqrt(v @ v)
+                norm_v = np.sqrt(_dot(v, v))
                 if not norm_v > 0.0:
                     break
                 for c in range(n):
@@ -320,32 +346,32 @@ if COMPILED:
             r = np.sqrt(a)
             B = X * r.reshape(m, 1)
             # B^T U diag(f(s)) U^T A^(3/2), with U diag(f) U^T = RegPinv(B B^T).
-            P2 = (B.T @ _reg_pinv_psd_nb(B @ B.T, lam, threshold)) * (a * r)
+            P2 = _mm(B.T, _reg_pinv_psd_nb(_mm(B, B.T), lam, threshold)) * (a * r)
         else:
             XtA = X.T * a
-            P2 = _reg_pinv_psd_nb(XtA @ X, lam, threshold) @ (XtA * a)
+            P2 = _mm(_reg_pinv_psd_nb(_mm(XtA, X), lam, threshold), XtA * a)
         R = eye - Q
         if q_is_eye or not R.any():
             return P2, P2
         if Z.shape[0] < n:
             # In the span: Z M Z^T = (X Z^T)^T A (X Z^T) + eta (R Z^T)^T (R Z^T), and
             # P1 = Z^T RegPinv(Z M Z^T) (X Z^T)^T A^2, with no n x n product at all.
-            XZ = X @ Z.T
-            RZ = R @ Z.T
-            Ms = (XZ.T * a) @ XZ + eta * (RZ.T @ RZ)
-            return P2, Z.T @ (_reg_pinv_psd_nb(Ms, lam, threshold) @ (XZ.T * (a * a)))
+            XZ = _mm(X, Z.T)
+            RZ = _mm(R, Z.T)
+            Ms = _mm(XZ.T * a, XZ) + eta * _mm(RZ.T, RZ)
+            return P2, _mm(Z.T, _mm(_reg_pinv_psd_nb(Ms, lam, threshold), XZ.T * (a * a)))
         XtA = X.T * a
-        return P2, _reg_pinv_psd_nb(XtA @ X + eta * (R.T @ R), lam, threshold) @ (XtA * a)
+        return P2, _mm(_reg_pinv_psd_nb(_mm(XtA, X) + eta * _mm(R.T, R), lam, threshold), XtA * a)
 
     @_jit
     def _residual_nb(Q, eye, q_is_eye, lam, threshold, eta):  # pragma: no cover - compiled
         """``(RegPinv(Q^T Q), RegPinv(Q^T Q + eta R^T R))`` of the residual-damping level."""
-        M = Q.T @ Q
+        M = _mm(Q.T, Q)
         Rp2 = _reg_pinv_psd_nb(M, lam, threshold)
         R = eye - Q
         if q_is_eye or not R.any():
             return Rp2, Rp2
-        return Rp2, _reg_pinv_psd_nb(M + eta * (R.T @ R), lam, threshold)
+        return Rp2, _reg_pinv_psd_nb(M + eta * _mm(R.T, R), lam, threshold)
 
     @_jit
     def _kernel_nb(
@@ -388,7 +414,7 @@ if COMPILED:
             a = a_all[idx]
             J = J_all[idx]
             x = x_all[idx]
-            X = J @ Q
+            X = _mm(J, Q)
             X_rows[n_rows : n_rows + m] = X
             n_rows += m
             if not q_is_eye:
@@ -396,30 +422,30 @@ if COMPILED:
                 n_done = n_rows
             P2, P1 = _level_nb(X, a, Q, eye, q_is_eye, Z[:nz], lam, threshold, eta)
             if not found and level != task_level:
-                rho = rho + Q @ (P2 @ (X @ (P1 @ (x - J @ rho))))
+                rho = rho + _mv(Q, _mv(P2, _mv(X, _mv(P1, x - _mv(J, rho)))))
             else:
-                G = Q @ (P2 @ (X @ P1))
-                rho = rho + G @ (x - J @ rho)
+                G = _mm(Q, _mm(P2, _mm(X, P1)))
+                rho = rho + _mv(G, x - _mv(J, rho))
                 if found:
-                    K = K - G @ (J @ K)
+                    K = K - _mm(G, _mm(J, K))
                 else:
                     for c in range(m):  # rows of zero activation are dropped: their columns stay 0
                         j = idx[c] - lo - row0
                         if 0 <= j < dim:
                             K[:, j] = G[:, c]
                     found = True
-            Q = Q - Q @ (P2 @ X)
+            Q = Q - _mm(Q, _mm(P2, X))
             q_is_eye = False
         if dim == 0:
             if not rho.any():  # no level asked for anything: the command is exactly zero
                 return np.zeros(n), K
             Rp2, Rp1 = _residual_nb(Q, eye, q_is_eye, lam, threshold, eta)
-            return rho - Q @ (Rp2 @ (Q.T @ (Q @ (Rp1 @ (Q.T @ rho))))), K
+            return rho - _mv(Q, _mv(Rp2, _mv(Q.T, _mv(Q, _mv(Rp1, _mv(Q.T, rho)))))), K
         Rp2, Rp1 = _residual_nb(Q, eye, q_is_eye, lam, threshold, eta)
-        G = Q @ (Rp2 @ (Q.T @ (Q @ (Rp1 @ Q.T))))
+        G = _mm(Q, _mm(Rp2, _mm(Q.T, _mm(Q, _mm(Rp1, Q.T)))))
         if rho.any():
-            rho = rho - G @ rho
-        return rho, K - G @ K
+            rho = rho - _mv(G, rho)
+        return rho, K - _mm(G, K)
 
     def _solve_nb(a_all, J_all, x_all, starts, n, lam, threshold, eta):  # pragma: no cover - compiled
         """The command of the hierarchy (the kernel without a map)."""
@@ -439,7 +465,25 @@ def _part(A, J, xdot, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return a, J, xdot
 
 
-_F64 = np.dtype(np.float64)
+_F64 = np.float64  # arrays numba returns carry equal dtypes, not the same object: compare types
+
+
+def conforming(A, J, xdot, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(a, J, xdot)`` of one task ready to stack: what every task returns (float arrays of shapes
+    m, m x n, m) passes as it is; anything else is converted and checked by :func:`_part`."""
+    if (
+        type(J) is np.ndarray
+        and type(A) is np.ndarray
+        and type(xdot) is np.ndarray
+        and J.ndim == 2
+        and J.shape[1] == n
+        and A.shape == xdot.shape == (J.shape[0],)
+        and J.dtype.type is _F64
+        and A.dtype.type is _F64
+        and xdot.dtype.type is _F64
+    ):
+        return A, J, xdot
+    return _part(A, J, xdot, n)
 
 
 def _stack(level_parts, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -448,26 +492,17 @@ def _stack(level_parts, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.
     rows = 0
     for parts in level_parts:
         for A, J, xdot in parts:
-            # What every task returns (float arrays of shapes m, m x n, m) goes as it is; anything
-            # else is converted and checked by _part.
-            if not (
-                type(J) is np.ndarray
-                and type(A) is np.ndarray
-                and type(xdot) is np.ndarray
-                and J.ndim == 2
-                and J.shape[1] == n
-                and A.shape == xdot.shape == (J.shape[0],)
-                and J.dtype is _F64
-                and A.dtype is _F64
-                and xdot.dtype is _F64
-            ):
-                A, J, xdot = _part(A, J, xdot, n)
+            A, J, xdot = conforming(A, J, xdot, n)
             a_parts.append(A)
             J_parts.append(J)
             x_parts.append(xdot)
             rows += J.shape[0]
         starts.append(rows)
-    if not rows:
+    return _concatenated(a_parts, J_parts, x_parts, starts, n)
+
+
+def _concatenated(a_parts, J_parts, x_parts, starts, n: int):
+    if not a_parts:
         return np.zeros(0), np.zeros((0, n)), np.zeros(0), np.array(starts, dtype=np.int64)
     return (
         np.concatenate(a_parts),
@@ -480,13 +515,48 @@ def _stack(level_parts, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.
 def _solve_compiled(level_parts, n: int, lam: float, threshold: float, eta: float) -> np.ndarray:
     """The hierarchy in one call of the compiled kernel: every task's rows stacked once, with the
     row range of each level."""
-    a, J, x, starts = _stack(level_parts, n)
+    return _kernel_solve(*_stack(level_parts, n), n, lam, threshold, eta)
+
+
+def _kernel_solve(a, J, x, starts, n: int, lam: float, threshold: float, eta: float) -> np.ndarray:
     if a.size == 0:
         return np.zeros(n)
     try:
         return _solve_nb(a, J, x, starts, n, lam, threshold, eta)
     except np.linalg.LinAlgError:  # LAPACK refuses non-finite input: the command is NaN, as in numpy
         return np.full(n, np.nan)
+
+
+def solve_stacked(
+    a_parts: Sequence[np.ndarray],
+    J_parts: Sequence[np.ndarray],
+    x_parts: Sequence[np.ndarray],
+    starts: Sequence[int],
+    n: int,
+    lam: float = DEFAULT_LAMBDA,
+    threshold: float = DEFAULT_THRESHOLD,
+    eta: float = DEFAULT_ETA,
+    task_level: int = -1,
+    row0: int = 0,
+    dim: int = 0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(ydot, K)`` of a hierarchy given as every task's :func:`conforming` rows in priority order
+    and ``starts``, the index of each non-empty level's first task row (and the end): what the
+    unified hierarchy collects while it evaluates its tasks, with no second pass over them.
+    ``K`` is :func:`solve_levels_with_map`'s (n x 0 when ``dim = 0``). Requires ``COMPILED``."""
+    a, J, x, st = _concatenated(a_parts, J_parts, x_parts, starts, n)
+    if dim == 0:
+        return _kernel_solve(a, J, x, st, n, lam, threshold, eta), np.zeros((n, 0))
+    return _kernel_map(a, J, x, st, n, lam, threshold, eta, task_level, row0, dim)
+
+
+def _kernel_map(a, J, x, starts, n, lam, threshold, eta, task_level, row0, dim):
+    if a.size == 0:
+        return np.zeros(n), np.zeros((n, dim))
+    try:
+        return _kernel_nb(a, J, x, starts, n, lam, threshold, eta, task_level, row0, dim)
+    except np.linalg.LinAlgError:  # LAPACK refuses non-finite input: NaN, as in numpy
+        return np.full(n, np.nan), np.full((n, dim), np.nan)
 
 
 def solve_levels_with_map(
@@ -502,13 +572,7 @@ def solve_levels_with_map(
     """The compiled ``(ydot, K)`` of :meth:`UnifiedHierarchy.solve_with_map`: ``K`` (n x dim) is
     ``d ydot / d xdot`` of rows ``row0 .. row0 + dim`` of level ``task_level`` (indices into
     ``level_parts``, whose levels are all non-empty). Requires ``COMPILED``."""
-    a, J, x, starts = _stack(level_parts, n)
-    if a.size == 0:
-        return np.zeros(n), np.zeros((n, dim))
-    try:
-        return _kernel_nb(a, J, x, starts, n, lam, threshold, eta, task_level, row0, dim)
-    except np.linalg.LinAlgError:  # LAPACK refuses non-finite input: NaN, as in numpy
-        return np.full(n, np.nan), np.full((n, dim), np.nan)
+    return _kernel_map(*_stack(level_parts, n), n, lam, threshold, eta, task_level, row0, dim)
 
 
 def solve_levels(

@@ -10,6 +10,8 @@ import math
 
 import numpy as np
 
+from controllers.jit import jit
+
 
 def skew(w: np.ndarray) -> np.ndarray:
     """The 3 x 3 matrix ``[w]x`` with ``[w]x u = w x u``."""
@@ -116,3 +118,44 @@ def saturated_twist(e: np.ndarray, gain: float, max_angular: float, max_linear: 
     kw = max_angular / nw if nw > max_angular > 0.0 else 1.0
     kv = max_linear / nv if nv > max_linear > 0.0 else 1.0
     return np.array([w0 * kw, w1 * kw, w2 * kw, v0 * kv, v1 * kv, v2 * kv])
+
+
+@jit
+def pose_twist(X_WA: np.ndarray, X_WG: np.ndarray, gain: float, max_angular: float, max_linear: float) -> np.ndarray:
+    """:func:`saturated_twist` of :func:`pose_error`: ``gain * pose_error(X_WA, X_WG)``, its angular
+    and linear halves saturated at ``max_angular`` [rad/s] and ``max_linear`` [m/s] (``inf``: none),
+    compiled: the same floating-point operations as those two, in one call (the hot path of every
+    pose task, where the two in Python cost ~4 us)."""
+    r = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            r[i, j] = X_WG[i, 0] * X_WA[j, 0] + X_WG[i, 1] * X_WA[j, 1] + X_WG[i, 2] * X_WA[j, 2]
+    ax, ay, az = r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]
+    cos_theta = min(max((r[0, 0] + r[1, 1] + r[2, 2] - 1.0) * 0.5, -1.0), 1.0)
+    sin_theta = 0.5 * math.sqrt(ax * ax + ay * ay + az * az)
+    theta = math.atan2(sin_theta, cos_theta)
+    w = np.empty(3)
+    if theta < 1e-6:
+        w[0], w[1], w[2] = 0.5 * ax, 0.5 * ay, 0.5 * az
+    elif cos_theta > -0.9:
+        k = theta / (2.0 * sin_theta)
+        w[0], w[1], w[2] = k * ax, k * ay, k * az
+    else:  # near pi: the axis from the symmetric part, as _rotation_log_near_pi
+        B = (0.5 * (r + r.T) - cos_theta * np.eye(3)) / (1.0 - cos_theta)
+        c = 0
+        for i in range(1, 3):
+            if B[i, i] > B[c, c]:
+                c = i
+        axis = B[:, c] / np.sqrt(B[c, c])
+        if ax * axis[0] + ay * axis[1] + az * axis[2] < 0.0:
+            axis = -axis
+        w = theta * axis / np.sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2])
+    out = np.empty(6)
+    w0, w1, w2 = gain * w[0], gain * w[1], gain * w[2]
+    v0, v1, v2 = gain * (X_WG[0, 3] - X_WA[0, 3]), gain * (X_WG[1, 3] - X_WA[1, 3]), gain * (X_WG[2, 3] - X_WA[2, 3])
+    nw, nv = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2), math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    kw = max_angular / nw if nw > max_angular > 0.0 else 1.0
+    kv = max_linear / nv if nv > max_linear > 0.0 else 1.0
+    out[0], out[1], out[2] = w0 * kw, w1 * kw, w2 * kw
+    out[3], out[4], out[5] = v0 * kv, v1 * kv, v2 * kv
+    return out

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import enum
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -29,9 +29,11 @@ class TaskKind(enum.Enum):
         return self is TaskKind.CONSTRAINT
 
 
-@dataclass(frozen=True)
-class TaskValue:
-    """A task evaluated at one snapshot: ``J`` (m x n), reference ``xdot`` (m), activation ``a`` (m)."""
+class TaskValue(NamedTuple):
+    """A task evaluated at one snapshot: ``J`` (m x n), reference ``xdot`` (m), activation ``a`` (m).
+
+    A named tuple: every task builds one per control step, at a third of a frozen dataclass's cost.
+    """
 
     J: np.ndarray
     xdot: np.ndarray

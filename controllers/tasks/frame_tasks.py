@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from controllers.se3 import pose_error, saturated_twist
+from controllers.se3 import pose_error, pose_twist
 from controllers.snapshot import Snapshot
 from controllers.task import TWIST_LABELS, Task, TaskKind, TaskValue
 
@@ -44,8 +46,7 @@ class FramePoseTask(Task):
 
     def evaluate(self, s: Snapshot) -> TaskValue:
         f = s.frame(self.frame)
-        e = pose_error(f.X_WF, self.X_WG)
-        return TaskValue(f.J_WF, saturated_twist(e, self.gain, self.max_angular, self.max_linear), _ONES6)
+        return TaskValue(f.J_WF, pose_twist(f.X_WF, self.X_WG, self.gain, self.max_angular, self.max_linear), _ONES6)
 
 
 class RigidGraspTask(Task):
@@ -68,7 +69,7 @@ class RigidGraspTask(Task):
     def evaluate(self, s: Snapshot) -> TaskValue:
         a = s.frame(self.frame_a)
         b = s.frame(self.frame_b)
-        xdot = self.gain * pose_error(a.X_WF, b.X_WF) if self.gain else np.zeros(6)
+        xdot = pose_twist(a.X_WF, b.X_WF, self.gain, math.inf, math.inf) if self.gain else np.zeros(6)
         return TaskValue(a.J_WF - b.J_WF, xdot, _ONES6)
 
 

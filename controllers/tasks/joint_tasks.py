@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.activation import decreasing_bell, increasing_bell
+from controllers.jit import jit
 from controllers.snapshot import Snapshot
 from controllers.task import Task, TaskKind, TaskValue
 
@@ -73,19 +73,37 @@ class JointLimitsTask(Task):
         self._lower_aim = self._lower_safe + self.aim_beyond
         self._J = np.zeros((m, n))
         self._J[np.arange(m), self.columns] = 1.0
+        # Per joint, the numbers the compiled evaluation reads (one array: one argument to pass).
+        self._bounds = np.array(
+            [self.q_min, self.q_max, self._lower_safe, self._upper_safe, self._lower_aim, self._upper_aim, self.q_mid]
+        )
 
     def evaluate(self, s: Snapshot) -> TaskValue:
-        q = s.q[self.joint_indices]
-        if ((q >= self._lower_safe) & (q <= self._upper_safe)).all():
-            # Outside every buffer both bells are exactly 0 (NaN fails the test and is computed).
-            a = np.zeros(self.dim)
-        else:
-            a = increasing_bell(q, self._upper_safe, self.q_max, check=False) + decreasing_bell(
-                q, self.q_min, self._lower_safe, check=False
-            )
-        q_aim = np.where(q > self.q_mid, self._upper_aim, self._lower_aim)
-        xdot = np.minimum(np.maximum(self.gain * (q_aim - q), -self.max_rate), self.max_rate)
+        a, xdot = _joint_limits(s.q, self.joint_indices, self._bounds, self.gain, self.max_rate)
         return TaskValue(self._J, xdot, a)
+
+
+@jit
+def _joint_limits(q_all, joints, bounds, gain, max_rate):  # pragma: no cover - compiled
+    """Activation and reference [rad/s] of :class:`JointLimitsTask` for joints ``q_all[joints]``;
+    ``bounds`` rows: q_min, q_max, lower and upper safe edges, lower and upper aims, middle [rad]."""
+    m = joints.shape[0]
+    a = np.empty(m)
+    xdot = np.empty(m)
+    for i in range(m):
+        q = q_all[joints[i]]
+        q_min, q_max, lower, upper = bounds[0, i], bounds[1, i], bounds[2, i], bounds[3, i]
+        if lower <= q <= upper:
+            a[i] = 0.0  # outside both buffers both bells are exactly 0 (NaN fails the test)
+        else:
+            # The increasing bell over [upper, q_max] plus the decreasing one over [q_min, lower];
+            # np.minimum / np.maximum keep a NaN (min / max would not).
+            up = np.minimum(np.maximum((q - upper) / (q_max - upper), 0.0), 1.0)
+            down = np.minimum(np.maximum((q - q_min) / (lower - q_min), 0.0), 1.0)
+            a[i] = 0.5 * (1.0 - np.cos(np.pi * up)) + 0.5 * (1.0 + np.cos(np.pi * down))
+        aim = bounds[5, i] if q > bounds[6, i] else bounds[4, i]
+        xdot[i] = np.minimum(np.maximum(gain * (aim - q), -max_rate), max_rate)
+    return a, xdot
 
 
 class JointVelocityZeroTask(Task):

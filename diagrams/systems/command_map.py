@@ -21,6 +21,8 @@ class JointCommandMap:
         self.labels = labels or tuple(f"ydot{i}" for i in range(self.n))
         self._M = np.zeros((plant.num_velocities(), self.n))
         self._M[self.velocity_indices, np.arange(self.n)] = 1.0
+        self.identity = bool(np.array_equal(self._M, np.eye(plant.num_velocities())))
+        """``M = I`` (the command is the plant's whole velocity vector): ``J M`` is ``J`` itself."""
 
     def velocity_matrix(self, plant_context: Context) -> np.ndarray:
         """``M`` (nv x n) with ``v = M ydot``."""
@@ -44,6 +46,7 @@ class VehicleArmCommandMap:
         self.v = vehicle[3:]
         self.n_arm = len(self.arm)
         self.n = self.n_arm + 6
+        self.identity = False
         # The fixed part of M, built once: M is needed every control step (integrator, drift
         # observer, every snapshot frame). Drake's floating joint keeps omega and v contiguous,
         # so the R_WV blocks are slices (plain slicing, not fancy indexing, every step).

@@ -120,11 +120,11 @@ class KinematicsSystem(LeafSystem):
         plant, ctx, world = self._plant, self._ctx, self._world
         frames: dict[str, FrameState] = {}
         # One M for every frame (J_WF = J_v M): for the UVMS it holds R_WV, read from the plant once.
-        M = agent.command_map.velocity_matrix(ctx)
+        M = None if agent.command_map.identity else agent.command_map.velocity_matrix(ctx)
         for name, frame in agent.frames.items():
             X = plant.CalcRelativeTransform(ctx, world, frame).GetAsMatrix4()
             J_v = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, frame, _ORIGIN, world, world)
-            frames[name] = FrameState(X, J_v @ M)
+            frames[name] = FrameState(X, J_v if M is None else J_v @ M)
         for name, (parent, key) in agent.attached.items():
             if key in memory:
                 P = frames[parent]
