@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 
+from controllers.jit import jit
+
 
 def _unit(x, xmin, xmax, check: bool) -> np.ndarray:
     x = np.asarray(x, dtype=float)
@@ -28,14 +30,26 @@ def decreasing_bell(x, xmin, xmax, check: bool = True) -> np.ndarray:
     return 0.5 * (1.0 + np.cos(np.pi * _unit(x, xmin, xmax, check)))
 
 
+@jit
+def clamp(x: float, lo: float, hi: float) -> float:
+    """``x`` limited to ``[lo, hi]``, as Python's ``min(max(x, lo), hi)``: a NaN stays NaN."""
+    if x < lo:
+        return lo
+    if x > hi:
+        return hi
+    return x
+
+
+@jit
 def increasing_bell_scalar(x: float, xmin: float, xmax: float) -> float:
-    """:func:`increasing_bell` of one value (bounds not checked), in plain floats (NaN stays NaN:
-    ``max(nan, 0.0)`` is ``nan``)."""
-    u = min(max((x - xmin) / (xmax - xmin), 0.0), 1.0)
+    """:func:`increasing_bell` of one value (bounds not checked), compiled, so that compiled task
+    evaluations call it too (NaN stays NaN)."""
+    u = clamp((x - xmin) / (xmax - xmin), 0.0, 1.0)
     return 0.5 * (1.0 - math.cos(math.pi * u))
 
 
+@jit
 def decreasing_bell_scalar(x: float, xmin: float, xmax: float) -> float:
-    """:func:`decreasing_bell` of one value (bounds not checked), in plain floats."""
-    u = min(max((x - xmin) / (xmax - xmin), 0.0), 1.0)
+    """:func:`decreasing_bell` of one value (bounds not checked), compiled (NaN stays NaN)."""
+    u = clamp((x - xmin) / (xmax - xmin), 0.0, 1.0)
     return 0.5 * (1.0 + math.cos(math.pi * u))

@@ -504,12 +504,10 @@ def _stack(level_parts, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.
 def _concatenated(a_parts, J_parts, x_parts, starts, n: int):
     if not a_parts:
         return np.zeros(0), np.zeros((0, n)), np.zeros(0), np.array(starts, dtype=np.int64)
-    return (
-        np.concatenate(a_parts),
-        np.concatenate(J_parts),
-        np.concatenate(x_parts),
-        np.array(starts, dtype=np.int64),
-    )
+    # Activations and references in one concatenation (two views of it): one call less per solve.
+    ax = np.concatenate([*a_parts, *x_parts])
+    rows = ax.shape[0] // 2
+    return ax[:rows], np.concatenate(J_parts), ax[rows:], np.array(starts, dtype=np.int64)
 
 
 def _solve_compiled(level_parts, n: int, lam: float, threshold: float, eta: float) -> np.ndarray:

@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from controllers.activation import decreasing_bell_scalar
+from controllers.jit import jit
 from controllers.snapshot import Snapshot
 from controllers.task import Task, TaskKind, TaskValue
 
@@ -96,13 +97,25 @@ def altitude_trust(
     again, an increasing bell over ``ramp_out_s`` [s] of ``resumed_value`` (the time since it turned
     fresh again [s]). A ramp of 0 is a step. A NaN reading is stale at once: no ramp can precede it.
     """
-    if not altitude_is_fresh(s, altitude_value, age_value, max_age_s):
+    h = float(s.value(altitude_value)[0])
+    aged = age_value is not None
+    age = float(s.value(age_value)[0]) if aged else 0.0
+    resumed = resumed_value is not None
+    since = float(s.value(resumed_value)[0]) if resumed else 0.0
+    return _trust(h, aged, age, max_age_s, ramp_in_s, resumed, since, ramp_out_s)
+
+
+@jit
+def _trust(h, aged, age_s, max_age_s, ramp_in_s, resumed, since_s, ramp_out_s):  # pragma: no cover
+    """:func:`altitude_trust` of the readings (``aged``: the reading has an age ``age_s``;
+    ``resumed``: ``since_s`` is the time since it turned fresh again), compiled."""
+    if not math.isfinite(h) or (aged and not age_s <= max_age_s):
         return 0.0
     trust = 1.0
-    if age_value is not None and ramp_in_s > 0.0:
-        trust = decreasing_bell_scalar(float(s.value(age_value)[0]), max_age_s - ramp_in_s, max_age_s)
-    if resumed_value is not None and ramp_out_s > 0.0:
-        trust *= 1.0 - decreasing_bell_scalar(float(s.value(resumed_value)[0]), 0.0, ramp_out_s)
+    if aged and ramp_in_s > 0.0:
+        trust = decreasing_bell_scalar(age_s, max_age_s - ramp_in_s, max_age_s)
+    if resumed and ramp_out_s > 0.0:
+        trust *= 1.0 - decreasing_bell_scalar(since_s, 0.0, ramp_out_s)
     return trust
 
 

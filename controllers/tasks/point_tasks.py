@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.se3 import saturate
+from controllers.jit import jit
 from controllers.snapshot import Snapshot
 from controllers.task import Task, TaskKind, TaskValue
 
@@ -56,10 +57,31 @@ class FramePositionTask(Task):
 
     def evaluate(self, s: Snapshot) -> TaskValue:
         f = s.frame(self.frame)
-        xdot = saturate(self.gain * (self.p_WG - f.p_WF)[self.axes], self.max_speed)
-        if self.drift_value is not None:
-            xdot = xdot - np.asarray(s.value(self.drift_value), dtype=float)[self.axes]
-        return TaskValue(f.J_WF[self._rows], xdot, self._ones)
+        drift = _NO_DRIFT if self.drift_value is None else np.asarray(s.value(self.drift_value), dtype=float)
+        return TaskValue(*_position(f.X_WF, f.J_WF, self.p_WG, self.axes, self.gain, self.max_speed, drift))
+
+
+_NO_DRIFT = np.zeros(0)
+
+
+@jit
+def _position(X_WF, J_WF, p_WG, axes, gain, max_speed, drift):  # pragma: no cover - compiled
+    """:class:`FramePositionTask`'s rows ``J`` and reference (``drift`` empty: none), compiled."""
+    m, n = axes.shape[0], J_WF.shape[1]
+    J = np.empty((m, n))
+    x = np.empty(m)
+    for i in range(m):
+        k = axes[i]
+        x[i] = gain * (p_WG[k] - X_WF[k, 3])
+        for j in range(n):
+            J[i, j] = J_WF[3 + k, j]
+    norm = np.sqrt(np.sum(x * x))
+    if norm > max_speed > 0.0:  # saturate: the norm scaled down, direction kept
+        x = x * (max_speed / norm)
+    if drift.shape[0] > 0:
+        for i in range(m):
+            x[i] -= drift[axes[i]]
+    return J, x, np.ones(m)
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.activation import decreasing_bell_scalar, increasing_bell_scalar
+from controllers.activation import clamp, decreasing_bell_scalar, increasing_bell_scalar
+from controllers.jit import jit
 from controllers.snapshot import Snapshot
 from controllers.task import Task, TaskKind, TaskValue
 from controllers.tasks.min_altitude import altitude_trust
@@ -22,14 +23,107 @@ _VZ = 5  # the linear z row of a [omega; v] Jacobian
 _ONE = np.ones(1)
 
 
+@jit
 def wrap_rad(a: float) -> float:
     """An angle wrapped to (-pi, pi] [rad]."""
-    # Python's float % is numpy's mod (the result takes the divisor's sign), without its overhead.
-    return math.pi - (math.pi - float(a)) % (2.0 * math.pi)
+    # Python's float % (numba's too) is numpy's mod: the result takes the divisor's sign.
+    return math.pi - (math.pi - a) % (2.0 * math.pi)
 
 
+@jit
 def _saturate(x: float, limit: float) -> float:
-    return float(min(max(x, -limit), limit))
+    return clamp(x, -limit, limit)
+
+
+# The tasks' evaluations below are compiled (controllers.jit): each is a handful of scalar
+# operations, which in Python cost several microseconds per task and control step.
+
+
+@jit
+def _yaw_rate_terms(X_WF):  # pragma: no cover - compiled
+    """:func:`_yaw_rate_row`'s three entries, compiled."""
+    x0, x1, x2 = X_WF[0, 0], X_WF[1, 0], X_WF[2, 0]
+    h2 = x0 * x0 + x1 * x1
+    return -x2 * x0 / h2, -x2 * x1 / h2, 1.0
+
+
+@jit
+def _horizontal_attitude(X_WF, J_WF, max_rad, buffer, gain, max_rate, target):  # pragma: no cover
+    zx, zy, zz = X_WF[0, 2], X_WF[1, 2], X_WF[2, 2]
+    sin_tilt = math.hypot(zx, zy)  # |z_V x z_W|, with z_V x z_W = (zy, -zx, 0)
+    tilt = math.atan2(sin_tilt, zz)
+    n = J_WF.shape[1]
+    J = np.zeros((1, n))
+    if sin_tilt > 1e-12:
+        c0, c1 = -zy / sin_tilt, zx / sin_tilt
+        for j in range(n):
+            J[0, j] = c0 * J_WF[0, j] + c1 * J_WF[1, j]
+    a = np.full(1, increasing_bell_scalar(tilt, max_rad - buffer, max_rad))
+    return J, np.full(1, _saturate(gain * (target - tilt), max_rate)), a
+
+
+@jit
+def _attitude(X_WF, J_WF, roll_goal, pitch_goal, gain, max_rate):  # pragma: no cover - compiled
+    r20, r21, r22 = X_WF[2, 0], X_WF[2, 1], X_WF[2, 2]
+    roll, pitch = math.atan2(r21, r22), math.atan2(-r20, math.hypot(r21, r22))
+    yaw = math.atan2(X_WF[1, 0], X_WF[0, 0])
+    cy, sy, cp = math.cos(yaw), math.sin(yaw), math.cos(pitch)
+    t00, t01, t10, t11 = cy / cp, sy / cp, -sy, cy
+    n = J_WF.shape[1]
+    J = np.empty((2, n))
+    for j in range(n):
+        J[0, j] = t00 * J_WF[0, j] + t01 * J_WF[1, j]
+        J[1, j] = t10 * J_WF[0, j] + t11 * J_WF[1, j]
+    xdot = np.empty(2)
+    xdot[0] = _saturate(gain * wrap_rad(roll_goal - roll), max_rate)
+    xdot[1] = _saturate(gain * (pitch_goal - pitch), max_rate)
+    return J, xdot
+
+
+@jit
+def _alignment(X_WF, J_WF, p_WN, gain, max_rate, min_rate, floor_full, c0, c1):  # pragma: no cover
+    p0, p1 = X_WF[0, 3], X_WF[1, 3]
+    d0, d1 = p_WN[0] - p0, p_WN[1] - p1
+    dh2 = d0 * d0 + d1 * d1
+    n = J_WF.shape[1]
+    J = np.zeros((1, n))
+    if dh2 < 1e-12:  # straight above the target: no bearing to align to
+        return J, np.zeros(1)
+    b0, b1 = d1 / dh2, -d0 / dh2  # the bearing row [d_y, -d_x, 0] / |d_h|^2
+    r0, r1, r2 = _yaw_rate_terms(X_WF)
+    for j in range(n):
+        J[0, j] = b0 * J_WF[3, j] + b1 * J_WF[4, j] - (r0 * J_WF[0, j] + r1 * J_WF[1, j] + r2 * J_WF[2, j])
+    x0, x1 = X_WF[0, 0], X_WF[1, 0]
+    theta = math.atan2(x0 * d1 - x1 * d0, x0 * d0 + x1 * d1)
+    xdot = _alignment_rate(theta, gain, max_rate, min_rate, floor_full) - (b0 * c0 + b1 * c1)
+    return J, np.full(1, xdot)
+
+
+@jit
+def _alignment_rate(theta, gain, max_rate, min_rate, floor_full):  # pragma: no cover - compiled
+    """:meth:`AlignmentTask.rate_rad_s` (Python's max and min: a NaN stays NaN)."""
+    m = abs(theta)
+    rate = gain * m
+    if min_rate > 0.0:
+        floor = min_rate * increasing_bell_scalar(m, 0.0, floor_full)
+        if floor > rate:
+            rate = floor
+    sign = 1.0 if theta > 0.0 else (-1.0 if theta < 0.0 else 0.0)  # np.sign (0 at 0, and for NaN)
+    return -sign * (max_rate if max_rate < rate else rate)
+
+
+@jit
+def _workspace(X_WF, J_WH, p_WN, max_m, buffer, gain, max_speed, target, c0, c1):  # pragma: no cover
+    r0, r1 = p_WN[0] - X_WF[0, 3], p_WN[1] - X_WF[1, 3]
+    d = math.hypot(r0, r1)
+    u0, u1 = (r0 / d, r1 / d) if d > 1e-12 else (0.0, 0.0)
+    n = J_WH.shape[1]
+    J = np.empty((1, n))
+    for j in range(n):
+        J[0, j] = -(u0 * J_WH[3, j] + u1 * J_WH[4, j])
+    a = np.full(1, increasing_bell_scalar(d, max_m - buffer, max_m))
+    xdot = _saturate(gain * (target - d), max_speed) + (u0 * c0 + u1 * c1)
+    return J, np.full(1, xdot), a
 
 
 def tilt_rad(R_WV: np.ndarray) -> float:
@@ -110,16 +204,9 @@ class HorizontalAttitudeTask(Task):
 
     def evaluate(self, s: Snapshot) -> TaskValue:
         f = s.frame(self.frame)
-        R = f.R_WF
-        zx, zy, zz = float(R[0, 2]), float(R[1, 2]), float(R[2, 2])
-        sin_tilt = math.hypot(zx, zy)  # |z_V x z_W|, with z_V x z_W = (zy, -zx, 0)
-        tilt = math.atan2(sin_tilt, zz)
-        if sin_tilt > 1e-12:
-            J = ((-zy / sin_tilt) * f.J_WF[0] + (zx / sin_tilt) * f.J_WF[1])[None, :]
-        else:
-            J = np.zeros((1, f.J_WF.shape[1]))
-        a = np.array([increasing_bell_scalar(tilt, self.max - self.buffer, self.max)])
-        return TaskValue(J, np.array([_saturate(self.gain * (self.target - tilt), self.max_rate)]), a)
+        return TaskValue(
+            *_horizontal_attitude(f.X_WF, f.J_WF, self.max, self.buffer, self.gain, self.max_rate, self.target)
+        )
 
 
 class HeadingTask(Task):
@@ -175,15 +262,8 @@ class AttitudeTask(Task):
 
     def evaluate(self, s: Snapshot) -> TaskValue:
         f = s.frame(self.frame)
-        roll, pitch = roll_pitch_rad(f.R_WF)
-        yaw = yaw_rad(f.R_WF)
-        cy, sy, cp = math.cos(yaw), math.sin(yaw), math.cos(pitch)
-        T = np.array([[cy / cp, sy / cp, 0.0], [-sy, cy, 0.0]])
-        e = (wrap_rad(self.goal[0] - roll), self.goal[1] - pitch)
-        xdot = np.array(
-            [_saturate(self.gain * e[0], self.max_rate), _saturate(self.gain * e[1], self.max_rate)]
-        )
-        return TaskValue(T @ f.J_WF[:3], xdot, self._ones)
+        J, xdot = _attitude(f.X_WF, f.J_WF, self.goal[0], self.goal[1], self.gain, self.max_rate)
+        return TaskValue(J, xdot, self._ones)
 
 
 class AlignmentTask(Task):
@@ -233,27 +313,17 @@ class AlignmentTask(Task):
 
     def rate_rad_s(self, theta: float) -> float:
         """The reference for misalignment ``theta`` [rad] -> [rad/s]."""
-        m = abs(theta)
-        rate = self.gain * m
-        if self.min_rate > 0.0:
-            rate = max(rate, self.min_rate * increasing_bell_scalar(m, 0.0, self.floor_full))
-        sign = (theta > 0.0) - (theta < 0.0)  # np.sign in plain floats (0 at 0)
-        return -float(sign) * min(rate, self.max_rate)
+        return _alignment_rate(float(theta), self.gain, self.max_rate, self.min_rate, self.floor_full)
 
     def evaluate(self, s: Snapshot) -> TaskValue:
         f = s.frame(self.frame)
-        (_, _, _, p0), (_, _, _, p1) = f.X_WF[:2].tolist()
-        d0, d1 = float(self.p_WN[0]) - p0, float(self.p_WN[1]) - p1
-        dh2 = d0 * d0 + d1 * d1
-        if dh2 < 1e-12:  # straight above the target: no bearing to align to
-            return TaskValue(np.zeros((1, s.n)), np.zeros(1), _ONE)
-        b0, b1 = d1 / dh2, -d0 / dh2  # the bearing row [d_y, -d_x, 0] / |d_h|^2
-        J = b0 * f.J_WF[3] + b1 * f.J_WF[4] - _yaw_rate_row(f.R_WF) @ f.J_WF[:3]
-        xdot = self.rate_rad_s(misalignment_rad(f.X_WF, self.p_WN))
+        c0 = c1 = 0.0
         if self.drift_value is not None:
-            c = s.value(self.drift_value)
-            xdot -= b0 * float(c[0]) + b1 * float(c[1])
-        return TaskValue(J[None, :], np.array([xdot]), _ONE)
+            c0, c1 = s.value(self.drift_value)[:2].tolist()
+        J, xdot = _alignment(
+            f.X_WF, f.J_WF, self.p_WN, self.gain, self.max_rate, self.min_rate, self.floor_full, c0, c1
+        )
+        return TaskValue(J, xdot, _ONE)
 
 
 @dataclass(frozen=True)
@@ -416,15 +486,21 @@ class WorkspaceTask(Task):
 
     def evaluate(self, s: Snapshot) -> TaskValue:
         f = s.frame(self.frame)
-        (_, _, _, p0), (_, _, _, p1) = f.X_WF[:2].tolist()
-        r0, r1 = float(self.p_WN[0]) - p0, float(self.p_WN[1]) - p1
-        d = math.hypot(r0, r1)
-        u0, u1 = (r0 / d, r1 / d) if d > 1e-12 else (0.0, 0.0)
         moved = f if self.hull_frame is None else s.frame(self.hull_frame)
-        J = -(u0 * moved.J_WF[3] + u1 * moved.J_WF[4])[None, :]
-        a = np.array([increasing_bell_scalar(d, self.max - self.buffer, self.max)])
-        xdot = _saturate(self.gain * (self.target - d), self.max_speed)
+        c0 = c1 = 0.0
         if self.drift_value is not None:
-            c = s.value(self.drift_value)
-            xdot += u0 * float(c[0]) + u1 * float(c[1])
-        return TaskValue(J, np.array([xdot]), a)
+            c0, c1 = s.value(self.drift_value)[:2].tolist()
+        return TaskValue(
+            *_workspace(
+                f.X_WF,
+                moved.J_WF,
+                self.p_WN,
+                self.max,
+                self.buffer,
+                self.gain,
+                self.max_speed,
+                self.target,
+                c0,
+                c1,
+            )
+        )
