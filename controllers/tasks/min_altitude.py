@@ -100,7 +100,7 @@ def altitude_trust(
     h = float(s.value(altitude_value)[0])
     aged = age_value is not None
     age = float(s.value(age_value)[0]) if aged else 0.0
-    resumed = resumed_value is not None
+    resumed = resumed_value is not None and ramp_out_s > 0.0
     since = float(s.value(resumed_value)[0]) if resumed else 0.0
     return _trust(h, aged, age, max_age_s, ramp_in_s, resumed, since, ramp_out_s)
 
