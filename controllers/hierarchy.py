@@ -15,6 +15,7 @@ from controllers.task import Task
 
 _F64 = np.float64  # arrays numba returns carry equal dtypes, not the same object: compare types
 
+
 @dataclass(frozen=True)
 class Action:
     """A named set of tasks of the unified hierarchy: those that are active together."""

@@ -121,7 +121,9 @@ def saturated_twist(e: np.ndarray, gain: float, max_angular: float, max_linear: 
 
 
 @jit
-def pose_twist(X_WA: np.ndarray, X_WG: np.ndarray, gain: float, max_angular: float, max_linear: float) -> np.ndarray:
+def pose_twist(
+    X_WA: np.ndarray, X_WG: np.ndarray, gain: float, max_angular: float, max_linear: float
+) -> np.ndarray:
     """:func:`saturated_twist` of :func:`pose_error`: ``gain * pose_error(X_WA, X_WG)``, its angular
     and linear halves saturated at ``max_angular`` [rad/s] and ``max_linear`` [m/s] (``inf``: none),
     compiled: the same floating-point operations as those two, in one call (the hot path of every
@@ -152,7 +154,11 @@ def pose_twist(X_WA: np.ndarray, X_WG: np.ndarray, gain: float, max_angular: flo
         w = theta * axis / np.sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2])
     out = np.empty(6)
     w0, w1, w2 = gain * w[0], gain * w[1], gain * w[2]
-    v0, v1, v2 = gain * (X_WG[0, 3] - X_WA[0, 3]), gain * (X_WG[1, 3] - X_WA[1, 3]), gain * (X_WG[2, 3] - X_WA[2, 3])
+    v0, v1, v2 = (
+        gain * (X_WG[0, 3] - X_WA[0, 3]),
+        gain * (X_WG[1, 3] - X_WA[1, 3]),
+        gain * (X_WG[2, 3] - X_WA[2, 3]),
+    )
     nw, nv = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2), math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
     kw = max_angular / nw if nw > max_angular > 0.0 else 1.0
     kv = max_linear / nv if nv > max_linear > 0.0 else 1.0

@@ -46,7 +46,9 @@ class FramePoseTask(Task):
 
     def evaluate(self, s: Snapshot) -> TaskValue:
         f = s.frame(self.frame)
-        return TaskValue(f.J_WF, pose_twist(f.X_WF, self.X_WG, self.gain, self.max_angular, self.max_linear), _ONES6)
+        return TaskValue(
+            f.J_WF, pose_twist(f.X_WF, self.X_WG, self.gain, self.max_angular, self.max_linear), _ONES6
+        )
 
 
 class RigidGraspTask(Task):

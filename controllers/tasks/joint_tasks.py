@@ -75,7 +75,15 @@ class JointLimitsTask(Task):
         self._J[np.arange(m), self.columns] = 1.0
         # Per joint, the numbers the compiled evaluation reads (one array: one argument to pass).
         self._bounds = np.array(
-            [self.q_min, self.q_max, self._lower_safe, self._upper_safe, self._lower_aim, self._upper_aim, self.q_mid]
+            [
+                self.q_min,
+                self.q_max,
+                self._lower_safe,
+                self._upper_safe,
+                self._lower_aim,
+                self._upper_aim,
+                self.q_mid,
+            ]
         )
 
     def evaluate(self, s: Snapshot) -> TaskValue:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.se3 import saturate
 from controllers.jit import jit
+from controllers.se3 import saturate
 from controllers.snapshot import Snapshot
 from controllers.task import Task, TaskKind, TaskValue
 

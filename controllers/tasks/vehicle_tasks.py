@@ -205,7 +205,9 @@ class HorizontalAttitudeTask(Task):
     def evaluate(self, s: Snapshot) -> TaskValue:
         f = s.frame(self.frame)
         return TaskValue(
-            *_horizontal_attitude(f.X_WF, f.J_WF, self.max, self.buffer, self.gain, self.max_rate, self.target)
+            *_horizontal_attitude(
+                f.X_WF, f.J_WF, self.max, self.buffer, self.gain, self.max_rate, self.target
+            )
         )
 
 
