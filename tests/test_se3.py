@@ -15,9 +15,11 @@ from controllers.se3 import (
     inverse,
     pose,
     pose_error,
+    pose_twist,
     rotation_exp,
     rotation_log,
     saturate,
+    saturated_twist,
     shift_jacobian,
     skew,
 )
@@ -300,3 +302,21 @@ def test_saturate_bounds_the_norm_and_keeps_the_direction(seed, scale, limit):
     else:
         assert np.linalg.norm(y) == pytest.approx(limit, rel=1e-12)
         np.testing.assert_allclose(y / np.linalg.norm(y), x / np.linalg.norm(x), atol=1e-12)
+
+
+@pytest.mark.parametrize("angle", [0.0, 1e-9, 1e-4, 0.5, 2.0, math.pi - 0.2, math.pi - 1e-5, math.pi])
+@pytest.mark.parametrize("limits", [(math.inf, math.inf), (0.5, 0.2), (1e-3, 1e3), (1e3, 1e-3)])
+def test_compiled_pose_twist_is_the_saturated_pose_error(angle, limits):
+    """``pose_twist`` (compiled, the pose tasks' hot path) gives ``saturated_twist(pose_error)``
+    to rounding: every branch of the rotation log (small, generic, near pi), each half saturated
+    or not."""
+    rng = np.random.default_rng(int(angle * 1e6))
+    for _ in range(20):
+        X_WA = pose(rotation_exp(rng.uniform(-2, 2, 3)), rng.uniform(-1, 1, 3))
+        axis = rng.standard_normal(3)
+        X_WG = pose(rotation_exp(angle * axis / np.linalg.norm(axis)) @ X_WA[:3, :3], rng.uniform(-1, 1, 3))
+        for gain in (1.0, 50.0):
+            expected = saturated_twist(pose_error(X_WA, X_WG), gain, *limits)
+            np.testing.assert_allclose(
+                pose_twist(X_WA, X_WG, gain, *limits), expected, rtol=1e-13, atol=1e-13
+            )

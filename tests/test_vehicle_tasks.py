@@ -163,6 +163,33 @@ def test_workspace_jacobian_matches_finite_differences(seed):
     np.testing.assert_allclose(v.J @ ydot, fd, atol=1e-6)
 
 
+@pytest.mark.parametrize("seed", range(6))
+def test_alignment_and_workspace_references_cancel_the_rate_the_drift_alone_causes(seed):
+    """With ``drift_value`` (a world drift ``c`` of the vehicle [m/s]) the reference is the one
+    without drift minus the rate of the task variable that ``c`` alone causes (finite differences
+    of the bearing and the distance with the frame carried by ``c``): command plus drift turn and
+    move as asked."""
+    rng, X, J, _ = random_case(seed)
+    p_N = X[:3, 3] + np.concatenate([rng.uniform(-3, 3, 2), [-1.5]])
+    c = np.concatenate([rng.uniform(-0.3, 0.3, 2), [0.05]])
+    carried = np.zeros((6, N))
+    carried[3:, :3] = np.eye(3)  # the drift moves the origin, without rotation
+    drift_only = np.concatenate([c, np.zeros(N - 3)])
+    for make, variable in (
+        (lambda **k: AlignmentTask("align", "vehicle", p_N, 0.1, 0.3, 0.05, **k), misalignment_rad),
+        (
+            lambda **k: WorkspaceTask("ws", "vehicle", p_N, 1.0, 0.2, 0.5, 0.3, 0.05, **k),
+            lambda X, p: horizontal_distance_m(X[:3, 3], p),
+        ),
+    ):
+        plain = make().evaluate(snap({"vehicle": (X, J)}))
+        with_drift = make(drift_value="drift_m_s").evaluate(snap({"vehicle": (X, J)}, {"drift_m_s": c}))
+        rate = fd_rate(lambda X, v=variable: v(X, p_N), X, carried, drift_only)
+        assert abs(float(rate)) > 1e-3  # the drift does change the variable here
+        np.testing.assert_allclose(with_drift.xdot, plain.xdot - rate, atol=1e-7)
+        np.testing.assert_array_equal(with_drift.J, plain.J)
+
+
 @pytest.mark.parametrize("seed", range(8))
 def test_workspace_with_a_hull_frame_moves_the_hull_only(seed):
     rng, X_H, J_H, ydot = random_case(seed)
@@ -194,6 +221,8 @@ def test_altitude_trust_ramps_before_stale_and_after_the_return():
     assert trust(1.0, 0.2) == pytest.approx(0.5, abs=1e-15)  # half way through the bell
     assert trust(1.0, 0.3) == pytest.approx(0.0, abs=1e-15)  # gone when it goes stale
     assert trust(1.0, 0.31) == 0.0 and trust(math.nan, 0.0) == 0.0  # stale: old, or NaN at once
+    assert trust(1.0, 0.29, ramp_in=0.0) == 1.0 and trust(1.0, 0.31, ramp_in=0.0) == 0.0  # a step
+    assert trust(1.0, math.nan, ramp_in=0.0) == 0.0  # an unknown age is stale
     assert trust(1.0, 0.0, resumed=0.0) == 0.0
     assert trust(1.0, 0.0, resumed=0.25) == pytest.approx(0.5, abs=1e-15)
     assert trust(1.0, 0.0, resumed=0.5) == 1.0
@@ -217,6 +246,13 @@ def test_frame_position_jacobian_and_reference(axes):
     np.testing.assert_allclose(v.xdot, 2.0 * np.array([0.03, -0.02, 0.01])[list(axes)], atol=1e-12)
     slow = FramePositionTask("p", "tool", X[:3, 3] + [3.0, 4.0, 0.0], 1.0, 0.5, axes=(0, 1))
     np.testing.assert_allclose(slow.evaluate(snap({"tool": (X, J)})).xdot, [0.3, 0.4], atol=1e-12)
+    just_over = FramePositionTask("p", "tool", X[:3, 3] + [0.6, 0.45, 0.0], 1.0, 0.5, axes=(0, 1))
+    np.testing.assert_allclose(just_over.evaluate(snap({"tool": (X, J)})).xdot, [0.4, 0.3], atol=1e-12)
+    # The drift [m/s, world] is subtracted on the controlled axes, whichever they are.
+    c = np.array([0.01, -0.02, 0.03])
+    drifting = FramePositionTask("p", "tool", goal, 2.0, 10.0, axes=axes, drift_value="c")
+    expected = (2.0 * np.array([0.03, -0.02, 0.01]) - c)[list(axes)]
+    np.testing.assert_allclose(drifting.evaluate(snap({"tool": (X, J)}, {"c": c})).xdot, expected, atol=1e-12)
 
 
 @pytest.mark.parametrize("seed", range(6))
