@@ -13,6 +13,7 @@ import os
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.linalg import _umath_linalg
 
 from controllers.icat import DEFAULT_LAMBDA, DEFAULT_THRESHOLD, reg_pinv_of_svd
 from controllers.se3 import pose_error
@@ -38,6 +39,8 @@ def null_space_projector(C: np.ndarray) -> np.ndarray:
 
 
 _EPS = float(np.finfo(float).eps)
+_svd = _umath_linalg.svd_s
+"""numpy's thin-SVD kernel, the one ``np.linalg.svd(full_matrices=False)`` calls (finite inputs)."""
 
 
 def _null_space_projector_of_svd(shape: tuple[int, int], s: np.ndarray, Vt: np.ndarray) -> np.ndarray:
@@ -212,8 +215,16 @@ def cooperate(
         return cooperate_numpy(a, b, params)
     if not params.mu0 > 0.0:
         weights(a.V_WO_desired, a.V_WO_noncoop, b.V_WO_noncoop, params.mu0)  # raises, naming mu0
-    dV_a, dV_b = _correction(a, b, params)
+    C_H = np.hstack([a.H, -b.H])
     ideal = a.achieved_map is None and b.achieved_map is None
+    C_M = C_H if ideal else np.hstack([_or(a.achieved_map, _EYE6), -_or(b.achieved_map, _EYE6)])
+    if not (np.isfinite(C_H).all() and np.isfinite(C_M).all()):
+        return cooperate_numpy(a, b, params)  # what numpy says of it
+    dV_a, dV_b = _correction(a, b, params)
+    # The SVDs by numpy's own kernel (the one np.linalg.svd calls, without its checks): compiled
+    # in numba they would cost the kernel's compile most of its time (seconds) for no speed.
+    _, s_H, Vt_H = _svd(C_H, signature="d->ddd")
+    U_M, s_M, Vt_M = _svd(C_M, signature="d->ddd")
     out = _policy_nb(
         a.V_WO_desired,
         b.V_WO_desired,
@@ -222,8 +233,11 @@ def cooperate(
         params.mu0,
         a.H,
         b.H,
-        _or(a.achieved_map, _EYE6),
-        _or(b.achieved_map, _EYE6),
+        s_H,
+        Vt_H,
+        U_M,
+        s_M,
+        Vt_M,
         _or(a.achieved_offset, _ZERO6),
         _or(b.achieved_offset, _ZERO6),
         dV_a,
@@ -234,11 +248,11 @@ def cooperate(
         b.rate_map,
         b.rate_offset,
     )
-    finite, y_a, y_b, xbar, mu_a, mu_b, s = out
+    finite, y, xbar, mu_a, mu_b, s = out
     if not finite:  # the numpy path says what numpy says of it
         return cooperate_numpy(a, b, params)
     t = min(a.t_s, b.t_s)
-    return CooperativeReply(t, y_a, mu_a, xbar, s), CooperativeReply(t, y_b, mu_b, xbar, s)
+    return CooperativeReply(t, y[:6], mu_a, xbar, s), CooperativeReply(t, y[6:], mu_b, xbar, s)
 
 
 def _correction(a: AgentMessage, b: AgentMessage, params: PolicyParams) -> tuple[np.ndarray, np.ndarray]:
@@ -303,13 +317,33 @@ COMPILED = numba is not None
 """Whether :func:`cooperate` runs the compiled kernel (numba); ``TPIK_LAB_NO_NUMBA=1`` turns it off."""
 
 if COMPILED:
-    # cooperate_numpy's steps in one compiled call: its two 6 x 12 SVDs are a fifth of its time,
-    # numpy's per-call overhead on 6-vectors (some 40 calls) and the dataclasses the rest.
+    # cooperate_numpy's steps after its two SVDs in one compiled call: numpy's per-call overhead
+    # on 6-vectors (some 40 calls) and the dataclasses are most of its time (measured: 110-150 us
+    # in numpy, 45-55 us with this kernel, on a loaded machine). The SVDs stay numpy's (as fast
+    # as numba's, and 10 s of compile became 4.6 s without them and with plain loops for array
+    # expressions; compiled once per checkout, cache=True, then loaded in about 0.3 s).
+    _jit = numba.njit(cache=True, error_model="numpy", nogil=True)
 
-    @numba.njit(cache=True, error_model="numpy", nogil=True)
-    def _null_projection_nb(U, s, Vt, w):  # pragma: no cover - compiled
-        """``(I - C^# C) w`` from the thin SVD of C (null below ``max(shape) eps s_max``)."""
-        tol = max(U.shape[0], Vt.shape[1]) * _EPS * (s[0] if s.size else 0.0)
+    @_jit
+    def _finite_nb(x):  # pragma: no cover - compiled
+        for v in x.ravel():
+            if not np.isfinite(v):
+                return False
+        return True
+
+    @_jit
+    def _matvec_nb(A, x, out, row0):  # pragma: no cover - compiled
+        """``out[row0:row0 + m] = A x`` for A (m x k), x (k)."""
+        for i in range(A.shape[0]):
+            acc = 0.0
+            for j in range(A.shape[1]):
+                acc += A[i, j] * x[j]
+            out[row0 + i] = acc
+
+    @_jit
+    def _null_projection_nb(s, Vt, w):  # pragma: no cover - compiled
+        """``(I - C^# C) w`` from the thin SVD of C (6 x 12; null below ``12 eps s_max``)."""
+        tol = 12 * _EPS * (s[0] if s.size else 0.0)
         out = w.copy()
         for k in range(s.size):
             if s[k] > tol:
@@ -320,89 +354,119 @@ if COMPILED:
                     out[j] -= c * Vt[k, j]
         return out
 
-    @numba.njit(cache=True, error_model="numpy", nogil=True)
-    def _scale_nb(D, e0, p, r, scale):  # pragma: no cover - compiled
-        """pair_scale's bound of one agent on ``scale``; -1 where a joint is over its limit at zero twist."""
-        e = e0 + D @ p
-        d = D @ r
-        for i in range(e.size):
-            if abs(e[i]) > 1.0:
+    @_jit
+    def _scale_nb(D, e0, v, v0, scale):  # pragma: no cover - compiled
+        """pair_scale's bound of one agent (twist ``v[v0:v0+6]`` of the pair part, fixed part
+        ``v[12+v0:...]``) on ``scale``; -1 where a joint is over its limit at zero twist."""
+        n = D.shape[0]
+        e = np.empty(n)
+        d = np.empty(n)
+        for i in range(n):
+            acc_e = e0[i]
+            acc_d = 0.0
+            for j in range(6):
+                acc_e += D[i, j] * v[12 + v0 + j]
+                acc_d += D[i, j] * v[v0 + j]
+            if abs(acc_e) > 1.0:
                 return -1.0
-        for i in range(e.size):
+            e[i] = acc_e
+            d[i] = acc_d
+        for i in range(n):
             if d[i] > 0.0:
                 scale = min(scale, (1.0 - e[i]) / d[i])
             elif d[i] < 0.0:
                 scale = min(scale, (-1.0 - e[i]) / d[i])
         return scale
 
-    @numba.njit(cache=True, error_model="numpy", nogil=True)
+    @_jit
     def _policy_nb(
-        xbar_a, xbar_b, x_a, x_b, mu0, H_a, H_b, M_a, M_b, c_a, c_b, dV_a, dV_b, ideal, D_a, e_a, D_b, e_b
+        xbar_a,
+        xbar_b,
+        x_a,
+        x_b,
+        mu0,
+        H_a,
+        H_b,
+        s_H,
+        Vt_H,
+        U_M,
+        s_M,
+        Vt_M,
+        c_a,
+        c_b,
+        dV_a,
+        dV_b,
+        ideal,
+        D_a,
+        e_a,
+        D_b,
+        e_b,
     ):  # pragma: no cover - compiled
-        """cooperate_numpy's numbers: ``(finite inputs, y_a, y_b, xbar, mu_a, mu_b, scale)``."""
+        """cooperate_numpy's numbers from the thin SVDs of ``[H_a, -H_b]`` and ``[M_a, -M_b]``:
+        ``(finite inputs, y (12: y_a, y_b), xbar, mu_a, mu_b, scale)``."""
+        xbar = np.empty(6)
+        y = np.zeros(12)
         finite = (
-            np.all(np.isfinite(xbar_a))
-            and np.all(np.isfinite(xbar_b))
-            and np.all(np.isfinite(x_a))
-            and np.all(np.isfinite(x_b))
-            and np.all(np.isfinite(H_a))
-            and np.all(np.isfinite(H_b))
-            and np.all(np.isfinite(M_a))
-            and np.all(np.isfinite(M_b))
-            and np.all(np.isfinite(c_a))
-            and np.all(np.isfinite(c_b))
-            and np.all(np.isfinite(dV_a))
-            and np.all(np.isfinite(dV_b))
-            and np.all(np.isfinite(D_a))
-            and np.all(np.isfinite(e_a))
-            and np.all(np.isfinite(D_b))
-            and np.all(np.isfinite(e_b))
+            _finite_nb(xbar_a)
+            and _finite_nb(xbar_b)
+            and _finite_nb(x_a)
+            and _finite_nb(x_b)
+            and _finite_nb(c_a)
+            and _finite_nb(c_b)
+            and _finite_nb(dV_a)
+            and _finite_nb(dV_b)
+            and _finite_nb(e_a)
+            and _finite_nb(e_b)
+            and _finite_nb(D_a)
+            and _finite_nb(D_b)
         )
         if not finite:
-            z6 = np.zeros(6)
-            return False, z6, z6, z6, 0.0, 0.0, 0.0
-        # Weights and the weighted twist.
-        xbar = 0.5 * (xbar_a + xbar_b)
-        mu_a = mu0 + np.sqrt(np.sum((xbar - x_a) ** 2))
-        mu_b = mu0 + np.sqrt(np.sum((xbar - x_b) ** 2))
-        xhat = (mu_a * x_a + mu_b * x_b) / (mu_a + mu_b)
-        # The feasible pair: z = (I - C^# C) [xhat; xhat], C = [H_a, -H_b].
-        C = np.empty((6, 12))
-        C[:, :6] = H_a
-        C[:, 6:] = -H_b
-        U, s, Vt = np.linalg.svd(C, full_matrices=False)
+            return False, y, xbar, 0.0, 0.0, 0.0
+        # Weights and the weighted twist; w = [xhat; xhat].
+        ss_a = 0.0
+        ss_b = 0.0
+        for i in range(6):
+            xbar[i] = 0.5 * (xbar_a[i] + xbar_b[i])
+            ss_a += (xbar[i] - x_a[i]) ** 2
+            ss_b += (xbar[i] - x_b[i]) ** 2
+        mu_a = mu0 + np.sqrt(ss_a)
+        mu_b = mu0 + np.sqrt(ss_b)
         w = np.empty(12)
-        w[:6] = xhat
-        w[6:] = xhat
-        z = _null_projection_nb(U, s, Vt, w)
-        r = np.empty(12)
-        r[:6] = H_a @ z[:6]
-        r[6:] = H_b @ z[6:]
+        for i in range(6):
+            w[i] = w[6 + i] = (mu_a * x_a[i] + mu_b * x_b[i]) / (mu_a + mu_b)
+        # The feasible pair: z = (I - C^# C) w, C = [H_a, -H_b]; r = [H_a z_a; H_b z_b].
+        z = _null_projection_nb(s_H, Vt_H, w)
+        v = np.empty(24)  # [r_a; r_b; p_a; p_b]
+        _matvec_nb(H_a, z[:6], v, 0)
+        _matvec_nb(H_b, z[6:], v, 6)
         # The references whose achieved twists agree (achieving_references).
-        p = np.empty(12)
         if ideal:
-            p[:6] = dV_a
-            p[6:] = dV_b
-        else:
-            C[:, :6] = M_a
-            C[:, 6:] = -M_b
-            U, s, Vt = np.linalg.svd(C, full_matrices=False)
-            r = _null_projection_nb(U, s, Vt, r)
+            for i in range(6):
+                v[12 + i] = dV_a[i]
+                v[18 + i] = dV_b[i]
+        else:  # C = [M_a, -M_b]
+            v[:12] = _null_projection_nb(s_M, Vt_M, v[:12])
             # RegPinv of C (icat.reg_pinv_of_svd, course defaults) applied to dV + c_b - c_a.
-            u = (dV_a - dV_b) + c_b - c_a
-            p[:] = 0.0
-            for k in range(s.size):
-                sk = s[k]
+            u = np.empty(6)
+            for i in range(6):
+                u[i] = (dV_a[i] - dV_b[i]) + c_b[i] - c_a[i]
+            v[12:] = 0.0
+            for k in range(s_M.size):
+                sk = s_M[k]
                 bell = DEFAULT_LAMBDA * 0.5 * (1.0 + np.cos(np.pi * sk / DEFAULT_THRESHOLD))
                 denom = sk * sk + (bell if sk < DEFAULT_THRESHOLD else 0.0)
                 if denom > 0.0:
-                    c = (sk / denom) * (U[:, k] @ u)
+                    c = 0.0
+                    for i in range(6):
+                        c += U_M[i, k] * u[i]
+                    c *= sk / denom
                     for j in range(12):
-                        p[j] += c * Vt[k, j]
-        r_a, r_b, p_a, p_b = r[:6], r[6:], p[:6], p[6:]
+                        v[12 + j] += c * Vt_M[k, j]
         # One scale for the pair (pair_scale), the fixed part joining the offsets.
-        scale = _scale_nb(D_a, e_a, p_a, r_a, 1.0)
+        scale = _scale_nb(D_a, e_a, v, 0, 1.0)
         if scale >= 0.0:
-            scale = _scale_nb(D_b, e_b, p_b, r_b, scale)
+            scale = _scale_nb(D_b, e_b, v, 6, scale)
         scale = max(scale, 0.0)
-        return True, scale * r_a + p_a, scale * r_b + p_b, xbar, mu_a, mu_b, scale
+        for i in range(12):
+            y[i] = scale * v[i] + v[12 + i]
+        return True, y, xbar, mu_a, mu_b, scale
