@@ -421,10 +421,12 @@ if COMPILED:
                 nz = _extend_basis_nb(Z, nz, X_rows[n_done:n_rows])
                 n_done = n_rows
             P2, P1 = _level_nb(X, a, Q, eye, q_is_eye, Z[:nz], lam, threshold, eta)
+            # Q P2 (n x m) once: with it the update of Q is two n x n x m products, not n^3.
+            QP2 = _mm(Q, P2)
             if not found and level != task_level:
-                rho = rho + _mv(Q, _mv(P2, _mv(X, _mv(P1, x - _mv(J, rho)))))
+                rho = rho + _mv(QP2, _mv(X, _mv(P1, x - _mv(J, rho))))
             else:
-                G = _mm(Q, _mm(P2, _mm(X, P1)))
+                G = _mm(QP2, _mm(X, P1))
                 rho = rho + _mv(G, x - _mv(J, rho))
                 if found:
                     K = K - _mm(G, _mm(J, K))
@@ -434,7 +436,7 @@ if COMPILED:
                         if 0 <= j < dim:
                             K[:, j] = G[:, c]
                     found = True
-            Q = Q - _mm(Q, _mm(P2, X))
+            Q = Q - _mm(QP2, X)
             q_is_eye = False
         if dim == 0:
             if not rho.any():  # no level asked for anything: the command is exactly zero
