@@ -11,7 +11,7 @@ from pydrake.geometry import Meshcat, MeshcatParams, MeshcatVisualizer, MeshcatV
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, OutputPort
-from pydrake.systems.primitives import LogVectorOutput, VectorLogSink, ZeroOrderHold
+from pydrake.systems.primitives import LogVectorOutput, Multiplexer, VectorLogSink, ZeroOrderHold
 from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 
 from controllers.hierarchy import SolverParams, UnifiedHierarchy
@@ -20,13 +20,13 @@ from controllers.mission import MissionPlan
 
 @dataclass
 class Simulation:
-    """A built mission: the diagram, its loggers (name -> VectorLogSink), the controllers'
+    """A built mission: the diagram, its loggers (:class:`SentSignals`), the controllers'
     hierarchies and monitor layouts, the plan, how its raw logs become the named log and its
     metrics, and mission-specific extras for those."""
 
     scenario: object
     diagram: object
-    loggers: dict
+    loggers: SentSignals
     hierarchies: dict[str, UnifiedHierarchy]
     monitors: dict[str, list[tuple[str, int]]]
     plan: MissionPlan
@@ -87,26 +87,67 @@ def connect_tpik_loop(
     builder.Connect(controller.GetOutputPort("ydot"), integrator.GetInputPort("ydot"))
 
 
-def log_sent(builder: DiagramBuilder, port: OutputPort, dt: float, name: str) -> VectorLogSink:
-    """A logger of what ``port`` held when the integrator stepped.
+class SentSignals:
+    """The loggers of a mission: every signal it records, as it was when the integrator stepped.
 
     Drake runs a step's publish events (the loggers) before that step's updates (the
-    supervisor's switch, then the integrator), so a logger wired to ``port`` would record,
-    at a switch, a command that was never sent. A zero-order hold samples ``port`` in the
-    integrator's own discrete update (same context), and the logger records the hold one
-    step later; :func:`run_simulation` puts each sample back on the row of the step that
-    sent it.
+    supervisor's switch, then the integrator), so a logger wired to a port would record, at a
+    switch, a command that was never sent. All signals go through one multiplexer into one
+    zero-order hold, which samples them in the integrator's own discrete update (same context),
+    and one logger records the hold one step later; :meth:`logs` puts each sample back on the
+    row of the step that sent it and splits the columns by signal. One hold and one logger for
+    all: a hold and a logger per signal cost the loop about 3.5 us per signal and step.
     """
-    hold = builder.AddNamedSystem(f"sent_{name}", ZeroOrderHold(dt, port.size()))
-    builder.Connect(port, hold.get_input_port())
-    return LogVectorOutput(hold.get_output_port(), builder, dt)
+
+    def __init__(self, dt: float):
+        self.dt = float(dt)
+        self.ports: dict[str, OutputPort] = {}
+        self.columns: dict[str, slice] = {}
+        self.hold: ZeroOrderHold | None = None
+        self.logger: VectorLogSink | None = None
+
+    def add(self, name: str, port: OutputPort) -> None:
+        """Record ``port`` under ``name`` (before :meth:`build`)."""
+        if self.logger is not None:
+            raise RuntimeError(f"signal {name!r} added after the loggers were built")
+        if name in self.ports:
+            raise ValueError(f"signal {name!r} is logged twice")
+        self.ports[name] = port
+
+    def build(self, builder: DiagramBuilder) -> None:
+        """Add the multiplexer, the hold and the logger, once every signal is added."""
+        sizes = [port.size() for port in self.ports.values()]
+        column = 0
+        for name, size in zip(self.ports, sizes, strict=True):
+            self.columns[name] = slice(column, column + size)
+            column += size
+        mux = builder.AddNamedSystem("sent_signals", Multiplexer(sizes))
+        for i, port in enumerate(self.ports.values()):
+            builder.Connect(port, mux.get_input_port(i))
+        self.hold = builder.AddNamedSystem("sent", ZeroOrderHold(self.dt, column))
+        builder.Connect(mux.get_output_port(0), self.hold.get_input_port())
+        self.logger = LogVectorOutput(self.hold.get_output_port(), builder, self.dt)
+
+    def check(self, diagram) -> None:
+        """The logger records the hold, and the hold samples the multiplexer of the signals."""
+        sources = {id(dst): src for (dst, _), (src, _) in diagram.connection_map().items()}
+        if self.logger is None or not isinstance(sources.get(id(self.logger)), ZeroOrderHold):
+            raise RuntimeError("the logger does not record a hold: build it with SentSignals.build()")
+        if not isinstance(sources.get(id(self.hold)), Multiplexer):
+            raise RuntimeError("the hold does not sample the multiplexer of the logged signals")
+
+    def logs(self, context) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """name -> (times [s], samples N x size), row k what step k sent."""
+        log = self.logger.FindLog(context)
+        # Sample j records the hold latched at step j - 1 (sample 0 is the hold's initial zero).
+        t = log.sample_times()[:-1].copy()
+        data = log.data().T[1:]
+        return {name: (t, data[:, cols].copy()) for name, cols in self.columns.items()}
 
 
-def log_loop_signals(
-    builder: DiagramBuilder, dt: float, integrator, kinematics, controller, supervisor
-) -> dict:
-    """Loggers, sampled every control step as the integrator steps, of what every mission records."""
-    ports = {
+def log_loop_signals(sent: SentSignals, integrator, kinematics, controller, supervisor) -> None:
+    """Add to ``sent`` what every mission records: positions, command, scale, monitor, phase, frames."""
+    for name, port in {
         "q": integrator.GetOutputPort("q"),
         "ydot": controller.GetOutputPort("ydot"),
         "velocity_scale": controller.GetOutputPort("velocity_scale"),
@@ -114,8 +155,8 @@ def log_loop_signals(
         "phase": supervisor.GetOutputPort("phase"),
         "frame_poses": kinematics.GetOutputPort("frame_poses"),
         "frame_twists": controller.GetOutputPort("frame_twists"),
-    }
-    return {name: log_sent(builder, port, dt, name) for name, port in ports.items()}
+    }.items():
+        sent.add(name, port)
 
 
 def check_sampling(logs: dict[str, tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
@@ -125,15 +166,6 @@ def check_sampling(logs: dict[str, tuple[np.ndarray, np.ndarray]]) -> np.ndarray
         if len(tt) != len(t) or not np.allclose(tt, t):
             raise RuntimeError(f"logger {name!r} is not sampled like q ({len(tt)} vs {len(t)} samples)")
     return t
-
-
-def check_loggers_hold(diagram, loggers: dict[str, VectorLogSink]) -> None:
-    """Every logger must record a zero-order hold (:func:`log_sent`): one wired straight to a
-    port would record, at the switch steps, values that were never sent."""
-    sources = {id(dst): src for (dst, _), (src, _) in diagram.connection_map().items()}
-    for name, logger in loggers.items():
-        if not isinstance(sources.get(id(logger)), ZeroOrderHold):
-            raise RuntimeError(f"logger {name!r} does not record a hold: build it with log_sent()")
 
 
 @dataclass
@@ -164,7 +196,7 @@ def run_simulation(
     command followed, are only in the context.
     """
     scenario = sim.scenario
-    check_loggers_hold(sim.diagram, sim.loggers)
+    sim.loggers.check(sim.diagram)
     simulator = Simulator(sim.diagram)
     simulator.set_target_realtime_rate(realtime_rate)
     context = simulator.get_mutable_context()
@@ -194,10 +226,6 @@ def run_simulation(
     if sim.visualizer is not None and scenario.recording.meshcat_recording:
         sim.visualizer.StopRecording()
         sim.visualizer.PublishRecording()
-    logs = {}
-    for name, logger in sim.loggers.items():
-        log = logger.FindLog(context)
-        # Sample j records the hold latched at step j - 1 (sample 0 is the hold's initial zero).
-        logs[name] = (log.sample_times()[:-1].copy(), log.data().T[1:].copy())
+    logs = sim.loggers.logs(context)
     steps = int(round(context.get_time() / scenario.dt_s))
     return RunStats(context.get_time(), wall, steps, ended_by), logs, context

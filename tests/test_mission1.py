@@ -213,12 +213,7 @@ def run_until(scenario, action: str, max_s: float):
         simulator.AdvanceTo(t)
         if supervisor.GetOutputPort("mission_state").Eval(sup).action.current == action:
             break
-    logs = {}
-    for name, logger in sim.loggers.items():
-        log = logger.FindLog(context)
-        # as run_simulation does: sample j is the hold latched at step j - 1
-        logs[name] = (log.sample_times()[:-1].copy(), log.data().T[1:].copy())
-    return sim.assemble_log(sim, logs)
+    return sim.assemble_log(sim, sim.loggers.logs(context))
 
 
 def near_seabed(heading_offset_rad: float, bearing_rad: float, distance_m: float, gain: float, h0_m: float):

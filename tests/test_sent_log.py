@@ -76,3 +76,51 @@ def test_logged_phase_and_activations_are_those_that_produced_the_command(run):
     assert log["A/object_pose"][k_carry].max() == 0.0
     assert log["A/object_pose"][k_carry + 1].max() > 0.0
     assert np.all(log["A/rigid_grasp"][k_carry] == 1.0) and np.all(log["A/rigid_grasp"][k_carry - 1] == 0.0)
+
+
+def test_sent_signals_split_one_hold_back_into_each_signal_and_refuse_a_logger_without_hold():
+    """Two signals of sizes 2 and 3 share the hold and the logger: each comes back in its own
+    columns, row k what held at step k (ramps in time tell the rows apart); a logger that reads
+    the signals without the hold is refused."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import LogVectorOutput, Multiplexer, TrajectorySource, VectorLogSink
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from diagrams.simulation import SentSignals
+
+    dt = 0.1
+    builder = DiagramBuilder()
+    times = np.array([0.0, 1.0])
+    a = builder.AddSystem(
+        TrajectorySource(PiecewisePolynomial.FirstOrderHold(times, np.array([[0, 1], [0, 2.0]])))
+    )
+    b = builder.AddSystem(
+        TrajectorySource(PiecewisePolynomial.FirstOrderHold(times, -np.ones((3, 2)) * times))
+    )
+    sent = SentSignals(dt)
+    sent.add("a", a.get_output_port())
+    sent.add("b", b.get_output_port())
+    with pytest.raises(ValueError, match="'a' is logged twice"):
+        sent.add("a", b.get_output_port())
+    sent.build(builder)
+    diagram = builder.Build()
+    sent.check(diagram)
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(0.5)
+    logs = sent.logs(simulator.get_context())
+    t, A = logs["a"]
+    np.testing.assert_allclose(t, dt * np.arange(5), atol=1e-12)
+    np.testing.assert_allclose(A, np.stack([t, 2 * t], axis=1), atol=1e-12)
+    np.testing.assert_allclose(logs["b"][1], -np.repeat(t[:, None], 3, axis=1), atol=1e-12)
+
+    builder = DiagramBuilder()
+    src = builder.AddSystem(TrajectorySource(PiecewisePolynomial.FirstOrderHold(times, np.zeros((2, 2)))))
+    unheld = SentSignals(dt)
+    unheld.add("a", src.get_output_port())
+    mux = builder.AddSystem(Multiplexer([2]))
+    builder.Connect(src.get_output_port(), mux.get_input_port(0))
+    unheld.logger = LogVectorOutput(mux.get_output_port(0), builder, dt)
+    assert isinstance(unheld.logger, VectorLogSink)
+    with pytest.raises(RuntimeError, match="does not record a hold"):
+        unheld.check(builder.Build())

@@ -20,6 +20,7 @@ from diagrams.plants.panda_cell import (
 from diagrams.results import goal_report, loop_log
 from diagrams.scenario import Scenario, ScenarioError
 from diagrams.simulation import (
+    SentSignals,
     Simulation,
     add_visualization,
     connect_tpik_loop,
@@ -137,7 +138,9 @@ def build_bimanual_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -
     visualizer = add_visualization(
         builder, plant, scene_graph, kinematics.GetOutputPort("scene_q"), meshcat, scenario
     )
-    loggers = log_loop_signals(builder, scenario.dt_s, integrator, kinematics, controller, supervisor)
+    loggers = SentSignals(scenario.dt_s)
+    log_loop_signals(loggers, integrator, kinematics, controller, supervisor)
+    loggers.build(builder)
     diagram = builder.Build()
     diagram.set_name(f"mission_{scenario.mission}")
     if meshcat is not None:

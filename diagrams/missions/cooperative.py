@@ -20,7 +20,7 @@ from diagrams.missions.bimanual import (
 from diagrams.plants.panda_cell import PANDA_QDOT_MAX_RAD_S
 from diagrams.results import goal_report, monitor_arrays
 from diagrams.scenario import Scenario
-from diagrams.simulation import Simulation, add_visualization, check_sampling, log_sent, solver_params
+from diagrams.simulation import SentSignals, Simulation, add_visualization, check_sampling, solver_params
 from diagrams.systems.broker import CooperationBroker, LinkParams
 from diagrams.systems.command_map import JointCommandMap
 from diagrams.systems.cooperative_controller import COOPERATION_SIGNALS, CooperativeTpikController
@@ -140,7 +140,10 @@ def build_cooperative_diagram(scenario: Scenario, meshcat: Meshcat | None = None
     for arm in AGENTS:
         for name in ("velocity_scale", "monitor", "frame_twists", "cooperation"):
             ports[f"{name}_{arm}"] = controllers[arm].GetOutputPort(name)
-    loggers = {name: log_sent(builder, port, scenario.dt_s, name) for name, port in ports.items()}
+    loggers = SentSignals(scenario.dt_s)
+    for name, port in ports.items():
+        loggers.add(name, port)
+    loggers.build(builder)
     diagram = builder.Build()
     diagram.set_name(f"mission_{scenario.mission}")
     if meshcat is not None:

@@ -23,11 +23,11 @@ from diagrams.plants.uvms import (
 from diagrams.results import goal_report, loop_log
 from diagrams.scenario import Scenario, ScenarioError
 from diagrams.simulation import (
+    SentSignals,
     Simulation,
     add_visualization,
     connect_tpik_loop,
     log_loop_signals,
-    log_sent,
     solver_params,
 )
 from diagrams.systems.command_map import VehicleArmCommandMap
@@ -226,10 +226,12 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
     visualizer = add_visualization(
         builder, plant, scene_graph, integrator.GetOutputPort("q"), meshcat, scenario
     )
-    loggers = log_loop_signals(builder, scenario.dt_s, integrator, kinematics, controller, supervisor)
+    loggers = SentSignals(scenario.dt_s)
+    log_loop_signals(loggers, integrator, kinematics, controller, supervisor)
     for name, port in (("altitude", "altitude"), ("altitude_valid", "valid"), ("altitude_age", "age_s")):
-        loggers[name] = log_sent(builder, sensor.GetOutputPort(port), scenario.dt_s, name)
-    loggers["drift"] = log_sent(builder, observer.GetOutputPort("drift"), scenario.dt_s, "drift")
+        loggers.add(name, sensor.GetOutputPort(port))
+    loggers.add("drift", observer.GetOutputPort("drift"))
+    loggers.build(builder)
     diagram = builder.Build()
     diagram.set_name(f"mission_{scenario.mission}")
     if meshcat is not None:
