@@ -27,6 +27,7 @@ from diagrams.plants.panda_cell import ARMS, PANDA_Q0_RAD, make_panda_cell
 from diagrams.plants.uvms import ETA0, ROBUST_ARM_Q0_RAD, make_uvms
 from diagrams.systems.command_map import JointCommandMap, VehicleArmCommandMap
 from diagrams.systems.integrator import KinematicIntegrator
+from diagrams.systems.plant_view import PlantView
 from tests.reference import hat, se3_exp
 
 T_S = 1.0
@@ -280,3 +281,27 @@ def test_cell_object_with_identity_orientation_is_bit_exact(cell):
         q = integrator.step(q, np.full(14, 0.1), k * DT_S)
     o = cell.object_position_indices()
     np.testing.assert_array_equal(q[o], q0[o])
+
+
+def test_a_shared_plant_view_answers_for_the_positions_it_is_given(uvms, uvms_map):
+    """One PlantView shared by the loop's systems: its context and command map always belong to
+    the q asked for (a stale M, kept across a change of q, would move the vehicle along its old
+    heading), and the integrator steps exactly as with its own view."""
+    view = PlantView(uvms.plant)
+    q1 = uvms.positions(ETA0, ROBUST_ARM_Q0_RAD)
+    turned = np.array(ETA0, dtype=float)
+    turned[5] += 0.7  # yaw [rad]
+    q2 = uvms.positions(turned, ROBUST_ARM_Q0_RAD)
+    own = VehicleArmCommandMap(uvms.plant, uvms.vehicle_body, uvms_map.arm, np.r_[uvms_map.w, uvms_map.v])
+    for q in (q1, q2, q1):
+        ctx = view.at(q)
+        np.testing.assert_array_equal(uvms.plant.GetPositions(ctx), q)
+        fresh = uvms.plant.CreateDefaultContext()
+        uvms.plant.SetPositions(fresh, q)
+        np.testing.assert_array_equal(view.velocity_matrix(own, q), own.velocity_matrix(fresh))
+    assert not view.velocity_matrix(own, q1).flags.writeable
+    ydot = np.linspace(-0.2, 0.3, uvms_map.n)
+    shared = KinematicIntegrator(uvms.plant, uvms_map, q1, DT_S, plant_view=view)
+    alone = KinematicIntegrator(uvms.plant, uvms_map, q1, DT_S)
+    view.at(q2)  # another system left the view elsewhere
+    np.testing.assert_array_equal(shared.step(q1, ydot, 0.0), alone.step(q1, ydot, 0.0))

@@ -31,6 +31,7 @@ from diagrams.systems.command_map import JointCommandMap
 from diagrams.systems.controller import TpikController
 from diagrams.systems.integrator import KinematicIntegrator
 from diagrams.systems.kinematics import AgentView, Attachment, KinematicsSystem
+from diagrams.systems.plant_view import PlantView
 from diagrams.systems.supervisor import MissionSupervisor
 
 __all__ = ["build_bimanual_diagram", "bimanual_params"]
@@ -111,12 +112,14 @@ def build_bimanual_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -
         {f"object_{arm}": (f"tool_{arm}", f"X_TO_{arm}") for arm in ARMS},
     )
     logged = [("bimanual", "tool_left"), ("bimanual", "tool_right"), ("bimanual", "object_left")]
+    view = PlantView(plant)  # kinematics and integrator: the plant once per step
     kinematics = builder.AddNamedSystem(
         "kinematics",
         KinematicsSystem(
             plant,
             [agent],
             logged_frames=logged,
+            plant_view=view,
             attachment=Attachment("object", "bimanual", "object_left", "X_TO_left"),
         ),
     )
@@ -131,7 +134,7 @@ def build_bimanual_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -
     controller = builder.AddNamedSystem("tpik", TpikController(hierarchy, 14, ydot_max, solver, TWIST_FRAMES))
     supervisor = builder.AddNamedSystem("supervisor", MissionSupervisor(plan, scenario.dt_s))
     integrator = builder.AddNamedSystem(
-        "integrator", KinematicIntegrator(plant, command_map, q0, scenario.dt_s)
+        "integrator", KinematicIntegrator(plant, command_map, q0, scenario.dt_s, plant_view=view)
     )
 
     connect_tpik_loop(builder, integrator, kinematics, controller, supervisor, "bimanual")

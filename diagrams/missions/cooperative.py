@@ -26,6 +26,7 @@ from diagrams.systems.command_map import JointCommandMap
 from diagrams.systems.cooperative_controller import COOPERATION_SIGNALS, CooperativeTpikController
 from diagrams.systems.integrator import KinematicIntegrator
 from diagrams.systems.kinematics import AgentView, Attachment, KinematicsSystem
+from diagrams.systems.plant_view import PlantView
 from diagrams.systems.supervisor import MissionSupervisor
 
 __all__ = ["build_cooperative_diagram"]
@@ -82,12 +83,14 @@ def build_cooperative_diagram(scenario: Scenario, meshcat: Meshcat | None = None
         )
     )
     logged = [(arm, "tool") for arm in AGENTS] + [(arm, "object") for arm in AGENTS]
+    view = PlantView(plant)  # kinematics and integrator: the plant once per step
     kinematics = builder.AddNamedSystem(
         "kinematics",
         KinematicsSystem(
             plant,
             views,
             logged_frames=logged,
+            plant_view=view,
             attachment=Attachment("object", "mission", "object_left", "X_TO_left"),
         ),
     )
@@ -114,7 +117,9 @@ def build_cooperative_diagram(scenario: Scenario, meshcat: Meshcat | None = None
     )
     supervisor = builder.AddNamedSystem("supervisor", MissionSupervisor(plan, scenario.dt_s))
     mux = builder.AddNamedSystem("command_mux", Multiplexer([7, 7]))
-    integrator = builder.AddNamedSystem("integrator", KinematicIntegrator(plant, both, q0, scenario.dt_s))
+    integrator = builder.AddNamedSystem(
+        "integrator", KinematicIntegrator(plant, both, q0, scenario.dt_s, plant_view=view)
+    )
 
     builder.Connect(integrator.GetOutputPort("q"), kinematics.GetInputPort("q"))
     builder.Connect(supervisor.GetOutputPort("mission_state"), kinematics.GetInputPort("mission_state"))

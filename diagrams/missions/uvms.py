@@ -35,6 +35,7 @@ from diagrams.systems.controller import TpikController
 from diagrams.systems.drift_observer import DriftObserver
 from diagrams.systems.integrator import KinematicIntegrator
 from diagrams.systems.kinematics import AgentView, KinematicsSystem
+from diagrams.systems.plant_view import PlantView
 from diagrams.systems.reading_watch import ReadingWatch
 from diagrams.systems.supervisor import MissionSupervisor
 
@@ -167,6 +168,7 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
             "drift_m_s": "drift",
         },
     )
+    view = PlantView(plant)  # kinematics, integrator and drift observer: the plant once per step
     kinematics = builder.AddNamedSystem(
         "kinematics",
         KinematicsSystem(
@@ -174,6 +176,7 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
             [agent],
             {"altitude": 1, "altitude_age": 1, "altitude_resumed": 1, "drift": 3},
             logged_frames=[("uvms", "vehicle"), ("uvms", "tool"), ("uvms", "arm_base")],
+            plant_view=view,
         ),
     )
     alt = u.altimeter
@@ -199,7 +202,7 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
     supervisor = builder.AddNamedSystem("supervisor", MissionSupervisor(plan, scenario.dt_s))
     disturbance = sea_current(uvms, np.asarray(u.current_m_s), u.landed_altitude_m)
     integrator = builder.AddNamedSystem(
-        "integrator", KinematicIntegrator(plant, command_map, q0, scenario.dt_s, disturbance)
+        "integrator", KinematicIntegrator(plant, command_map, q0, scenario.dt_s, disturbance, view)
     )
     connect_tpik_loop(builder, integrator, kinematics, controller, supervisor, "uvms")
     builder.Connect(integrator.GetOutputPort("q"), sensor.GetInputPort("q"))
@@ -218,6 +221,7 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
             uvms.vehicle_velocity_indices[3:],
             scenario.dt_s,
             u.drift_observer.time_constant_s,
+            view,
         ),
     )
     builder.Connect(integrator.GetOutputPort("q"), observer.GetInputPort("q"))

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
 
+from diagrams.systems.plant_view import PlantView
+
 
 class DriftObserver(LeafSystem):
     """Estimates the world velocity [m/s] of ``body``'s origin that its command does not explain
@@ -16,12 +18,21 @@ class DriftObserver(LeafSystem):
     with time constant ``time_constant_s``. The first step only records ``p`` and ``v_cmd``.
     """
 
-    def __init__(self, plant, command_map, body, velocity_indices, dt: float, time_constant_s: float = 0.5):
+    def __init__(
+        self,
+        plant,
+        command_map,
+        body,
+        velocity_indices,
+        dt: float,
+        time_constant_s: float = 0.5,
+        plant_view: PlantView | None = None,
+    ):
         super().__init__()
         if not dt > 0.0 or not time_constant_s > 0.0:
             raise ValueError(f"need dt > 0 and time_constant_s > 0, got {dt}, {time_constant_s}")
         self._plant = plant
-        self._ctx = plant.CreateDefaultContext()
+        self._view = plant_view or PlantView(plant)
         self._map = command_map
         self._body = body
         self._v_idx = np.asarray(velocity_indices, dtype=int)
@@ -35,9 +46,9 @@ class DriftObserver(LeafSystem):
         self.DeclareStateOutputPort("drift", self._drift)
 
     def _update(self, context: Context, state: DiscreteValues) -> None:
-        self._plant.SetPositions(self._ctx, self._q.Eval(context))
-        p = self._plant.EvalBodyPoseInWorld(self._ctx, self._body).translation()
-        v_cmd = (self._map.velocity_matrix(self._ctx) @ self._ydot.Eval(context))[self._v_idx]
+        q = self._q.Eval(context)
+        p = self._plant.EvalBodyPoseInWorld(self._view.at(q), self._body).translation()
+        v_cmd = (self._view.velocity_matrix(self._map, q) @ self._ydot.Eval(context))[self._v_idx]
         memory = context.get_discrete_state(self._memory).get_value()
         if memory[6] > 0.0:
             measured = (p - memory[:3]) / self._dt

@@ -8,6 +8,8 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
+from diagrams.systems.plant_view import PlantView
+
 # A disturbance adds a generalized velocity (plant v) given the plant positions and time,
 # e.g. the sea current on the floating vehicle while it is not landed.
 Disturbance = Callable[[np.ndarray, float], np.ndarray]
@@ -18,7 +20,8 @@ class KinematicIntegrator(LeafSystem):
     ``q += dt * N(q) (M(q) ydot + v_disturbance)`` with Drake's ``MapVelocityToQDot`` for ``N``
     and the command map for ``M``; quaternions are renormalised after each step.
 
-    Input ``ydot`` (the command, n); output ``q`` (plant positions).
+    Input ``ydot`` (the command, n); output ``q`` (plant positions). ``plant_view``: the
+    :class:`PlantView` shared with the loop's other systems (its own by default).
     """
 
     def __init__(
@@ -28,6 +31,7 @@ class KinematicIntegrator(LeafSystem):
         q0: np.ndarray,
         dt: float = 0.005,
         disturbance: Disturbance | None = None,
+        plant_view: PlantView | None = None,
     ):
         super().__init__()
         if not dt > 0.0:
@@ -36,7 +40,7 @@ class KinematicIntegrator(LeafSystem):
         self._map = command_map
         self._dt = float(dt)
         self._disturbance = disturbance
-        self._plant_context = plant.CreateDefaultContext()
+        self._view = plant_view or PlantView(plant)
         q0 = np.asarray(q0, dtype=float)
         if q0.shape != (plant.num_positions(),):
             raise ValueError(f"q0 has shape {q0.shape}, the plant has {plant.num_positions()} positions")
@@ -57,12 +61,11 @@ class KinematicIntegrator(LeafSystem):
 
     def step(self, q: np.ndarray, ydot: np.ndarray, t: float) -> np.ndarray:
         """One forward-Euler step from positions ``q`` under command ``ydot`` at time ``t``."""
-        plant, ctx = self._plant, self._plant_context
-        plant.SetPositions(ctx, q)
-        v = self._map.velocity_matrix(ctx) @ ydot
+        ctx = self._view.at(q)
+        v = self._view.velocity_matrix(self._map, q) @ ydot
         if self._disturbance is not None:
             v = v + self._disturbance(q, t)
-        qdot = plant.MapVelocityToQDot(ctx, v)
+        qdot = self._plant.MapVelocityToQDot(ctx, v)
         q_next = q + self._dt * qdot
         for i in self._quaternion_starts:
             q_next[i : i + 4] /= np.linalg.norm(q_next[i : i + 4])

@@ -15,6 +15,7 @@ from pydrake.systems.framework import BasicVector, Context, LeafSystem
 from controllers.mission import MissionState
 from controllers.se3 import shift_jacobian
 from controllers.snapshot import FrameState, Snapshot
+from diagrams.systems.plant_view import PlantView
 
 _ORIGIN = np.zeros(3)
 
@@ -66,10 +67,11 @@ class KinematicsSystem(LeafSystem):
         vector_inputs: Mapping[str, int] | None = None,
         logged_frames: list[tuple[str, str]] | None = None,
         attachment: Attachment | None = None,
+        plant_view: PlantView | None = None,
     ):
         super().__init__()
         self._plant = plant
-        self._ctx = plant.CreateDefaultContext()
+        self._view = plant_view or PlantView(plant)
         self._world = plant.world_frame()
         self._agents = {a.name: a for a in agents}
         self._last: dict[str, tuple] = {}
@@ -98,7 +100,6 @@ class KinematicsSystem(LeafSystem):
         self, q: np.ndarray, t: float, agent: str, memory: Mapping[str, np.ndarray], values=None
     ) -> Snapshot:
         """The snapshot of ``agent`` at plant positions ``q`` (usable outside a diagram)."""
-        self._plant.SetPositions(self._ctx, q)
         return self._build(self._agents[agent], q, t, memory, values or {})
 
     def CalcSnapshot(self, context: Context, agent: AgentView) -> Snapshot:
@@ -111,16 +112,16 @@ class KinematicsSystem(LeafSystem):
         last = self._last.get(agent.name)
         if last is not None and last[0] == key:
             return last[1]
-        self._plant.SetPositions(self._ctx, q)
         s = self._build(agent, q, context.get_time(), mission.memory, values)
         self._last[agent.name] = (key, s)
         return s
 
     def _build(self, agent: AgentView, q, t, memory, values) -> Snapshot:
-        plant, ctx, world = self._plant, self._ctx, self._world
+        plant, world = self._plant, self._world
+        ctx = self._view.at(q)
         frames: dict[str, FrameState] = {}
         # One M for every frame (J_WF = J_v M): for the UVMS it holds R_WV, read from the plant once.
-        M = None if agent.command_map.identity else agent.command_map.velocity_matrix(ctx)
+        M = None if agent.command_map.identity else self._view.velocity_matrix(agent.command_map, q)
         for name, frame in agent.frames.items():
             X = plant.CalcRelativeTransform(ctx, world, frame).GetAsMatrix4()
             J_v = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, frame, _ORIGIN, world, world)
