@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import NamedTuple
 
 import numpy as np
@@ -105,6 +106,18 @@ class Solution(NamedTuple):
         if r is None:
             return None
         return r.J @ (self.ydot if ydot is None else ydot)
+
+
+class Variant(NamedTuple):
+    """One solve of :meth:`UnifiedHierarchy.solve_variants`: the task whose reference map ``K``
+    it returns (None: no map), transition factors replacing some tasks' own (task name ->
+    factor, as ``task_factor`` does), and internal activations replacing what some tasks
+    evaluate (task name -> activation, before the factor: e.g. a task switched off by a value
+    of the snapshot)."""
+
+    map_task: str | None = None
+    factors: Mapping[str, float] = MappingProxyType({})
+    activations: Mapping[str, np.ndarray] = MappingProxyType({})
 
 
 @dataclass(frozen=True)
@@ -212,18 +225,37 @@ class UnifiedHierarchy:
             for level in self.levels
         )
 
+    def _plan(
+        self, state: ActionState, t: float, factors: Mapping[str, float] | None = None
+    ) -> tuple[tuple[tuple[Task, float], ...], ...]:
+        """:meth:`factors`, with ``factors`` (task name -> factor) replacing those tasks' own."""
+        if not factors:
+            return self.factors(state, t)
+
+        def factor(task: Task) -> float:
+            f = factors.get(task.name)
+            return float(f) if f is not None else self.transition_factor(task, state, t)
+
+        return tuple(tuple((task, f) for task in level if (f := factor(task)) > 0.0) for level in self.levels)
+
     def _evaluated(
-        self, s: Snapshot, state: ActionState, task: str | None = None, task_factor: float | None = None
+        self,
+        s: Snapshot,
+        state: ActionState,
+        task: str | None = None,
+        task_factor: float | None = None,
+        plan: tuple[tuple[tuple[Task, float], ...], ...] | None = None,
+        values: dict[str, tuple] | None = None,
+        activations: Mapping[str, np.ndarray] | None = None,
     ) -> _Evaluated:
         """Every task with a non-zero factor evaluated (see :class:`_Evaluated`); ``task_factor``
-        replaces ``task``'s transition factor, and ``where`` says where ``task``'s rows start."""
-        plan = self.factors(state, s.t)
-        if task is not None and task_factor is not None:
-
-            def factor(t: Task) -> float:
-                return float(task_factor) if t.name == task else self.transition_factor(t, state, s.t)
-
-            plan = tuple(tuple((t, f) for t in level if (f := factor(t)) > 0.0) for level in self.levels)
+        replaces ``task``'s transition factor, and ``where`` says where ``task``'s rows start.
+        ``plan``, if given, replaces :meth:`factors`'s; ``values`` (task name -> what its
+        ``evaluate`` returned on ``s``) is read and filled instead of evaluating a task twice;
+        ``activations`` (task name -> internal activation) replaces those tasks' own."""
+        if plan is None:
+            override = None if task is None or task_factor is None else {task: task_factor}
+            plan = self._plan(state, s.t, override)
         n = s.n
         records: dict[str, TaskRecord] = {}
         a_rows: list[np.ndarray] = []
@@ -239,7 +271,15 @@ class UnifiedHierarchy:
                 continue
             level_row0 = rows
             for t, f in level:
-                J, xdot, a = t.evaluate(s)
+                if values is None:
+                    J, xdot, a = t.evaluate(s)
+                else:
+                    v = values.get(t.name)
+                    if v is None:
+                        v = values[t.name] = t.evaluate(s)
+                    J, xdot, a = v
+                if activations is not None and t.name in activations:
+                    a = activations[t.name]
                 if f != 1.0:
                     a = a * f
                 # What every task returns (float arrays of shapes m x n, m, m) goes as it is;
@@ -269,15 +309,7 @@ class UnifiedHierarchy:
 
     def solve(self, s: Snapshot, state: ActionState, params: SolverParams | None = None) -> Solution:
         """Evaluate the tasks with a non-zero transition factor and run iCAT over the levels."""
-        params = params or SolverParams()
-        e = self._evaluated(s, state)
-        if icat.COMPILED:
-            rho = icat.solve_stacked(
-                e.a_rows, e.J_rows, e.x_rows, e.starts, s.n, params.lam, params.threshold, params.eta
-            )[0]
-        else:
-            rho = icat.solve_levels(e.levels(), s.n, params.lam, params.threshold, params.eta)
-        return Solution(rho, e.records)
+        return self._solved_plain(self._evaluated(s, state), s.n, params or SolverParams())
 
     def solve_with_map(
         self,
@@ -297,27 +329,61 @@ class UnifiedHierarchy:
         params = params or SolverParams()
         if task not in self.tasks:
             raise KeyError(f"unknown task {task!r}; the hierarchy has {list(self.tasks)}")
-        if icat.COMPILED:
-            return self._solve_with_map_compiled(s, state, task, params, task_factor)
-        return self._solve_with_map_numpy(s, state, task, params, task_factor)
+        return self._solved(self._evaluated(s, state, task, task_factor), s.n, task, params)
 
-    def _solve_with_map_compiled(self, s, state, task, params, task_factor):
-        e = self._evaluated(s, state, task, task_factor)
+    def solve_variants(
+        self, s: Snapshot, state: ActionState, variants: Sequence[Variant], params: SolverParams | None = None
+    ) -> list[tuple[Solution, np.ndarray | None]]:
+        """Several solves of one snapshot, each task evaluated once for all of them: per
+        :class:`Variant`, ``(solution, K)`` as :meth:`solve_with_map` gives them for its
+        ``map_task`` (``K`` None and the plain :meth:`solve` without one) on a snapshot whose
+        values make the variant's tasks return its ``activations``, with its ``factors``
+        replacing those tasks' transition factors. The same numbers as those calls."""
+        params = params or SolverParams()
+        values: dict[str, tuple] = {}
+        out = []
+        for v in variants:
+            if v.map_task is not None and v.map_task not in self.tasks:
+                raise KeyError(f"unknown task {v.map_task!r}; the hierarchy has {list(self.tasks)}")
+            unknown = [t for t in (*v.factors, *v.activations) if t not in self.tasks]
+            if unknown:
+                raise KeyError(f"variant names tasks not in the hierarchy: {unknown}")
+            plan = self._plan(state, s.t, v.factors)
+            e = self._evaluated(s, state, v.map_task, plan=plan, values=values, activations=v.activations)
+            if v.map_task is None:
+                out.append((self._solved_plain(e, s.n, params), None))
+            else:
+                out.append(self._solved(e, s.n, v.map_task, params))
+        return out
+
+    def _solved_plain(self, e: _Evaluated, n: int, params: SolverParams) -> Solution:
+        if icat.COMPILED:
+            rho = icat.solve_stacked(
+                e.a_rows, e.J_rows, e.x_rows, e.starts, n, params.lam, params.threshold, params.eta
+            )[0]
+        else:
+            rho = icat.solve_levels(e.levels(), n, params.lam, params.threshold, params.eta)
+        return Solution(rho, e.records)
+
+    def _solved(self, e: _Evaluated, n: int, task: str, params: SolverParams) -> tuple[Solution, np.ndarray]:
+        if icat.COMPILED:
+            return self._solve_with_map_compiled(e, n, task, params)
+        return self._solve_with_map_numpy(e, n, task, params)
+
+    def _solve_with_map_compiled(self, e: _Evaluated, n: int, task: str, params: SolverParams):
         dim = self.tasks[task].dim
-        stacked = (e.a_rows, e.J_rows, e.x_rows, e.starts, s.n, params.lam, params.threshold, params.eta)
+        stacked = (e.a_rows, e.J_rows, e.x_rows, e.starts, n, params.lam, params.threshold, params.eta)
         if e.where[0] < 0:  # not evaluated: K is 0 and the solve is the plain one
-            return Solution(icat.solve_stacked(*stacked)[0], e.records), np.zeros((s.n, dim))
+            return Solution(icat.solve_stacked(*stacked)[0], e.records), np.zeros((n, dim))
         ydot, K = icat.solve_stacked(*stacked, e.where[0], e.where[1], dim)
         return Solution(ydot, e.records), K
 
-    def _solve_with_map_numpy(self, s, state, task, params, task_factor):
-        n = s.n
+    def _solve_with_map_numpy(self, e: _Evaluated, n: int, task: str, params: SolverParams):
         dim = self.tasks[task].dim
         Q = icat.identity(n)
         rho = np.zeros(n)
         K = np.zeros((n, dim))
         found = False
-        e = self._evaluated(s, state, task, task_factor)
         records, levels, where = e.records, e.levels(), e.where
         for i, parts in enumerate(levels):
             rows = slice(where[1], where[1] + dim) if i == where[0] else None

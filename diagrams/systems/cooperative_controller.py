@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context
 
 from controllers.cooperation import AgentMessage
-from controllers.hierarchy import ActionState, Solution, SolverParams, TaskRecord, UnifiedHierarchy
+from controllers.hierarchy import ActionState, Solution, SolverParams, TaskRecord, UnifiedHierarchy, Variant
 from controllers.limits import scale_to_limits
 from controllers.mission import MissionState
 from controllers.missions.cooperative import COOP_ACTIVE, COOP_TASK, COOP_TWIST, HOLD, OBJECT_TASK
@@ -24,8 +24,16 @@ from diagrams.systems.controller import (
 )
 
 _ZERO6 = np.zeros(6)
-_OFF = np.zeros(1)
+_OFF6 = np.zeros(6)
+_OFF6.setflags(write=False)
 _ON = np.ones(1)
+# The solves of step (1), on a snapshot with the cooperative twist active at zero: alone (the
+# twist switched off; the object task at full activation, with its map), cooperative (the map
+# of the twist) and, while the object task ramps, alone with its ramp.
+_ALONE_MAP = Variant(OBJECT_TASK, {OBJECT_TASK: 1.0}, {COOP_TASK: _OFF6})
+_READY_MAP = Variant(COOP_TASK)
+_SETTLED = (_ALONE_MAP, _READY_MAP)
+_RAMPING = (_ALONE_MAP, _READY_MAP, Variant(None, {}, {COOP_TASK: _OFF6}))
 
 COOPERATION_SIGNALS = (
     ("V_WO_noncoop", 6),
@@ -83,6 +91,7 @@ class CooperativeTpikController(TpikController):
         twist_frames: tuple[str, ...] = (),
     ):
         super().__init__(hierarchy, n, ydot_max, params, twist_frames)
+        self._ydot_max_col = self._ydot_max[:, None]
         self._reception = self.DeclareAbstractInputPort(
             "reception", AbstractValue.Make(Reception(None, 0.0, False))
         )
@@ -112,30 +121,33 @@ class CooperativeTpikController(TpikController):
         mission state's, kept with the result)."""
         if not self.cooperating(action):
             return FirstSolve(None, _ZERO6, s, version)
-        h, params = self.hierarchy, self._params
-        alone = replace(s, values={**s.values, COOP_TWIST: _ZERO6, COOP_ACTIVE: _OFF})
+        h = self.hierarchy
+        # One snapshot with the cooperative twist at zero and active: the first solve switches
+        # the twist task off by its activation, so every task is evaluated once for both.
+        ready = Snapshot(s.t, s.n, s.q, s.frames, {**s.values, COOP_TWIST: _ZERO6, COOP_ACTIVE: _ON})
         # H says what the arm can do with its safety tasks above: the object task counts at
         # full activation (its ramp is in the desired twist, not in what the arm can do).
-        solution, K = h.solve_with_map(alone, action, OBJECT_TASK, params, task_factor=1.0)
-        if h.transition_factor(h.tasks[OBJECT_TASK], action, s.t) != 1.0:
-            solution = h.solve(alone, action, params)
+        ramping = h.transition_factor(h.tasks[OBJECT_TASK], action, s.t) != 1.0
+        solved = h.solve_variants(ready, action, _RAMPING if ramping else _SETTLED, self._params)
+        (solution, K), (offset, T) = solved[0], solved[1]
+        if ramping:
+            solution = solved[2][0]
         ydot, _ = scale_to_limits(solution.ydot, self._ydot_max)
         obj = s.frame("object")
+        J_WO = obj.J_WF
         record = solution.records.get(OBJECT_TASK)
         desired = record.a * record.xdot if record is not None else _ZERO6
         # The cooperative solve is affine in the broker's twist: its map and offset, known before it.
-        ready = replace(s, values={**s.values, COOP_TWIST: _ZERO6, COOP_ACTIVE: _ON})
-        offset, T = h.solve_with_map(ready, action, COOP_TASK, params)
         message = AgentMessage(
             s.t,
-            obj.J_WF @ ydot,
-            obj.J_WF @ K,
+            J_WO @ ydot,
+            J_WO @ K,
             desired,
             obj.X_WF,
-            T / self._ydot_max[:, None],
+            T / self._ydot_max_col,
             offset.ydot / self._ydot_max,
-            obj.J_WF @ T,
-            obj.J_WF @ offset.ydot,
+            J_WO @ T,
+            J_WO @ offset.ydot,
         )
         return FirstSolve(message, desired, s, version, offset, T)
 
