@@ -9,13 +9,13 @@ reference ``y``.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.linalg import _umath_linalg
 
 from controllers.icat import DEFAULT_LAMBDA, DEFAULT_THRESHOLD, reg_pinv_of_svd
+from controllers.jit import COMPILED, jit
 from controllers.se3 import pose_error
 
 
@@ -215,9 +215,9 @@ def cooperate(
         return cooperate_numpy(a, b, params)
     if not params.mu0 > 0.0:
         weights(a.V_WO_desired, a.V_WO_noncoop, b.V_WO_noncoop, params.mu0)  # raises, naming mu0
-    C_H = np.hstack([a.H, -b.H])
+    C_H = np.concatenate((a.H, -b.H), axis=1)
     ideal = a.achieved_map is None and b.achieved_map is None
-    C_M = C_H if ideal else np.hstack([_or(a.achieved_map, _EYE6), -_or(b.achieved_map, _EYE6)])
+    C_M = C_H if ideal else np.concatenate((_or(a.achieved_map, _EYE6), -_or(b.achieved_map, _EYE6)), axis=1)
     if not (np.isfinite(C_H).all() and np.isfinite(C_M).all()):
         return cooperate_numpy(a, b, params)  # what numpy says of it
     dV_a, dV_b = _correction(a, b, params)
@@ -306,32 +306,20 @@ def _or(value: np.ndarray | None, default: np.ndarray) -> np.ndarray:
     return default if value is None else value
 
 
-try:
-    if os.environ.get("TPIK_LAB_NO_NUMBA"):
-        raise ImportError("TPIK_LAB_NO_NUMBA is set")
-    import numba
-except ImportError:  # the numpy path alone: same numbers, slower
-    numba = None
-
-COMPILED = numba is not None
-"""Whether :func:`cooperate` runs the compiled kernel (numba); ``TPIK_LAB_NO_NUMBA=1`` turns it off."""
-
 if COMPILED:
     # cooperate_numpy's steps after its two SVDs in one compiled call: numpy's per-call overhead
     # on 6-vectors (some 40 calls) and the dataclasses are most of its time (measured: 110-150 us
     # in numpy, 45-55 us with this kernel, on a loaded machine). The SVDs stay numpy's (as fast
     # as numba's, and 10 s of compile became 4.6 s without them and with plain loops for array
     # expressions; compiled once per checkout, cache=True, then loaded in about 0.3 s).
-    _jit = numba.njit(cache=True, error_model="numpy", nogil=True)
-
-    @_jit
+    @jit
     def _finite_nb(x):  # pragma: no cover - compiled
         for v in x.ravel():
             if not np.isfinite(v):
                 return False
         return True
 
-    @_jit
+    @jit
     def _matvec_nb(A, x, out, row0):  # pragma: no cover - compiled
         """``out[row0:row0 + m] = A x`` for A (m x k), x (k)."""
         for i in range(A.shape[0]):
@@ -340,7 +328,7 @@ if COMPILED:
                 acc += A[i, j] * x[j]
             out[row0 + i] = acc
 
-    @_jit
+    @jit
     def _null_projection_nb(s, Vt, w):  # pragma: no cover - compiled
         """``(I - C^# C) w`` from the thin SVD of C (6 x 12; null below ``12 eps s_max``)."""
         tol = 12 * _EPS * (s[0] if s.size else 0.0)
@@ -354,7 +342,7 @@ if COMPILED:
                     out[j] -= c * Vt[k, j]
         return out
 
-    @_jit
+    @jit
     def _scale_nb(D, e0, v, v0, scale):  # pragma: no cover - compiled
         """pair_scale's bound of one agent (twist ``v[v0:v0+6]`` of the pair part, fixed part
         ``v[12+v0:...]``) on ``scale``; -1 where a joint is over its limit at zero twist."""
@@ -378,7 +366,7 @@ if COMPILED:
                 scale = min(scale, (-1.0 - e[i]) / d[i])
         return scale
 
-    @_jit
+    @jit
     def _policy_nb(
         xbar_a,
         xbar_b,

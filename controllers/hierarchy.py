@@ -166,6 +166,8 @@ class UnifiedHierarchy:
         self._starts: dict[int, tuple[ActionState, dict[str, float]]] = {}
         # Per action once settled (no transition running): each level's tasks, all at factor 1.
         self._settled: dict[str, tuple[tuple[tuple[Task, float], ...], ...]] = {}
+        # The same with some tasks' factors replaced: (action, replaced factors) -> plan.
+        self._settled_with: dict[tuple, tuple[tuple[tuple[Task, float], ...], ...]] = {}
 
     def action(self, name: str) -> Action:
         try:
@@ -231,12 +233,23 @@ class UnifiedHierarchy:
         """:meth:`factors`, with ``factors`` (task name -> factor) replacing those tasks' own."""
         if not factors:
             return self.factors(state, t)
+        settled = state.previous is None or t >= state.t_switch_s + self.transition_time_s
+        if settled:  # the factors do not change until the next switch: one plan per action
+            key = (state.current, tuple(factors.items()))
+            plan = self._settled_with.get(key)
+            if plan is not None:
+                return plan
 
         def factor(task: Task) -> float:
             f = factors.get(task.name)
             return float(f) if f is not None else self.transition_factor(task, state, t)
 
-        return tuple(tuple((task, f) for task in level if (f := factor(task)) > 0.0) for level in self.levels)
+        plan = tuple(tuple((task, f) for task in level if (f := factor(task)) > 0.0) for level in self.levels)
+        if settled:
+            if len(self._settled_with) > 64:
+                self._settled_with.clear()
+            self._settled_with[key] = plan
+        return plan
 
     def _evaluated(
         self,
@@ -367,10 +380,16 @@ class UnifiedHierarchy:
 
     def _solved(self, e: _Evaluated, n: int, task: str, params: SolverParams) -> tuple[Solution, np.ndarray]:
         if icat.COMPILED:
-            return self._solve_with_map_compiled(e, n, task, params)
-        return self._solve_with_map_numpy(e, n, task, params)
+            return self._map_compiled(e, n, task, params)
+        return self._map_numpy(e, n, task, params)
 
-    def _solve_with_map_compiled(self, e: _Evaluated, n: int, task: str, params: SolverParams):
+    def _solve_with_map_compiled(self, s, state, task, params, task_factor):
+        return self._map_compiled(self._evaluated(s, state, task, task_factor), s.n, task, params)
+
+    def _solve_with_map_numpy(self, s, state, task, params, task_factor):
+        return self._map_numpy(self._evaluated(s, state, task, task_factor), s.n, task, params)
+
+    def _map_compiled(self, e: _Evaluated, n: int, task: str, params: SolverParams):
         dim = self.tasks[task].dim
         stacked = (e.a_rows, e.J_rows, e.x_rows, e.starts, n, params.lam, params.threshold, params.eta)
         if e.where[0] < 0:  # not evaluated: K is 0 and the solve is the plain one
@@ -378,7 +397,7 @@ class UnifiedHierarchy:
         ydot, K = icat.solve_stacked(*stacked, e.where[0], e.where[1], dim)
         return Solution(ydot, e.records), K
 
-    def _solve_with_map_numpy(self, e: _Evaluated, n: int, task: str, params: SolverParams):
+    def _map_numpy(self, e: _Evaluated, n: int, task: str, params: SolverParams):
         dim = self.tasks[task].dim
         Q = icat.identity(n)
         rho = np.zeros(n)

@@ -9,8 +9,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from controllers import icat
-from controllers.hierarchy import Action, ActionState, SolverParams, UnifiedHierarchy
+from controllers.hierarchy import Action, ActionState, SolverParams, UnifiedHierarchy, Variant
 from controllers.snapshot import FrameState, Snapshot
+from controllers.task import TaskKind
 from controllers.tasks import FrameTwistTask, JointLimitsTask, JointVelocityZeroTask, MinAltitudeTask
 
 N = 7
@@ -187,3 +188,133 @@ def test_compiled_map_equals_the_numpy_map(seed, in_buffer, height, coop, stacke
         np.testing.assert_allclose(K, K_ref, rtol=0.0, atol=max(1e-12, 10.0 * spread_K))
         assert np.abs(K_ref).max() > 0.0 or task == "coop_twist"
         assert set(got.records) == set(want.records)
+
+
+class _Counted(FrameTwistTask):
+    """A real twist task that counts its evaluations (solve_variants must evaluate each once)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.calls = 0
+
+    def evaluate(self, s):
+        self.calls += 1
+        return super().evaluate(s)
+
+
+def _with(s: Snapshot, **values) -> Snapshot:
+    return Snapshot(
+        s.t, s.n, s.q, s.frames, {**s.values, **{k: np.asarray(v, float) for k, v in values.items()}}
+    )
+
+
+@pytest.mark.parametrize("compiled", [False, True] if icat.COMPILED else [False])
+@settings(max_examples=30, deadline=None)
+@given(
+    st.integers(0, 2**31 - 1),
+    st.integers(0, 3),
+    st.sampled_from([0.17, 0.5]),
+    st.sampled_from(["settled", "ramp_in", "ramp_out", "ramp_out_done"]),
+    st.sampled_from([1.0, 0.3]),
+)
+def test_variants_are_the_separate_solves(compiled, seed, in_buffer, height, when, factor):
+    """solve_variants on one snapshot (the cooperative twist active) gives, per variant, the
+    numbers of solve_with_map / solve on a snapshot whose value switches the twist off, with a
+    task's factor replaced: what mission 3's first solve did in two or three separate calls,
+    to 1e-12. Each task is evaluated once for all the variants."""
+    rng = np.random.default_rng(seed)
+    h = hierarchy()
+    # The object task an equality here, so that it ramps (a constraint switches in one step).
+    coop = _Counted("coop_twist", "object", "coop_twist", activation_value="coop_active")
+    obj = FrameTwistTask("object_twist", "object", "object_twist", TaskKind.EQUALITY)
+    levels = [[coop], *h.levels[1:3], [obj], *h.levels[4:]]
+    h = UnifiedHierarchy(levels, h.actions.values())
+    s = _with(snapshot(rng, in_buffer, height), coop_active=[1.0])
+    off = _with(s, coop_active=[0.0])
+    # object_twist ramps in (hold -> carry), ramps out (carry -> hold), or has ramped out.
+    state = {
+        "settled": CARRY,
+        "ramp_in": ActionState("carry", "hold", s.t - 0.4),
+        "ramp_out": ActionState("hold", "carry", s.t - 0.4),
+        "ramp_out_done": ActionState("hold", "carry", s.t - 2.0),
+    }[when]
+    variants = [
+        Variant("object_twist", {"object_twist": factor}, {"coop_twist": np.zeros(6)}),
+        Variant("coop_twist"),
+        Variant(None, {}, {"coop_twist": np.zeros(6)}),
+        Variant("min_altitude", {"min_altitude": 0.5}),
+    ]
+    original = icat.COMPILED
+    icat.COMPILED = compiled
+    try:
+        coop.calls = 0
+        got = h.solve_variants(s, state, variants)
+        evaluations = coop.calls
+        want = [
+            h.solve_with_map(off, state, "object_twist", task_factor=factor),
+            h.solve_with_map(s, state, "coop_twist"),
+            (h.solve(off, state), None),
+            h.solve_with_map(s, state, "min_altitude", task_factor=0.5),
+        ]
+    finally:
+        icat.COMPILED = original
+    assert evaluations == (1 if any("coop_twist" in sol.records for sol, _ in want) else 0)
+    assert len(got) == len(want)
+    for (sol, K), (sol_ref, K_ref) in zip(got, want, strict=True):
+        np.testing.assert_allclose(sol.ydot, sol_ref.ydot, rtol=0.0, atol=1e-12)
+        assert (K is None) == (K_ref is None)
+        if K is not None:
+            np.testing.assert_allclose(K, K_ref, rtol=0.0, atol=1e-12)
+        assert set(sol.records) == set(sol_ref.records)
+        for name, r in sol.records.items():
+            for x, y in zip(r, sol_ref.records[name], strict=True):
+                np.testing.assert_allclose(x, y, rtol=0.0, atol=1e-12)
+    # The variants differ where they should (the test would not see a variant dropped).
+    ramping = when.startswith("ramp_") and when != "ramp_out_done"
+    assert np.abs(got[0][0].ydot - got[2][0].ydot).max() > 1e-6 or (factor == 1.0 and not ramping)
+    if "coop_twist" in got[1][0].records:
+        assert np.abs(got[0][0].ydot - got[1][0].ydot).max() > 1e-6
+
+
+def test_variants_name_unknown_tasks():
+    h = hierarchy()
+    s = snapshot(np.random.default_rng(0), coop=1.0)
+    with pytest.raises(KeyError, match="no_such_task"):
+        h.solve_variants(s, CARRY, [Variant("no_such_task")])
+    with pytest.raises(KeyError, match="no_such_task"):
+        h.solve_variants(s, CARRY, [Variant(None, {"no_such_task": 1.0})])
+
+
+def test_variants_follow_the_factors_through_switches():
+    """One hierarchy over a sequence of states (settled, ramping in, settled, ramping out, the
+    other action settled): each step's variants are that step's separate solves (a plan kept
+    from an earlier step or action would not be)."""
+    rng = np.random.default_rng(3)
+    base = hierarchy()
+    obj = FrameTwistTask("object_twist", "object", "object_twist", TaskKind.EQUALITY)
+    h = UnifiedHierarchy([*base.levels[:3], [obj], *base.levels[4:]], base.actions.values())
+    s0 = _with(snapshot(rng, 2, 0.5), coop_active=[1.0])
+    carry = ActionState("hold").switched_to("carry", 10.0)
+    hold = carry.switched_to("hold", 20.0)
+    # The first two replace the factor of one task (object_twist; stop, whose ramp has no effect
+    # below the stack above it), so their plans must follow the others' ramps and actions.
+    variants = [
+        Variant("object_twist", {"object_twist": 1.0}, {"coop_twist": np.zeros(6)}),
+        Variant("stop", {"stop": 1.0}, {"coop_twist": np.zeros(6)}),
+        Variant(None),
+    ]
+    steps = [(5.0, ActionState("hold")), (10.3, carry), (10.6, carry), (12.0, carry), (20.5, hold)]
+    steps += [(25.0, hold), (12.0, carry), (10.3, carry)]
+    for t, state in steps:
+        s = Snapshot(t, N, s0.q, s0.frames, s0.values)
+        (sol, K), (stop, K_stop), (plain, _) = h.solve_variants(s, state, variants)
+        off = _with(s, coop_active=[0.0])
+        fresh = UnifiedHierarchy(h.levels, h.actions.values())  # no plan of an earlier step
+        want, K_ref = fresh.solve_with_map(off, state, "object_twist", task_factor=1.0)
+        np.testing.assert_allclose(sol.ydot, want.ydot, rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(K, K_ref, rtol=0.0, atol=1e-12)
+        want, K_ref = fresh.solve_with_map(off, state, "stop", task_factor=1.0)
+        np.testing.assert_allclose(stop.ydot, want.ydot, rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(K_stop, K_ref, rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(plain.ydot, fresh.solve(s, state).ydot, rtol=0.0, atol=1e-12)
+        assert set(plain.records) == set(fresh.solve(s, state).records)

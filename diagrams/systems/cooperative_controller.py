@@ -166,7 +166,7 @@ class CooperativeTpikController(TpikController):
         coop = records.get(COOP_TASK)
         if coop is not None:
             records = {**records, COOP_TASK: TaskRecord(coop.a, coop.J, twist)}
-        if not np.all(np.isfinite(ydot)):
+        if not np.isfinite(ydot).all():
             bad = [
                 name
                 for name, r in records.items()
