@@ -15,7 +15,8 @@ from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
 
 from controllers.hierarchy import ActionState
-from controllers.missions.cooperative import AGENTS, COOP_ACTIVE, COOP_TASK, COOP_TWIST
+from controllers.limits import scale_to_limits
+from controllers.missions.cooperative import AGENTS, COOP_ACTIVE, COOP_TASK, COOP_TWIST, OBJECT_TASK
 from controllers.se3 import pose_error
 from diagrams.run import build, simulate
 from diagrams.scenario import load_scenario
@@ -157,6 +158,69 @@ def test_command_from_the_broker_twist_is_the_solve_with_it(run, arm, index, req
     assert scales[0] == 1.0 and min(scales) < 0.5, scales
     with pytest.raises(NonFiniteCommandError, match=r"in action 'cooperate'.*coop_twist"):
         ctrl.cooperative_command(first, np.array([0.0, 0.0, np.nan, 0.0, 0.0, 0.0]), action)
+
+
+def _first_solve_reference(ctrl, s, action):
+    """The first solve as separate solves (the reference, and the code before solve_variants):
+    alone on a snapshot with the twist switched off (the object task at full activation, with
+    its map; again with its ramp while it ramps), and cooperative on one with it at zero."""
+    h, params = ctrl.hierarchy, ctrl._params
+    alone = replace(s, values={**s.values, COOP_TWIST: np.zeros(6), COOP_ACTIVE: np.zeros(1)})
+    solution, K = h.solve_with_map(alone, action, OBJECT_TASK, params, task_factor=1.0)
+    if h.transition_factor(h.tasks[OBJECT_TASK], action, s.t) != 1.0:
+        solution = h.solve(alone, action, params)
+    ydot, _ = scale_to_limits(solution.ydot, ctrl._ydot_max)
+    J_WO = s.frame("object").J_WF
+    record = solution.records.get(OBJECT_TASK)
+    desired = record.a * record.xdot if record is not None else np.zeros(6)
+    offset, T = h.solve_with_map(_with_twist(s, np.zeros(6)), action, COOP_TASK, params)
+    ydot_max = ctrl._ydot_max
+    message = {
+        "V_WO_noncoop": J_WO @ ydot,
+        "H": J_WO @ K,
+        "V_WO_desired": desired,
+        "rate_map": T / ydot_max[:, None],
+        "rate_offset": offset.ydot / ydot_max,
+        "achieved_map": J_WO @ T,
+        "achieved_offset": J_WO @ offset.ydot,
+    }
+    return message, offset, T
+
+
+@pytest.mark.parametrize("when", ["settled", "ramping_in", "end_ramping_out", "end_settled"])
+def test_first_solve_is_the_separate_solves(nominal, when):
+    """The first solve evaluates each task once for its two or three solves: what it sends and
+    keeps must be those of the separate solves on their own snapshots, to 1e-12, in cooperate
+    (settled, or while object_pose ramps in) and in end (object_pose ramping out, or gone: its
+    map still at full activation)."""
+    sim, ctrl, s, action = _cooperating_step(nominal, "left", 300)
+    t0 = s.t - 0.3
+    state = {
+        "settled": action,
+        "ramping_in": ActionState("go_to").switched_to("cooperate", t0),
+        "end_ramping_out": action.switched_to("end", t0),
+        "end_settled": action.switched_to("end", s.t - 5.0),
+    }[when]
+    first = ctrl.first_solve(s, state)
+    message, offset, T = _first_solve_reference(ctrl, s, state)
+    for name, want in message.items():
+        np.testing.assert_allclose(getattr(first.message, name), want, rtol=0.0, atol=1e-12, err_msg=name)
+    np.testing.assert_allclose(first.V_WO_desired, message["V_WO_desired"], rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(first.T, T, rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(first.offset.ydot, offset.ydot, rtol=0.0, atol=1e-12)
+    assert list(first.offset.records) == list(offset.records)
+    for name, r in offset.records.items():
+        for got, want in zip(first.offset.records[name], r, strict=True):
+            np.testing.assert_allclose(got, want, rtol=0.0, atol=1e-12, err_msg=name)
+    np.testing.assert_array_equal(first.message.X_WO, s.frame("object").X_WF)
+    # What the cases must tell apart: the ramp is in the desired twist, H is at full activation.
+    ramp = ctrl.hierarchy.transition_factor(ctrl.hierarchy.tasks[OBJECT_TASK], state, s.t)
+    assert (0.0 < ramp < 1.0) == (when in ("ramping_in", "end_ramping_out"))
+    assert (
+        np.abs(message["H"]).max() > 0.1
+        and np.abs(message["V_WO_noncoop"]).max() > 1e-4
+        or when == "end_settled"
+    )
 
 
 def test_command_in_the_loop_is_that_of_the_current_step():
