@@ -263,8 +263,8 @@ class UnifiedHierarchy:
     ) -> _Evaluated:
         """Every task with a non-zero factor evaluated (see :class:`_Evaluated`); ``task_factor``
         replaces ``task``'s transition factor, and ``where`` says where ``task``'s rows start.
-        ``plan``, if given, replaces :meth:`factors`'s; ``values`` (task name -> what its
-        ``evaluate`` returned on ``s``) is read and filled instead of evaluating a task twice;
+        ``plan``, if given, replaces :meth:`factors`'s; ``values`` (task name -> its ``(a, J,
+        xdot)`` on ``s``, conforming) is read and filled instead of evaluating a task twice;
         ``activations`` (task name -> internal activation) replaces those tasks' own."""
         if plan is None:
             override = None if task is None or task_factor is None else {task: task_factor}
@@ -284,20 +284,24 @@ class UnifiedHierarchy:
                 continue
             level_row0 = rows
             for t, f in level:
+                checked = False
                 if values is None:
                     J, xdot, a = t.evaluate(s)
-                else:
+                else:  # kept checked: a factor keeps a float array one
                     v = values.get(t.name)
                     if v is None:
-                        v = values[t.name] = t.evaluate(s)
-                    J, xdot, a = v
+                        J, xdot, a = t.evaluate(s)
+                        v = values[t.name] = conforming(a, J, xdot, n)
+                    a, J, xdot = v
+                    checked = True
                 if activations is not None and t.name in activations:
                     a = activations[t.name]
+                    checked = False
                 if f != 1.0:
                     a = a * f
                 # What every task returns (float arrays of shapes m x n, m, m) goes as it is;
                 # anything else is converted and checked (icat.conforming).
-                if not (
+                if not checked and not (
                     type(J) is ndarray
                     and type(a) is ndarray
                     and type(xdot) is ndarray
