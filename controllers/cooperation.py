@@ -10,6 +10,7 @@ reference ``y``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.linalg import _umath_linalg
@@ -148,8 +149,7 @@ def rigid_correction(
     return e, -e
 
 
-@dataclass(frozen=True)
-class AgentMessage:
+class AgentMessage(NamedTuple):
     """What an agent sends the broker at one control step (stamped ``t_s`` [s]).
 
     ``V_WO_noncoop``: its non-cooperative object twist ``x_i``; ``H``: ``J_WO K_i`` (6 x 6);
@@ -158,6 +158,7 @@ class AgentMessage:
     of its cooperative solve per unit twist and at zero twist, divided by the rate limits;
     ``achieved_map`` (6 x 6) and ``achieved_offset`` (6): the object twist of that solve per
     unit twist and at zero twist (``J_WO T``, ``J_WO ydot_0``; None: exactly ``I`` and ``0``).
+    A named tuple (immutable; built every control step, at a third of a frozen dataclass's cost).
     """
 
     def __deepcopy__(self, memo):
@@ -175,13 +176,12 @@ class AgentMessage:
     achieved_offset: np.ndarray | None = None
 
 
-@dataclass(frozen=True)
-class CooperativeReply:
+class CooperativeReply(NamedTuple):
     """The broker's answer to one agent: the reference ``V_WO_coop`` [rad/s; m/s] of its
     cooperative constraint (the pair part scaled, plus the fixed part: see
     :func:`achieving_references`; the feasible twist itself where the agent's solve achieves its
     reference exactly), computed from messages stamped ``t_s`` (the older of the two), with the
-    agent's weight ``mu``, the desired twist and the pair scale."""
+    agent's weight ``mu``, the desired twist and the pair scale. A named tuple, as :class:`AgentMessage`."""
 
     def __deepcopy__(self, memo):
         return self

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -261,7 +259,7 @@ def test_broker_sends_a_damped_agent_the_references_that_match_the_other():
     # both achieved twists are equal, slower along x, unchanged elsewhere.
     M_a = np.diag([1, 1, 1, 0.3, 1, 1.0])
     x = np.array([0, 0, 0.1, 0.2, 0.1, 0.0])
-    a = replace(_message(x, np.eye(6), x), achieved_map=M_a, achieved_offset=np.zeros(6))
+    a = _message(x, np.eye(6), x)._replace(achieved_map=M_a, achieved_offset=np.zeros(6))
     b = _message(x, np.eye(6), x)
     ra, rb = cooperate(a, b, PolicyParams(rigid_gain_1_s=0.0))
     v_a, v_b = M_a @ ra.V_WO_coop, rb.V_WO_coop
@@ -357,7 +355,7 @@ def test_compiled_policy_runs_and_checks_mu0():
     with pytest.raises(ValueError, match="mu0"):
         cooperate(a, a, PolicyParams(mu0=0.0))
     # A non-finite message gives what the numpy path gives (the kernel does not hide it).
-    bad = replace(a, H=np.full((6, 6), np.nan))
+    bad = a._replace(H=np.full((6, 6), np.nan))
     with pytest.raises(np.linalg.LinAlgError):
         cooperate_numpy(bad, a)
     with pytest.raises(np.linalg.LinAlgError):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -35,10 +36,10 @@ class LinkParams:
             raise ValueError(f"timeout_s must be > 0, got {self.timeout_s}")
 
 
-@dataclass(frozen=True)
-class Reception:
+class Reception(NamedTuple):
     """What an agent holds at one step: the newest reply it received (None if none since it
-    started cooperating), how old that information is [s], and whether that exceeds the timeout."""
+    started cooperating), how old that information is [s], and whether that exceeds the timeout.
+    A named tuple, as :class:`AgentMessage`."""
 
     def __deepcopy__(self, memo):
         return self
@@ -48,11 +49,11 @@ class Reception:
     timed_out: bool
 
 
-@dataclass(frozen=True)
-class LinkState:
+class LinkState(NamedTuple):
     """The broker's state after a step: the newest message received from each agent, the
     replies computed in the last ``delay_periods`` steps (oldest first, None where no pair could
-    be computed), when each agent started cooperating [s], and what each agent holds."""
+    be computed), when each agent started cooperating [s], and what each agent holds. A named
+    tuple, as :class:`AgentMessage`."""
 
     def __deepcopy__(self, memo):
         return self

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -47,12 +47,12 @@ COOPERATION_SIGNALS = (
 """Blocks of the ``cooperation`` output, in order (units: [rad/s; m/s], -, [s], 0/1, -)."""
 
 
-@dataclass(frozen=True)
-class FirstSolve:
+class FirstSolve(NamedTuple):
     """The non-cooperative solve of one step and what the agent tells the broker (None when the
     agent's action holds no cooperative twist), with the snapshot and mission version it was
     computed from, and its cooperative solve's offset (the solution at a zero twist) and map
-    ``T = d ydot / d V_WO_coop`` (n x 6), from which the second step builds its command."""
+    ``T = d ydot / d V_WO_coop`` (n x 6), from which the second step builds its command. A named
+    tuple, as :class:`AgentMessage`."""
 
     def __deepcopy__(self, memo):
         return self
