@@ -121,9 +121,10 @@ class CooperationBroker(LeafSystem):
     def lost(self, k: int, direction: int, agent: int) -> bool:
         """Whether the message of step ``k`` in ``direction`` (0 up, 1 down) of agent ``agent``
         is lost: a pure function of the seed and the step."""
-        t = k * self._dt
-        if any(a <= t < b for a, b in self._outages):
-            return True
+        if self._outages:
+            t = k * self._dt
+            if any(a <= t < b for a, b in self._outages):
+                return True
         p = self.link.loss_probability
         if p <= 0.0:
             return False

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import NamedTuple
 
 import numpy as np
@@ -124,7 +125,7 @@ class CooperativeTpikController(TpikController):
         h = self.hierarchy
         # One snapshot with the cooperative twist at zero and active: the first solve switches
         # the twist task off by its activation, so every task is evaluated once for both.
-        ready = Snapshot(s.t, s.n, s.q, s.frames, {**s.values, COOP_TWIST: _ZERO6, COOP_ACTIVE: _ON})
+        ready = replace(s, values={**s.values, COOP_TWIST: _ZERO6, COOP_ACTIVE: _ON})
         # H says what the arm can do with its safety tasks above: the object task counts at
         # full activation (its ramp is in the desired twist, not in what the arm can do).
         ramping = h.transition_factor(h.tasks[OBJECT_TASK], action, s.t) != 1.0
