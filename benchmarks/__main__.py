@@ -61,6 +61,17 @@ def print_b(b: dict) -> None:
             for action, t in c["actions"].items():
                 name = f"{mission}/{ctrl}/{action} (n={c['n']})"
                 rows.append([name, fmt(t["median_us"]), fmt(t["p95_us"]), fmt(t["cpu_mean_us"])])
+            # The same solves inside the running loop, every action: slower than the replay, whose
+            # solves follow each other with the solver's code and data in the CPU's caches.
+            t = c["live_all_steps"]
+            rows.append(
+                [
+                    f"{mission}/{ctrl}: every solve, live in the loop",
+                    fmt(t["median_us"]),
+                    fmt(t["p95_us"]),
+                    "-",
+                ]
+            )
         if "cooperative_step_live" in m:
             t = m["cooperative_step_live"]
             rows.append(
