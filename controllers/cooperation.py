@@ -9,6 +9,7 @@ reference ``y``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -17,7 +18,7 @@ from numpy.linalg import _umath_linalg
 
 from controllers.icat import DEFAULT_LAMBDA, DEFAULT_THRESHOLD, reg_pinv_of_svd
 from controllers.jit import COMPILED, jit
-from controllers.se3 import pose_error
+from controllers.se3 import pose_twist
 
 
 def weights(xbar: np.ndarray, x_a: np.ndarray, x_b: np.ndarray, mu0: float) -> tuple[float, float]:
@@ -145,7 +146,7 @@ def rigid_correction(
     X_WO_b)``, so ``dV_a - dV_b = k e`` as in mission 2's rigid grasp (forward Euler lets the
     velocity-level cooperation drift otherwise).
     """
-    e = 0.5 * gain_1_s * pose_error(X_WO_a, X_WO_b)
+    e = pose_twist(X_WO_a, X_WO_b, 0.5 * gain_1_s, math.inf, math.inf)  # (k/2) pose_error, compiled
     return e, -e
 
 

@@ -11,7 +11,7 @@ def scale_to_limits(ydot: np.ndarray, ydot_max: np.ndarray) -> tuple[np.ndarray,
     Returns the scaled command and the factor applied (1.0 when within limits). A uniform
     scale keeps every task's achieved direction and the priorities' null-space structure.
     """
-    ratio = float(np.max(np.abs(ydot) / ydot_max)) if ydot.size else 0.0
+    ratio = float((np.abs(ydot) / ydot_max).max()) if ydot.size else 0.0
     if ratio > 1.0:
         return ydot / ratio, 1.0 / ratio
     return ydot, 1.0
