@@ -3,16 +3,17 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
 
-@dataclass(frozen=True)
-class FrameState:
+class FrameState(NamedTuple):
     """A frame F's pose ``X_WF`` (4 x 4) and Jacobian ``J_WF`` (6 x n, rows ``[omega; v]`` in W).
 
     ``J_WF`` maps the controller's command ``ydot`` (n) to F's spatial velocity ``V_WF``
-    ([rad/s; m/s]), whatever the columns mean (joint rates [rad/s], vehicle twist).
+    ([rad/s; m/s]), whatever the columns mean (joint rates [rad/s], vehicle twist). A named
+    tuple: several are built per control step.
     """
 
     X_WF: np.ndarray

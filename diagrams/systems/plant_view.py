@@ -24,7 +24,9 @@ class PlantView:
 
     def at(self, q: np.ndarray) -> Context:
         """The context with positions ``q`` (all the plant's)."""
-        key = np.ascontiguousarray(q, dtype=float).tobytes()
+        if not (type(q) is np.ndarray and q.dtype.type is np.float64 and q.flags.c_contiguous):
+            q = np.ascontiguousarray(q, dtype=float)
+        key = q.tobytes()
         if key != self._q:
             self.plant.SetPositions(self.context, q)
             self._q = key
