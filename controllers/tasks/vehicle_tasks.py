@@ -40,15 +40,21 @@ def _saturate(x: float, limit: float) -> float:
 
 
 @jit
-def _yaw_rate_terms(X_WF):  # pragma: no cover - compiled
-    """:func:`_yaw_rate_row`'s three entries, compiled."""
-    x0, x1, x2 = X_WF[0, 0], X_WF[1, 0], X_WF[2, 0]
+def _yaw_rate_terms(R_WF):  # pragma: no cover - compiled
+    """``a`` with ``d yaw / dt = a . omega_W`` for the yaw of F's x axis' horizontal projection
+    (``R_WF``: F's rotation, or its 4 x 4 pose: the first column is read).
+
+    With ``x`` F's x axis and ``h`` its horizontal projection, ``d yaw/dt = e_z . (h x xdot) / |h|^2``
+    and ``xdot = omega x x``, which gives ``a = e_z - x_z h / |h|^2``.
+    """
+    x0, x1, x2 = R_WF[0, 0], R_WF[1, 0], R_WF[2, 0]
     h2 = x0 * x0 + x1 * x1
     return -x2 * x0 / h2, -x2 * x1 / h2, 1.0
 
 
 @jit
 def _horizontal_attitude(X_WF, J_WF, max_rad, buffer, gain, max_rate, target):  # pragma: no cover
+    """:class:`HorizontalAttitudeTask`'s ``(J, xdot [rad/s], a)``, compiled."""
     zx, zy, zz = X_WF[0, 2], X_WF[1, 2], X_WF[2, 2]
     sin_tilt = math.hypot(zx, zy)  # |z_V x z_W|, with z_V x z_W = (zy, -zx, 0)
     tilt = math.atan2(sin_tilt, zz)
@@ -64,6 +70,7 @@ def _horizontal_attitude(X_WF, J_WF, max_rad, buffer, gain, max_rate, target):  
 
 @jit
 def _attitude(X_WF, J_WF, roll_goal, pitch_goal, gain, max_rate):  # pragma: no cover - compiled
+    """:class:`AttitudeTask`'s ``(J, xdot [rad/s])``, compiled."""
     r20, r21, r22 = X_WF[2, 0], X_WF[2, 1], X_WF[2, 2]
     roll, pitch = math.atan2(r21, r22), math.atan2(-r20, math.hypot(r21, r22))
     yaw = math.atan2(X_WF[1, 0], X_WF[0, 0])
@@ -82,6 +89,7 @@ def _attitude(X_WF, J_WF, roll_goal, pitch_goal, gain, max_rate):  # pragma: no 
 
 @jit
 def _alignment(X_WF, J_WF, p_WN, gain, max_rate, min_rate, floor_full, c0, c1):  # pragma: no cover
+    """:class:`AlignmentTask`'s ``(J, xdot [rad/s])``, drift ``(c0, c1)`` [m/s] (0: none), compiled."""
     p0, p1 = X_WF[0, 3], X_WF[1, 3]
     d0, d1 = p_WN[0] - p0, p_WN[1] - p1
     dh2 = d0 * d0 + d1 * d1
@@ -93,8 +101,7 @@ def _alignment(X_WF, J_WF, p_WN, gain, max_rate, min_rate, floor_full, c0, c1): 
     r0, r1, r2 = _yaw_rate_terms(X_WF)
     for j in range(n):
         J[0, j] = b0 * J_WF[3, j] + b1 * J_WF[4, j] - (r0 * J_WF[0, j] + r1 * J_WF[1, j] + r2 * J_WF[2, j])
-    x0, x1 = X_WF[0, 0], X_WF[1, 0]
-    theta = math.atan2(x0 * d1 - x1 * d0, x0 * d0 + x1 * d1)
+    theta = _misalignment(X_WF, p_WN)
     xdot = _alignment_rate(theta, gain, max_rate, min_rate, floor_full) - (b0 * c0 + b1 * c1)
     return J, np.full(1, xdot)
 
@@ -114,6 +121,8 @@ def _alignment_rate(theta, gain, max_rate, min_rate, floor_full):  # pragma: no 
 
 @jit
 def _workspace(X_WF, J_WH, p_WN, max_m, buffer, gain, max_speed, target, c0, c1):  # pragma: no cover
+    """:class:`WorkspaceTask`'s ``(J, xdot [m/s], a)``; ``J_WH``: the Jacobian of the frame it
+    moves; drift ``(c0, c1)`` [m/s] (0: none); compiled."""
     r0, r1 = p_WN[0] - X_WF[0, 3], p_WN[1] - X_WF[1, 3]
     d = math.hypot(r0, r1)
     u0, u1 = (r0 / d, r1 / d) if d > 1e-12 else (0.0, 0.0)
@@ -147,25 +156,20 @@ def roll_pitch_rad(R_WV: np.ndarray) -> tuple[float, float]:
 def misalignment_rad(X_WV: np.ndarray, p_WN: np.ndarray) -> float:
     """Signed angle about world z from the vehicle x axis' horizontal projection to the horizontal
     projection of the vehicle-to-target vector ``p_WN - p_WV`` [rad], in (-pi, pi]."""
-    (x0, _, _, p0), (x1, _, _, p1) = X_WV[:2].tolist()
-    d0, d1 = float(p_WN[0]) - p0, float(p_WN[1]) - p1
+    return _misalignment(np.asarray(X_WV, dtype=float), np.asarray(p_WN, dtype=float))
+
+
+@jit
+def _misalignment(X_WV, p_WN):  # pragma: no cover - compiled
+    """:func:`misalignment_rad`, compiled (the alignment task calls it)."""
+    d0, d1 = p_WN[0] - X_WV[0, 3], p_WN[1] - X_WV[1, 3]
+    x0, x1 = X_WV[0, 0], X_WV[1, 0]
     return math.atan2(x0 * d1 - x1 * d0, x0 * d0 + x1 * d1)
 
 
 def horizontal_distance_m(p_WA: np.ndarray, p_WB: np.ndarray) -> float:
     """Distance between two points projected on the horizontal plane [m]."""
     return math.hypot(float(p_WB[0]) - float(p_WA[0]), float(p_WB[1]) - float(p_WA[1]))
-
-
-def _yaw_rate_row(R_WF: np.ndarray) -> np.ndarray:
-    """``a`` with ``d yaw / dt = a . omega_W`` for the yaw of F's x axis' horizontal projection.
-
-    With ``x`` F's x axis and ``h`` its horizontal projection, ``d yaw/dt = e_z . (h x xdot) / |h|^2``
-    and ``xdot = omega x x``, which gives ``a = e_z - x_z h / |h|^2``.
-    """
-    x0, x1, x2 = R_WF[:, 0].tolist()
-    h2 = x0 * x0 + x1 * x1
-    return np.array([-x2 * x0 / h2, -x2 * x1 / h2, 1.0])
 
 
 class HorizontalAttitudeTask(Task):
@@ -214,7 +218,7 @@ class HorizontalAttitudeTask(Task):
 class HeadingTask(Task):
     """Vehicle heading (``yaw_rad``) to ``yaw_goal_rad`` (equality, 1 row).
 
-    ``J = a^T J_WV[omega]`` with ``a`` from :func:`_yaw_rate_row`; reference [rad/s]:
+    ``J = a^T J_WV[omega]`` with ``a`` from :func:`_yaw_rate_terms`; reference [rad/s]:
     ``gain wrap(yaw_goal - yaw)``, saturated at ``max_rate``.
     """
 
@@ -231,7 +235,7 @@ class HeadingTask(Task):
 
     def evaluate(self, s: Snapshot) -> TaskValue:
         f = s.frame(self.frame)
-        J = (_yaw_rate_row(f.R_WF) @ f.J_WF[:3])[None, :]
+        J = (np.array(_yaw_rate_terms(f.X_WF)) @ f.J_WF[:3])[None, :]
         e = wrap_rad(self.yaw_goal - yaw_rad(f.R_WF))
         return TaskValue(J, np.array([_saturate(self.gain * e, self.max_rate)]), _ONE)
 
