@@ -74,8 +74,9 @@ class TaskRecord(NamedTuple):
 class _Evaluated(NamedTuple):
     """The tasks of one step as they entered the solver: each record by name (in priority
     order), where a mapped task's rows start (index among the non-empty levels, row; ``(-1, 0)``
-    when it was not evaluated), and the rows as :func:`icat.solve_stacked` takes them (every
-    task's ``a``, ``J``, ``xdot`` in order, and each non-empty level's first row, and the end)."""
+    when it was not evaluated), and the rows as :func:`icat.solve_stacked` takes them (``a``,
+    ``J``, ``xdot`` of every task with a non-zero activation, in order, and the first row of each
+    level with any of them, and the end)."""
 
     records: dict[str, TaskRecord]
     where: tuple[int, int]
@@ -85,6 +86,9 @@ class _Evaluated(NamedTuple):
     starts: list[int]
     sizes: list[int]
     """How many tasks each non-empty level holds."""
+    stack_where: tuple[int, int] = (-1, 0)
+    """``where`` in the stack: tasks whose activations are all zero are left out of it (the
+    kernel would drop their rows), so its levels and rows can differ from the records'."""
 
     def levels(self) -> list[list[TaskRecord]]:
         """The records grouped by non-empty level (what the numpy path takes)."""
@@ -278,11 +282,13 @@ class UnifiedHierarchy:
         sizes: list[int] = []
         rows = 0
         where = (-1, 0)
-        ndarray, f64, conforming = np.ndarray, _F64, icat.conforming
+        ndarray, f64, conforming, count_nonzero = np.ndarray, _F64, icat.conforming, np.count_nonzero
+        stack_where = (-1, 0)
+        all_rows = 0
         for level in plan:
             if not level:
                 continue
-            level_row0 = rows
+            level_row0, level_all_row0 = rows, all_rows
             for t, f in level:
                 checked = False
                 if values is None:
@@ -314,15 +320,25 @@ class UnifiedHierarchy:
                 ):
                     a, J, xdot = conforming(a, J, xdot, n)
                 records[t.name] = TaskRecord(a, J, xdot)
+                m = J.shape[0]
+                if t.name == task:
+                    where = (len(sizes), all_rows - level_all_row0)
+                all_rows += m
+                if not count_nonzero(a):
+                    # The kernel drops rows of zero activation and skips an empty level: a task that
+                    # asks nothing at this step stays out of the stack (its map is then 0, as the
+                    # kernel gives it; a NaN activation counts as active).
+                    continue
                 a_rows.append(a)
                 J_rows.append(J)
                 x_rows.append(xdot)
                 if t.name == task:
-                    where = (len(starts) - 1, rows - level_row0)
-                rows += J.shape[0]
-            starts.append(rows)
+                    stack_where = (len(starts) - 1, rows - level_row0)
+                rows += m
+            if rows > level_row0:
+                starts.append(rows)
             sizes.append(len(level))
-        return _Evaluated(records, where, a_rows, J_rows, x_rows, starts, sizes)
+        return _Evaluated(records, where, a_rows, J_rows, x_rows, starts, sizes, stack_where)
 
     def solve(self, s: Snapshot, state: ActionState, params: SolverParams | None = None) -> Solution:
         """Evaluate the tasks with a non-zero transition factor and run iCAT over the levels."""
@@ -396,9 +412,9 @@ class UnifiedHierarchy:
     def _map_compiled(self, e: _Evaluated, n: int, task: str, params: SolverParams):
         dim = self.tasks[task].dim
         stacked = (e.a_rows, e.J_rows, e.x_rows, e.starts, n, params.lam, params.threshold, params.eta)
-        if e.where[0] < 0:  # not evaluated: K is 0 and the solve is the plain one
+        if e.stack_where[0] < 0:  # not evaluated, or asks nothing: K is 0 and the solve the plain one
             return Solution(icat.solve_stacked(*stacked)[0], e.records), np.zeros((n, dim))
-        ydot, K = icat.solve_stacked(*stacked, e.where[0], e.where[1], dim)
+        ydot, K = icat.solve_stacked(*stacked, e.stack_where[0], e.stack_where[1], dim)
         return Solution(ydot, e.records), K
 
     def _map_numpy(self, e: _Evaluated, n: int, task: str, params: SolverParams):

@@ -503,9 +503,19 @@ def _stack(level_parts, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.
     return _concatenated(a_parts, J_parts, x_parts, starts, n)
 
 
+def _plain(v: np.ndarray) -> bool:
+    """C-contiguous and writable, as every concatenation is: the kernel compiled for such arrays
+    would compile once more for a read-only or strided one (~20 s)."""
+    flags = v.flags
+    return flags.c_contiguous and flags.writeable
+
+
 def _concatenated(a_parts, J_parts, x_parts, starts, n: int):
     if not a_parts:
         return np.zeros(0), np.zeros((0, n)), np.zeros(0), np.array(starts, dtype=np.int64)
+    if len(a_parts) == 1 and all(_plain(v) for v in (a_parts[0], J_parts[0], x_parts[0])):
+        # One task: its own arrays (the kernel reads them, never writes).
+        return a_parts[0], J_parts[0], x_parts[0], np.array(starts, dtype=np.int64)
     # Activations and references in one concatenation (two views of it): one call less per solve.
     ax = np.concatenate([*a_parts, *x_parts])
     rows = ax.shape[0] // 2

@@ -125,7 +125,8 @@ class KinematicsSystem(LeafSystem):
         for name, frame in agent.frames.items():
             X = plant.CalcRelativeTransform(ctx, world, frame).GetAsMatrix4()
             J_v = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, frame, _ORIGIN, world, world)
-            frames[name] = FrameState(X, J_v if M is None else J_v @ M)
+            # Drake's Jacobian is column-major (Eigen's order): row-major like every other array here.
+            frames[name] = FrameState(X, np.ascontiguousarray(J_v) if M is None else J_v @ M)
         for name, (parent, key) in agent.attached.items():
             if key in memory:
                 P = frames[parent]
