@@ -14,8 +14,6 @@ from controllers import icat
 from controllers.snapshot import Snapshot
 from controllers.task import Task
 
-_F64 = np.float64  # arrays numba returns carry equal dtypes, not the same object: compare types
-
 
 @dataclass(frozen=True)
 class Action:
@@ -282,7 +280,7 @@ class UnifiedHierarchy:
         sizes: list[int] = []
         rows = 0
         where = (-1, 0)
-        ndarray, f64, conforming, count_nonzero = np.ndarray, _F64, icat.conforming, np.count_nonzero
+        conforming, count_nonzero = icat.conforming, np.count_nonzero
         stack_where = (-1, 0)
         all_rows = 0
         for level in plan:
@@ -305,19 +303,7 @@ class UnifiedHierarchy:
                     checked = False
                 if f != 1.0:
                     a = a * f
-                # What every task returns (float arrays of shapes m x n, m, m) goes as it is;
-                # anything else is converted and checked (icat.conforming).
-                if not checked and not (
-                    type(J) is ndarray
-                    and type(a) is ndarray
-                    and type(xdot) is ndarray
-                    and J.dtype.type is f64
-                    and a.dtype.type is f64
-                    and xdot.dtype.type is f64
-                    and J.ndim == 2
-                    and J.shape[1] == n
-                    and a.shape == xdot.shape == (J.shape[0],)
-                ):
+                if not checked:
                     a, J, xdot = conforming(a, J, xdot, n)
                 records[t.name] = TaskRecord(a, J, xdot)
                 m = J.shape[0]

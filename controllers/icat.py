@@ -553,7 +553,9 @@ def solve_stacked(
     """``(ydot, K)`` of a hierarchy given as every task's :func:`conforming` rows in priority order
     and ``starts``, the index of each non-empty level's first task row (and the end): what the
     unified hierarchy collects while it evaluates its tasks, with no second pass over them.
-    ``K`` is :func:`solve_levels_with_map`'s (n x 0 when ``dim = 0``). Requires ``COMPILED``."""
+    ``K`` (n x dim) is ``d ydot / d xdot`` of the ``dim`` rows from ``row0`` of level
+    ``task_level`` (an index into the levels ``starts`` delimits); ``dim = 0``: the command alone
+    and an n x 0 ``K``. Requires ``COMPILED``."""
     a, J, x, st = _concatenated(a_parts, J_parts, x_parts, starts, n)
     if dim == 0:
         return _kernel_solve(a, J, x, st, n, lam, threshold, eta), np.zeros((n, 0))
@@ -567,22 +569,6 @@ def _kernel_map(a, J, x, starts, n, lam, threshold, eta, task_level, row0, dim):
         return _kernel_nb(a, J, x, starts, n, lam, threshold, eta, task_level, row0, dim)
     except np.linalg.LinAlgError:  # LAPACK refuses non-finite input: NaN, as in numpy
         return np.full(n, np.nan), np.full((n, dim), np.nan)
-
-
-def solve_levels_with_map(
-    level_parts: Sequence[Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]]],
-    n: int,
-    task_level: int,
-    row0: int,
-    dim: int,
-    lam: float = DEFAULT_LAMBDA,
-    threshold: float = DEFAULT_THRESHOLD,
-    eta: float = DEFAULT_ETA,
-) -> tuple[np.ndarray, np.ndarray]:
-    """The compiled ``(ydot, K)`` of :meth:`UnifiedHierarchy.solve_with_map`: ``K`` (n x dim) is
-    ``d ydot / d xdot`` of rows ``row0 .. row0 + dim`` of level ``task_level`` (indices into
-    ``level_parts``, whose levels are all non-empty). Requires ``COMPILED``."""
-    return _kernel_map(*_stack(level_parts, n), n, lam, threshold, eta, task_level, row0, dim)
 
 
 def solve_levels(

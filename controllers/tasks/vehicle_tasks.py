@@ -71,9 +71,8 @@ def _horizontal_attitude(X_WF, J_WF, max_rad, buffer, gain, max_rate, target):  
 @jit
 def _attitude(X_WF, J_WF, roll_goal, pitch_goal, gain, max_rate):  # pragma: no cover - compiled
     """:class:`AttitudeTask`'s ``(J, xdot [rad/s])``, compiled."""
-    r20, r21, r22 = X_WF[2, 0], X_WF[2, 1], X_WF[2, 2]
-    roll, pitch = math.atan2(r21, r22), math.atan2(-r20, math.hypot(r21, r22))
-    yaw = math.atan2(X_WF[1, 0], X_WF[0, 0])
+    roll, pitch = _roll_pitch(X_WF)
+    yaw = _yaw(X_WF)
     cy, sy, cp = math.cos(yaw), math.sin(yaw), math.cos(pitch)
     t00, t01, t10, t11 = cy / cp, sy / cp, -sy, cy
     n = J_WF.shape[1]
@@ -144,12 +143,24 @@ def tilt_rad(R_WV: np.ndarray) -> float:
 def yaw_rad(R_WV: np.ndarray) -> float:
     """Heading: the angle about world z of the vehicle x axis' horizontal projection [rad]
     (equals the yaw of ``R = Rz(yaw) Ry(pitch) Rx(roll)``)."""
-    return math.atan2(float(R_WV[1, 0]), float(R_WV[0, 0]))
+    return _yaw(np.asarray(R_WV, dtype=float))
 
 
 def roll_pitch_rad(R_WV: np.ndarray) -> tuple[float, float]:
     """Roll and pitch [rad] of ``R = Rz(yaw) Ry(pitch) Rx(roll)``."""
-    r20, r21, r22 = R_WV[2].tolist()
+    return _roll_pitch(np.asarray(R_WV, dtype=float))
+
+
+@jit
+def _yaw(R_WV):  # pragma: no cover - compiled
+    """:func:`yaw_rad` (``R_WV`` or the 4 x 4 pose), compiled (the attitude task calls it)."""
+    return math.atan2(R_WV[1, 0], R_WV[0, 0])
+
+
+@jit
+def _roll_pitch(R_WV):  # pragma: no cover - compiled
+    """:func:`roll_pitch_rad` (``R_WV`` or the 4 x 4 pose), compiled (the attitude task calls it)."""
+    r20, r21, r22 = R_WV[2, 0], R_WV[2, 1], R_WV[2, 2]
     return math.atan2(r21, r22), math.atan2(-r20, math.hypot(r21, r22))
 
 
