@@ -17,6 +17,14 @@ def tests(session: nox.Session) -> None:
     session.run("pytest", "-n", "2", *session.posargs)
 
 
+@nox.session
+def explore(session: nox.Session) -> None:
+    """The property tests with new random examples on every run, ten times as many as ``tests``
+    (Hypothesis profile ``explore``, tests/profiles.py); pin a failure found here as an ``@example``."""
+    session.install("-e", ".[test]")
+    session.run("pytest", "-n", "2", "-m", "not slow", *session.posargs, env={"HYPOTHESIS_PROFILE": "explore"})
+
+
 def _run_scenarios(session: nox.Session, *names: str) -> None:
     """Every named scenario into results/<name>/, on one worker process per core."""
     files = [f"scenarios/{name}.yaml" for name in names]

@@ -1,9 +1,5 @@
-"""Hypothesis profiles: ``ci`` (reproducible, no deadline) when ``CI`` is set, else ``dev``."""
+"""Loads the Hypothesis profile (``tests/profiles.py``) before any test module is imported."""
 
-import os
+from tests import profiles
 
-from hypothesis import settings
-
-settings.register_profile("ci", deadline=None, derandomize=True)
-settings.register_profile("dev", deadline=None)
-settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci" if os.environ.get("CI") else "dev"))
+profiles.load()

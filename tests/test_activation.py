@@ -12,6 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from controllers.activation import decreasing_bell, increasing_bell
+from tests.profiles import examples
 
 finite = st.floats(min_value=-1e3, max_value=1e3, allow_nan=False, allow_infinity=False)
 width = st.floats(min_value=1e-3, max_value=1e3, allow_nan=False, allow_infinity=False)
@@ -126,7 +127,7 @@ def test_reversed_interval_in_an_array_of_bounds_raises(bell):
         bell(np.zeros(3), np.array([0.0, 1.0, 2.0]), np.array([1.0, 2.0, 2.0]))
 
 
-@settings(max_examples=50)
+@settings(max_examples=examples(50))
 @given(xmin=finite, w=width, t=st.floats(min_value=0.0, max_value=1.0))
 def test_spec_inequality_conventions(xmin, w, t):
     """x <= x_M: A = Increasing(x_M - delta, x_M) is 0 well inside, 1 at the threshold and beyond."""

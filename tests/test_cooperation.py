@@ -22,6 +22,7 @@ from controllers.cooperation import (
     weights,
 )
 from controllers.se3 import pose, pose_error, rotation_exp
+from tests.profiles import examples
 from tests.reference import random_rotation
 
 seeds = st.integers(0, 2**31 - 1)
@@ -55,7 +56,7 @@ def test_weights_follow_the_formula():
         weights(xbar, x_a, x_b, 0.0)
 
 
-@settings(max_examples=50)
+@settings(max_examples=examples(50))
 @given(seeds)
 def test_broker_weights_are_those_of_the_formula(seed):
     rng = np.random.default_rng(seed)
@@ -73,7 +74,7 @@ def test_broker_weights_are_those_of_the_formula(seed):
     np.testing.assert_allclose(rb.V_WO_coop, ra.V_WO_coop, atol=1e-12)
 
 
-@settings(max_examples=50)
+@settings(max_examples=examples(50))
 @given(seeds, st.integers(1, 6))
 def test_equal_noncooperative_twists_pass_through_unchanged(seed, rank):
     rng = np.random.default_rng(seed)
@@ -89,7 +90,7 @@ def test_equal_noncooperative_twists_pass_through_unchanged(seed, rank):
     assert ra.scale == 1.0
 
 
-@settings(max_examples=100)
+@settings(max_examples=examples(100))
 @given(seeds)
 def test_the_pair_is_always_feasible(seed):
     rng = np.random.default_rng(seed)
@@ -108,7 +109,7 @@ def test_the_pair_is_always_feasible(seed):
     np.testing.assert_allclose((w - pair.z) @ pair.z, 0.0, atol=1e-9 * scale)
 
 
-@settings(max_examples=100)
+@settings(max_examples=examples(100))
 @given(seeds, st.integers(0, 6), st.integers(0, 6))
 def test_pair_is_feasible_for_projector_maps(seed, rank_a, rank_b):
     # With H_i = J_i J_i^# (no safety task active: a projector), C [x_a; x_b] = 0 literally.
@@ -180,7 +181,7 @@ def test_cooperate_scales_the_pair_together():
     np.testing.assert_allclose(rb.V_WO_coop, ra.V_WO_coop, atol=1e-15)
 
 
-@settings(max_examples=30)
+@settings(max_examples=examples(30))
 @given(seeds)
 def test_rigid_correction_pulls_the_estimates_together_at_its_gain(seed):
     rng = np.random.default_rng(seed)
@@ -226,7 +227,7 @@ def _damped_map(rng, factor: float) -> np.ndarray:
     return np.eye(6) - (1.0 - factor) * np.outer(u, u)
 
 
-@settings(max_examples=50)
+@settings(max_examples=examples(50))
 @given(seeds, st.floats(0.05, 1.0), st.floats(0.0, 1.0))
 def test_references_make_the_achieved_twists_agree_at_any_pair_scale(seed, factor, s):
     rng = np.random.default_rng(seed)
@@ -243,7 +244,7 @@ def test_references_make_the_achieved_twists_agree_at_any_pair_scale(seed, facto
     np.testing.assert_allclose(np.r_[again.r_a, again.r_b], np.r_[ref.r_a, ref.r_b], atol=1e-12)
 
 
-@settings(max_examples=30)
+@settings(max_examples=examples(30))
 @given(seeds)
 def test_references_of_ideal_solves_are_the_twist_and_half_the_correction(seed):
     rng = np.random.default_rng(seed)
@@ -303,7 +304,7 @@ def _random_message(
     )
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(
     seeds,
     st.sampled_from([1.0, 1e-3, 1e-8, 1e-12]),

@@ -23,6 +23,7 @@ from controllers.tasks import (
     MinAltitudeTask,
     RigidGraspTask,
 )
+from tests.profiles import examples
 from tests.reference import PANDA_Q_MAX, PANDA_Q_MIN, random_rotation, unit
 
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
@@ -196,7 +197,7 @@ def test_solve_records_total_activation_internal_times_transition():
 
 
 @given(seeds)
-@settings(max_examples=30)
+@settings(max_examples=examples(30))
 def test_task_in_neither_action_contributes_nothing(seed):
     rng = np.random.default_rng(seed)
     n = 6
@@ -333,7 +334,7 @@ def cell_tasks(rng, n=14):
     return jl, ma, tp, op, stop
 
 
-@settings(max_examples=40)
+@settings(max_examples=examples(40))
 @given(seeds)
 def test_lower_tasks_never_change_what_a_rigid_constraint_on_top_achieves(seed):
     rng = np.random.default_rng(seed)
@@ -353,7 +354,7 @@ def test_lower_tasks_never_change_what_a_rigid_constraint_on_top_achieves(seed):
         assert np.linalg.norm(sol.ydot - alone) > 1e-3
 
 
-@settings(max_examples=40)
+@settings(max_examples=examples(40))
 @given(seeds)
 def test_stacked_tasks_on_one_level_equal_one_task_with_stacked_rows(seed):
     rng = np.random.default_rng(seed)

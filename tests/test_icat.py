@@ -24,6 +24,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from controllers.icat import icat_level, reg_pinv, solve, stack_levels
+from tests.profiles import examples
 
 LAM, TH, ETA = 1e-4, 0.01, 10.0  # course defaults, as in the spec
 
@@ -162,7 +163,7 @@ def test_reg_pinv_equals_pinv_for_exactly_rank_deficient_matrix(shape):
     np.testing.assert_allclose(reg_pinv(M), np.linalg.pinv(M), atol=1e-10)
 
 
-@settings(max_examples=40)
+@settings(max_examples=examples(40))
 @given(m=st.integers(1, 8), n=st.integers(1, 8), seed=seeds)
 def test_reg_pinv_equals_pinv_random_well_conditioned(m, n, seed):
     rng = np.random.default_rng(seed)
@@ -271,7 +272,7 @@ def test_reg_pinv_of_psd_matrix_matches_eigendecomposition(n):
 # --------------------------------------------------------------------------- the recursion
 
 
-@settings(max_examples=60)
+@settings(max_examples=examples(60))
 @given(
     n=st.integers(1, 12),
     m_frac=st.floats(0.0, 1.0),
@@ -301,7 +302,7 @@ def test_solve_with_no_levels_is_zero():
     assert np.all(solve(iter(()), 4) == 0.0)
 
 
-@settings(max_examples=60)
+@settings(max_examples=examples(60))
 @given(n=st.integers(1, 12), m_frac=st.floats(0.0, 1.0), seed=seeds, as_matrix=st.booleans())
 def test_single_full_rank_equality_task_is_least_norm_exact(n, m_frac, seed, as_matrix):
     rng = np.random.default_rng(seed)
@@ -338,7 +339,7 @@ def test_hierarchy_builder_really_conflicts():
     np.testing.assert_allclose(levels[0][1] @ y, levels[0][2], atol=1e-6)
 
 
-@settings(max_examples=80)
+@settings(max_examples=examples(80))
 @given(feasible_hierarchies())
 def test_strict_priority_higher_levels_untouched_by_lower(case):
     levels, n, n_higher, extras = case
@@ -351,7 +352,7 @@ def test_strict_priority_higher_levels_untouched_by_lower(case):
         np.testing.assert_allclose(levels[0][1] @ y, levels[0][2], atol=1e-6)
 
 
-@settings(max_examples=60)
+@settings(max_examples=examples(60))
 @given(feasible_hierarchies(infeasible_middle=True))
 def test_infeasible_level_does_not_disturb_higher_levels(case):
     """A level with more rows than the remaining DOF (then possibly one more level below it)."""

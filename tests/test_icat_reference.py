@@ -1,11 +1,19 @@
 """The optimised solver gives today's numbers: controllers/icat.py and UnifiedHierarchy.solve
 against the frozen copy in tests/reference_icat.py, on random and on the missions' real hierarchies.
 
-Tolerance: 1e-12 absolute on the command. On random hierarchies with damped directions (singular
-values of ``J Q`` in RegPinv's damping zone) the reference itself is only reproducible to that
-order: its own result moves by up to ~1e-11 when its inputs change by one ulp (RegPinv's slope
-``1/lambda = 1e4`` magnifies rounding), so those are compared to a tolerance measured on the
-reference's own one-ulp spread instead.
+Tolerances scale with what is compared (:func:`rounding_tolerance`): two correct orderings of the
+same floating-point sums differ by rounding, and rounding grows with the size of the entries and
+with how much the level amplifies it. RegPinv's damped inverse ``s / (s^2 + p)`` has a slope up to
+``1/lambda`` (``p -> lambda`` as ``s -> 0``), and it inverts ``M = X^T A X`` of norm up to
+``||X||_2^2``: a rounding of relative size ``eps`` in ``M`` moves the level's result by up to about
+``eps ||X||^2 / lambda`` times the result's own scale, and the levels add up. Measured over 4,000
+random hierarchies (seeds 0-3999) the fast paths differ from the frozen reference by at most 0.93
+of that estimate on one level and 0.043 on a whole solve; the bound below is 16 times it. A real
+difference (a dropped term, a missing level, a wrong activation) is of the order of the entries
+themselves, 1e5 to 1e9 times the bound (planted in ``icat_level``: the test fails).
+
+Hypothesis runs derandomized here (``tests/conftest.py``): a run is a function of the code. New
+examples are drawn only by ``nox -s explore``; a failure found there becomes an ``@example``.
 """
 
 from __future__ import annotations
@@ -16,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from controllers import icat
@@ -26,10 +34,13 @@ from controllers.se3 import rotation_exp, rotation_log
 from controllers.snapshot import FrameState, Snapshot
 from controllers.tasks import JointLimitsTask, MinAltitudeTask
 from tests import reference_icat as ref
+from tests.profiles import examples
 from tests.reference import PANDA_Q_MAX, PANDA_Q_MIN
 
 LAM, TH, ETA = icat.DEFAULT_LAMBDA, icat.DEFAULT_THRESHOLD, icat.DEFAULT_ETA
 TOL = 1e-12
+"""Relative tolerance where every level is well conditioned (singular values of ``J Q`` >= 0.5)."""
+EPS = float(np.finfo(float).eps)
 ROOT = Path(__file__).resolve().parents[1]
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
 
@@ -71,30 +82,29 @@ def random_levels(rng: np.random.Generator, n: int, scales=(0.3, 1.0, 3.0)):
     return levels
 
 
-def one_ulp_spread(levels, n: int, rng: np.random.Generator, tries: int = 4) -> float:
-    """How far the reference's own command moves when every J entry changes by about one ulp."""
-    base = ref.solve(levels, n, LAM, TH, ETA)
-    spread = 0.0
-    for _ in range(tries):
-        bumped = [(a, J * (1.0 + 2.3e-16 * rng.choice([-1.0, 1.0], J.shape)), x) for a, J, x in levels]
-        spread = max(spread, float(np.max(np.abs(ref.solve(bumped, n, LAM, TH, ETA) - base))))
-    return spread
+def rounding_tolerance(levels, *compared: np.ndarray, margin: float = 16.0) -> float:
+    """Absolute tolerance for comparing two correct evaluations of ``levels`` (see the module's
+    docstring): ``margin * eps * sum_k (1 + ||J_k||_2^2 / lambda) * scale``, with ``scale`` the
+    largest entry of the compared arrays and of the references (at least 1)."""
+    amplification = sum(1.0 + np.linalg.norm(J, 2) ** 2 / LAM for _, J, _ in levels if np.size(J))
+    scale = max([1.0, *(float(np.max(np.abs(c), initial=0.0)) for c in compared)])
+    scale = max([scale, *(float(np.max(np.abs(x), initial=0.0)) for _, _, x in levels)])
+    return margin * EPS * max(amplification, 1.0) * scale
 
 
 @each_path
-@settings(max_examples=300)
+@settings(max_examples=examples(300))
 @given(seed=seeds, n=st.integers(1, 14))
 def test_solve_equals_reference_on_random_hierarchies(path, seed, n):
     rng = np.random.default_rng(seed)
     levels = random_levels(rng, n)
     expected = ref.solve(levels, n, LAM, TH, ETA)
     got = path(levels, n, LAM, TH, ETA)
-    tol = max(TOL, 10.0 * one_ulp_spread(levels, n, rng))
-    np.testing.assert_allclose(got, expected, rtol=0.0, atol=tol)
+    np.testing.assert_allclose(got, expected, rtol=0.0, atol=rounding_tolerance(levels, expected))
 
 
 @each_path
-@settings(max_examples=200)
+@settings(max_examples=examples(200))
 @given(seed=seeds, n=st.integers(1, 14))
 def test_solve_equals_reference_to_1e_12_on_well_conditioned_hierarchies(path, seed, n):
     """Every level's projected Jacobian has singular values well above RegPinv's damping zone."""
@@ -111,15 +121,17 @@ def test_solve_equals_reference_to_1e_12_on_well_conditioned_hierarchies(path, s
         a = np.where(rng.random(m) < 0.3, 0.0, 1.0)
         levels.append((a, rows, rng.standard_normal(m)))
         used += m
-    np.testing.assert_allclose(
-        path(levels, n, LAM, TH, ETA), ref.solve(levels, n, LAM, TH, ETA), rtol=0.0, atol=TOL
-    )
+    expected = ref.solve(levels, n, LAM, TH, ETA)
+    scale = max(1.0, float(np.max(np.abs(expected), initial=0.0)))
+    np.testing.assert_allclose(path(levels, n, LAM, TH, ETA), expected, rtol=0.0, atol=TOL * scale)
 
 
-@settings(max_examples=200)
+@settings(max_examples=examples(200))
 @given(seeds, st.integers(1, 14))
+@example(seed=16339, n=12)  # absolute 1e-12 failed here on rounding: 1.05e-12 on an entry of 2.6
 def test_each_level_equals_reference(seed, n):
-    """``icat_level`` alone: same ``Q`` and ``rho`` from any ``Q`` and ``rho`` (also m x m ``A``)."""
+    """``icat_level`` alone: same ``Q`` and ``rho`` from any ``Q`` and ``rho`` (also m x m ``A``).
+    The level's amplification is that of ``X = J Q``, the matrix it inverts."""
     rng = np.random.default_rng(seed)
     levels = random_levels(rng, n)
     Q, rho = np.eye(n), np.zeros(n)
@@ -129,13 +141,13 @@ def test_each_level_equals_reference(seed, n):
     A = np.diag(a) if rng.random() < 0.5 else a
     Q_ref, rho_ref = ref.icat_level(A, J, Q, rho, x, LAM, TH, ETA)
     Q_new, rho_new = icat.icat_level(A, J, Q, rho, x, LAM, TH, ETA)
-    tol = max(TOL, 10.0 * one_ulp_spread(levels, n, rng))
+    tol = rounding_tolerance([(a, J @ Q, x)], Q_ref, rho_ref, Q, rho)
     np.testing.assert_allclose(Q_new, Q_ref, rtol=0.0, atol=tol)
     np.testing.assert_allclose(rho_new, rho_ref, rtol=0.0, atol=tol)
 
 
 @pytest.mark.parametrize("compiled", [False, True] if icat.COMPILED else [False])
-@settings(max_examples=150)
+@settings(max_examples=examples(150))
 @given(seed=seeds, n=st.integers(1, 14))
 def test_levels_given_as_their_tasks_equal_the_stacked_reference(compiled, seed, n):
     """``solve_levels`` (what the hierarchy calls: each level as its tasks' rows) stacks like the
@@ -160,7 +172,7 @@ def test_levels_given_as_their_tasks_equal_the_stacked_reference(compiled, seed,
     finally:
         icat.COMPILED = original
     expected = ref.solve(levels, n, LAM, TH, ETA)
-    np.testing.assert_allclose(got, expected, rtol=0.0, atol=max(TOL, 10.0 * one_ulp_spread(levels, n, rng)))
+    np.testing.assert_allclose(got, expected, rtol=0.0, atol=rounding_tolerance(levels, expected))
 
 
 def test_zero_activation_level_returns_its_inputs_and_nan_rows_still_count():
@@ -271,7 +283,7 @@ def test_mission_hierarchies_equal_reference_in_every_action_state(name, duratio
 # --------------------------------------------------------------------------- the tasks' hot path
 
 
-@settings(max_examples=300)
+@settings(max_examples=examples(300))
 @given(seed=seeds, angle=st.sampled_from([0.0, 1e-9, 1e-6, 1e-3, 0.5, 2.0, 2.8, 3.1, np.pi - 1e-7, np.pi]))
 def test_rotation_log_equals_reference(seed, angle):
     rng = np.random.default_rng(seed)
@@ -280,7 +292,7 @@ def test_rotation_log_equals_reference(seed, angle):
     np.testing.assert_allclose(rotation_log(R), ref.rotation_log(R), rtol=0.0, atol=1e-15)
 
 
-@settings(max_examples=200)
+@settings(max_examples=examples(200))
 @given(seed=seeds)
 def test_joint_limit_activation_equals_the_bells_inside_and_outside_the_buffers(seed):
     """The shortcut (every joint outside its buffers gives exactly 0) changes no number; NaN stays NaN."""
@@ -298,7 +310,7 @@ def test_joint_limit_activation_equals_the_bells_inside_and_outside_the_buffers(
     np.testing.assert_array_equal(a, expected)
 
 
-@settings(max_examples=200)
+@settings(max_examples=examples(200))
 @given(h=st.one_of(st.floats(-1.0, 1.0), st.just(0.15), st.just(0.2), st.just(float("nan"))))
 def test_min_altitude_activation_equals_the_bell(h):
     task = MinAltitudeTask("ma", "tool", 0.15, 0.05, altitude_value="h")

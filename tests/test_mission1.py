@@ -25,6 +25,7 @@ from diagrams.run import build, simulate
 from diagrams.scenario import load_scenario
 from diagrams.sweep import command_steps
 from report.tables import MARKER, readme_tables
+from tests.profiles import examples
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
@@ -236,7 +237,7 @@ def near_seabed(heading_offset_rad: float, bearing_rad: float, distance_m: float
     return s
 
 
-@settings(max_examples=20, deadline=None, derandomize=True)
+@settings(max_examples=examples(20), deadline=None, derandomize=True)
 @given(
     offset=st.floats(-0.35, 0.35),
     bearing=st.floats(-math.pi, math.pi),

@@ -13,6 +13,7 @@ from controllers.hierarchy import Action, ActionState, SolverParams, UnifiedHier
 from controllers.snapshot import FrameState, Snapshot
 from controllers.task import TaskKind
 from controllers.tasks import FrameTwistTask, JointLimitsTask, JointVelocityZeroTask, MinAltitudeTask
+from tests.profiles import examples
 
 N = 7
 Q_MIN = np.array([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])
@@ -52,7 +53,7 @@ def snapshot(rng, joints_in_buffer: int = 0, height_m: float = 0.5, coop: float 
 CARRY = ActionState("carry")
 
 
-@settings(max_examples=40)
+@settings(max_examples=examples(40))
 @given(st.integers(0, 2**31 - 1))
 def test_level_gain_is_the_level_of_icat(seed):
     rng = np.random.default_rng(seed)
@@ -68,7 +69,7 @@ def test_level_gain_is_the_level_of_icat(seed):
     np.testing.assert_allclose(rho + G @ (xdot - J @ rho), rho_ref, atol=1e-10)
 
 
-@settings(max_examples=40)
+@settings(max_examples=examples(40))
 @given(
     st.integers(0, 2**31 - 1), st.integers(0, 3), st.sampled_from([0.17, 0.5]), st.sampled_from([0.0, 1.0])
 )
@@ -153,7 +154,7 @@ def stacked_hierarchy() -> UnifiedHierarchy:
 
 
 @pytest.mark.skipif(not icat.COMPILED, reason="numba is not installed: only the numpy path exists")
-@settings(max_examples=60)
+@settings(max_examples=examples(60))
 @given(
     st.integers(0, 2**31 - 1),
     st.integers(0, 3),
@@ -209,7 +210,7 @@ def _with(s: Snapshot, **values) -> Snapshot:
 
 
 @pytest.mark.parametrize("compiled", [False, True] if icat.COMPILED else [False])
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=examples(30), deadline=None)
 @given(
     st.integers(0, 2**31 - 1),
     st.integers(0, 3),

@@ -23,6 +23,7 @@ from controllers.se3 import (
     shift_jacobian,
     skew,
 )
+from tests.profiles import examples
 
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
 
@@ -183,7 +184,7 @@ def test_pose_error_is_world_rotation_vector_and_position_difference(seed, angle
     np.testing.assert_allclose(pose_error(X_WG, X_WG), np.zeros(6), atol=1e-12)
 
 
-@settings(max_examples=15)
+@settings(max_examples=examples(15))
 @given(seeds, st.floats(min_value=1.0, max_value=5.0))
 def test_pose_error_drives_a_frame_to_its_goal(seed, k):
     """Integrating ``R <- exp(dt k e_w) R``, ``p <- p + dt k e_v`` (a twist ``k e`` held for dt)
@@ -246,7 +247,7 @@ class RandomChain:
         return J
 
 
-@settings(max_examples=30)
+@settings(max_examples=examples(30))
 @given(seeds, st.integers(min_value=1, max_value=7))
 def test_shift_jacobian_matches_finite_differences_of_an_attached_point(seed, n):
     rng = np.random.default_rng(seed)

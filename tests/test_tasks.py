@@ -24,6 +24,7 @@ from controllers.tasks import (
     MinAltitudeTask,
     RigidGraspTask,
 )
+from tests.profiles import examples
 from tests.reference import PANDA_Q_MAX, PANDA_Q_MIN, random_rotation, unit
 
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
@@ -459,7 +460,7 @@ def test_rigid_grasp_lab_variant_has_zero_reference():
     assert np.linalg.norm(v.xdot) > 0.0
 
 
-@settings(max_examples=20)
+@settings(max_examples=examples(20))
 @given(seeds, st.floats(min_value=1.0, max_value=20.0))
 def test_rigid_grasp_feedback_reduces_the_relative_pose_error(seed, gain):
     """Frames A and B driven by V_A - V_B = xdot (B follows any common twist) come together."""

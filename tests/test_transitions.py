@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from controllers.hierarchy import Action, ActionState, UnifiedHierarchy
 from controllers.snapshot import Snapshot
 from controllers.task import Task, TaskKind, TaskValue
+from tests.profiles import examples
 
 ACTIONS = ("a", "b", "c")
 T = 1.5
@@ -72,7 +73,7 @@ def factor_at(states: list[ActionState], task: Task, t: float) -> float:
     return H.transition_factor(task, state, t)
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=examples(150), deadline=None)
 @given(first=st.sampled_from(ACTIONS), sequence=switches)
 def test_factors_are_continuous_for_any_sequence_of_switches(first, sequence):
     states = states_of(first, sequence)
@@ -95,7 +96,7 @@ def test_factors_are_continuous_for_any_sequence_of_switches(first, sequence):
         assert np.all(np.abs(np.diff(f)) <= SLOPE * np.diff(grid) + 1e-12), task.name
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=examples(100), deadline=None)
 @given(first=st.sampled_from(ACTIONS), sequence=switches)
 def test_a_constraint_is_on_in_its_actions_and_holds_through_the_transition_out(first, sequence):
     states = states_of(first, sequence)

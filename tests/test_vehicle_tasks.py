@@ -31,6 +31,7 @@ from controllers.tasks.vehicle_tasks import (
     tilt_rad,
     yaw_rad,
 )
+from tests.profiles import examples
 from tests.reference import random_rotation, se3_exp, unit
 
 N = 13
@@ -377,7 +378,7 @@ def test_vehicle_frozen_is_a_constraint_on_the_vehicle_columns():
     assert VehicleFrozenTask("f", N, np.arange(7, 13)).kind.binary
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=examples(30), deadline=None)
 @given(st.integers(0, 10_000))
 def test_alignment_law_closed_loop_converges_with_the_floor_whatever_the_gain(seed):
     """Integrating theta' = rate(theta) (the task achieved exactly): the floor reaches the
