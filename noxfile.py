@@ -22,7 +22,8 @@ def explore(session: nox.Session) -> None:
     """The property tests with new random examples on every run, ten times as many as ``tests``
     (Hypothesis profile ``explore``, tests/profiles.py); pin a failure found here as an ``@example``."""
     session.install("-e", ".[test]")
-    session.run("pytest", "-n", "2", "-m", "not slow", *session.posargs, env={"HYPOTHESIS_PROFILE": "explore"})
+    explore_env = {"HYPOTHESIS_PROFILE": "explore"}
+    session.run("pytest", "-n", "2", "-m", "not slow", *session.posargs, env=explore_env)
 
 
 def _run_scenarios(session: nox.Session, *names: str) -> None:
