@@ -384,3 +384,80 @@ def test_dropout_draws_are_valid_and_their_stale_samples_are_counted():
     )
     assert record["max_descent_while_stale_m"] < 5e-3
     assert record["nan_commands"] == 0 and record["joint_limit_crossings"] == 0
+
+
+# ----- totals against the records they sum ---------------------------------------------------------
+def _ok_record(index: int, label: str, **counts) -> dict:
+    """A counted run as ``run_draw`` writes it, with every count at its harmless value."""
+    record = {
+        "index": index,
+        "label": label,
+        "status": "ok",
+        "goal_reached": True,
+        "time_to_reach_s": 1.0,
+        "max_constraint_drift_m": 1e-6,
+        "joint_limit_crossings": 0,
+        "altitude_breaches": 0,
+        "nan_commands": 0,
+        "speed_limit_exceedances": 0,
+        "max_speed_ratio": 0.5,
+        "max_command_step_ratio": 0.1,
+        "max_command_step_outside_switches_ratio": 0.05,
+        "bell_bound_ratio": 0.9,
+        "min_joint_margin_rad": 0.3,
+        "min_altitude_margin_m": 0.2,
+        "failed": False,
+    }
+    record.update(counts)
+    return record
+
+
+def test_totals_equal_the_sum_of_their_records():
+    """Each total is computed by hand from the records below: an errored run's NaN command counts,
+    a run that did not reach its goal counts against its own label, extremes come from the run
+    that holds them (issue 24: an errored run's NaN commands were once left out)."""
+    records = [
+        _ok_record(0, "inside", time_to_reach_s=2.0),
+        _ok_record(
+            1,
+            "inside",
+            goal_reached=False,
+            time_to_reach_s=None,
+            joint_limit_crossings=3,
+            failed=True,
+            min_joint_margin_rad=-0.01,
+            max_command_step_ratio=1.7,
+        ),
+        _ok_record(
+            2,
+            "outside",
+            time_to_reach_s=4.0,
+            altitude_breaches=2,
+            speed_limit_exceedances=5,
+            failed=True,
+            max_constraint_drift_m=3e-3,
+            min_altitude_margin_m=-0.04,
+        ),
+        _ok_record(3, "outside", goal_reached=False, time_to_reach_s=None, nan_commands=7, failed=True),
+        {
+            "index": 4,
+            "label": "inside",
+            "status": "error",
+            "error": "NonFiniteCommandError: x",
+            "nan_commands": 1,
+            "failed": True,
+        },
+    ]
+    t = totals(SPEC, records)
+    assert t["runs"] == 5 and t["errors"] == 1
+    assert t["goals_reached"] == 2 and t["reached"] == "2/5"
+    assert t["reached_inside"] == "1/3" and t["reached_outside"] == "1/2"
+    assert t["median_time_to_reach_s"] == 3.0 and t["max_time_to_reach_s"] == 4.0
+    assert t["joint_limit_crossings"] == 3
+    assert t["altitude_breaches"] == 2
+    assert t["speed_limit_exceedances"] == 5
+    assert t["nan_commands"] == 8  # 7 counted in a finished run + 1 that stopped the errored one
+    assert t["max_command_step_ratio"] == 1.7
+    assert t["max_constraint_drift_m"] == 3e-3
+    assert t["min_joint_margin_rad"] == -0.01 and t["min_altitude_margin_m"] == -0.04
+    assert t["failed_draws"] == [1, 2, 3, 4]
