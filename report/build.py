@@ -8,6 +8,7 @@ import datetime
 import multiprocessing
 import os
 import re
+import shutil
 import sys
 import time
 from dataclasses import dataclass, field
@@ -52,11 +53,46 @@ def _environment() -> jinja2.Environment:
     return env
 
 
+RECORDINGS_DIR = "recordings"
+"""Recordings live beside the report (``<out>/recordings/<run>.html``): its links keep working when
+the report folder is moved or copied as a whole."""
+
+
+def _place_recording(source: Path, target: Path) -> None:
+    """``target`` becomes the same file as ``source``: a hard link where the file system allows one
+    (no second copy of a 10-30 MB file), else a copy; written under a temporary name first."""
+    tmp = target.with_name(f".{target.name}.tmp")
+    tmp.unlink(missing_ok=True)
+    try:
+        os.link(source, tmp)
+    except OSError:
+        shutil.copyfile(source, tmp)
+    os.replace(tmp, target)
+
+
 def _recording_link(out_dir: Path):
+    """``run -> href`` of its recording inside ``out_dir`` (``None`` when the run has none); stale
+    recordings of runs no longer in the results are removed."""
+    folder = out_dir / RECORDINGS_DIR
+    placed: set[str] = set()
+
     def link(run: Run) -> str | None:
         rec = run.recording
-        return None if rec is None else os.path.relpath(rec, out_dir)
+        if rec is None:
+            return None
+        folder.mkdir(parents=True, exist_ok=True)
+        name = f"{run.name}.html"
+        if name not in placed:
+            _place_recording(rec, folder / name)
+            placed.add(name)
+        return f"{RECORDINGS_DIR}/{name}"
 
+    def prune() -> None:
+        for old in folder.glob("*.html") if folder.is_dir() else ():
+            if old.name not in placed:
+                old.unlink()
+
+    link.prune = prune
     return link
 
 
@@ -98,15 +134,17 @@ def build_report(
     wanted = [n for mod in (mission1, mission2, mission3) for n in mod.SCREENSHOTS if n in runs]
     job = _start_screenshots(results_dir, wanted, out_dir, screenshots)
     book = FigureBook()
-    links = _recording_link(out_dir.resolve())
+    links = _recording_link(out_dir)
     sections = {}
     for key, module in (("mission1", mission1), ("mission2", mission2), ("mission3", mission3)):
         t = time.perf_counter()
         sections[key] = module.section(runs, book, links)
         timings[key] = time.perf_counter() - t
-    from report import robustness
+    from report import robustness, summary
 
     sections["robustness"] = robustness.section(results_dir)
+    sections["summary"] = summary.section(runs)
+    links.prune()
     t = time.perf_counter()
     book.render(out_dir)
     timings["svg"] = time.perf_counter() - t
@@ -159,8 +197,22 @@ def write_pdf(html: str, out_dir: Path) -> Path:
     # Local files and inline data only: any other URL stops the build instead of reaching the network.
     fetcher = URLFetcher(allowed_protocols={"file", "data"}, fail_on_errors=True)
     path = out_dir / "report.pdf"
-    weasyprint.HTML(string=html, base_url=str(out_dir.resolve()), url_fetcher=fetcher).write_pdf(path)
+    base = out_dir.resolve()
+    document = weasyprint.HTML(string=html, base_url=str(base), url_fetcher=fetcher).render()
+    # weasyprint resolves every link against base_url (file:///...): written back relative, the
+    # PDF's links follow the report folder wherever it is moved.
+    for page in document.pages:
+        page.links = [(kind, _relative_to(target, base), *rest) for kind, target, *rest in page.links]
+    tmp = path.with_name(f".{path.name}.tmp")
+    document.write_pdf(tmp)
+    os.replace(tmp, path)
     return path
+
+
+def _relative_to(target: str, base: Path) -> str:
+    """``file:///<base>/x/y.html#a`` -> ``x/y.html#a``; any other target as it is."""
+    prefix = base.as_uri() + "/"
+    return target[len(prefix) :] if isinstance(target, str) and target.startswith(prefix) else target
 
 
 def main(argv: list[str] | None = None) -> int:

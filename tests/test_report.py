@@ -206,12 +206,42 @@ def test_numbers_in_the_text_come_from_the_summary(html, results):
     assert f"go_to &rarr; carry at t = {sw['t_s']:.4g} s" in html
 
 
-def test_recording_is_linked_relative(html, results, report):
-    p = parse(html)
-    links = [u for u in p.urls if u.endswith("recording.html")]
-    assert links, "the ex2 run's recording is not linked"
-    for link in links:
-        assert (report.html_path.parent / link).resolve() == (results / "ex2" / "recording.html").resolve()
+def _local_targets(urls: list[str]) -> list[str]:
+    """The URLs that name a file (not an anchor in the page, not inline data)."""
+    return [u.split("#")[0] for u in urls if not u.startswith(("#", "data:")) and u.split("#")[0]]
+
+
+def _pdf_links(pdf: Path) -> list[str]:
+    """Every ``/URI`` of the PDF's link annotations, in plain objects or inside compressed object
+    streams (weasyprint writes them as literal strings)."""
+    import zlib
+
+    data = pdf.read_bytes()
+    chunks = [data]
+    for m in re.finditer(rb"stream\r?\n", data):
+        try:
+            chunks.append(zlib.decompressobj().decompress(data[m.end() :]))
+        except zlib.error:
+            continue
+    return [u.decode() for c in chunks for u in re.findall(rb"/URI\s*\(([^)]*)\)", c)]
+
+
+def test_every_link_resolves_inside_the_report_folder(report, results, tmp_path):
+    """Figures, screenshots and the recordings are files of the report folder: moved as a whole
+    (here: copied elsewhere, the results folder out of reach), every link of report.html and
+    report.pdf still resolves, and the recording is the run's own."""
+    html_links = _local_targets(parse(report.html_path.read_text()).urls)
+    pdf_links = _local_targets(_pdf_links(report.pdf_path))
+    assert "recordings/ex2.html" in html_links and "recordings/ex2.html" in pdf_links
+    assert any(u.startswith("figures/") for u in html_links)
+    moved = tmp_path / "elsewhere" / "report"
+    shutil.copytree(report.html_path.parent, moved)
+    for link in html_links + pdf_links:
+        target = (moved / link).resolve()
+        assert target.is_file(), f"{link} does not resolve in the moved report folder"
+        assert target.is_relative_to(moved.resolve()), f"{link} points outside the report folder"
+    placed = report.html_path.parent / "recordings" / "ex2.html"
+    assert placed.read_bytes() == (results / "ex2" / "recording.html").read_bytes()
 
 
 def test_pdf_is_written(report):
@@ -408,3 +438,66 @@ def test_altimeter_outage_section_quotes_the_summary_and_shows_the_figure(html, 
     text = re.sub(r"<[^>]+>", "", html[html.index('id="m1-dropout"') :])
     assert f"{a['stale_samples']} stale" in text and "ex1_dropout_nan" not in text.split("Figure")[0]
     assert 'id="fig-ex1-dropout"' in html
+
+
+# ----- the summary: its numbers from the results, its text from its numbers -----------------------
+def _independent_row(folder: Path) -> dict:
+    """What the summary must say of one results folder, read here from summary.json and log.npz."""
+    s = json.loads((folder / "summary.json").read_text())
+    with np.load(folder / "log.npz") as f:
+        log = {k: f[k] for k in f.files}
+    safety = {}
+    for controller, rows in s["hierarchy"].items():
+        for row in rows:
+            name = row["task"] if controller == "tpik" else f"{controller}/{row['task']}"
+            if row["type"] == "I" and f"A/{name}" in log:
+                safety[name] = float(np.nanmax(log[f"A/{name}"]))
+    return {
+        "final_error_m": s["metrics"]["goal"]["final_distance_m"],
+        "outcome": s["metrics"]["goal"]["status"],
+        "rtf": s["run"]["real_time_factor"],
+        "safety": {n: a for n, a in safety.items() if a >= 0.5},
+    }
+
+
+def test_summary_rows_equal_what_the_results_say(results, html):
+    from report.results import load_runs
+    from report.summary import summary_rows
+
+    rows = {r.scenario: r for r in summary_rows(load_runs(results))}
+    assert set(rows) == set(SHORT_S)
+    for name, row in rows.items():
+        want = _independent_row(results / name)
+        assert row.outcome == want["outcome"] and row.final_error_m == want["final_error_m"], name
+        assert row.real_time_factor == want["rtf"], name
+        assert dict(row.safety) == want["safety"], name
+        if row.final_error_m is not None:
+            assert f"{1e3 * row.final_error_m:.3g} mm" in html
+    stress = json.loads((results / "ex2_stress" / "summary.json").read_text())["metrics"]["rigid_grasp"]
+    assert rows["ex2_stress"].drift_m == stress["max_drift_m"]
+
+
+def test_summary_text_changes_with_the_numbers_it_quotes(results, tmp_path):
+    """A results folder altered by hand (ex2 did not reach its goal, 123 mm off; a safety task at
+    0.9): the summary's row and conclusion say so."""
+    from report.build import _environment
+    from report.results import load_runs
+    from report.summary import section
+
+    altered = tmp_path / "results"
+    shutil.copytree(results / "ex2", altered / "ex2")
+    summary_path = altered / "ex2" / "summary.json"
+    s = json.loads(summary_path.read_text())
+    s["metrics"]["goal"].update(reached=False, status="goal not reached", final_distance_m=0.123)
+    summary_path.write_text(json.dumps(s))
+    with np.load(altered / "ex2" / "log.npz") as f:
+        log = {k: f[k] for k in f.files}
+    log["A/min_altitude_left"] = np.full_like(log["A/min_altitude_left"], 0.9)
+    np.savez(altered / "ex2" / "log.npz", **log)
+
+    text = _environment().get_template("summary.html.j2").render(summary=section(load_runs(altered)))
+    assert "0 of 1 runs reached their goal" in text
+    assert (
+        "123 mm" in text and "expectation not met" in text and "did not meet their expectation: ex2" in text
+    )
+    assert "min_altitude_left (0.9)" in text
