@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import re
+import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -14,8 +15,61 @@ from matplotlib.figure import Figure
 
 WIDTH_IN = 7.0
 """Figure width [in]: the text width of an A4 page with the report's margins."""
+LEFT_IN, RIGHT_IN, LEGEND_IN = 0.95, 0.1, 1.6
+"""Margins [in]: the y label and its ticks on the left; on the right a column for the legends, which
+stand beside the data, never on it."""
+LEGEND_CHARS = 22
+"""Longest line of a legend entry [characters at 7 pt]: longer labels wrap to fit the column."""
 COMPONENT_COLOURS = ("tab:red", "tab:green", "tab:blue")
 """x, y, z components (angular or linear) in every twist plot."""
+PALETTE = {
+    # arms and agents: one colour each, the same in every figure
+    "left": "#1f77b4",
+    "right": "#d62728",
+    # tasks, by the name they have in the hierarchy (an agent's or arm's suffix is dropped)
+    "rigid_grasp": "#8c564b",
+    "coop_twist": "#8c564b",
+    "object_pose": "#2ca02c",
+    "tool_pose": "#9467bd",
+    "joint_limits": "#ff7f0e",
+    "min_altitude": "#17becf",
+    "stop": "#7f7f7f",
+    "vehicle_frozen": "#8c564b",
+    "vehicle_position": "#2ca02c",
+    "vehicle_attitude": "#bcbd22",
+    "vehicle_heading": "#e377c2",
+    "horizontal_attitude": "#ff7f0e",
+    "alignment": "#e377c2",
+    "landing": "#1f77b4",
+    "landing_attitude": "#aec7e8",
+    "position_hold": "#98df8a",
+    "workspace": "#c5b0d5",
+    "tool_position": "#9467bd",
+    "tool_axis_down": "#c49c94",
+    "stale_depth_hold": "#c7c7c7",
+    # signals compared in one plot
+    "desired": "black",
+    "achieved": "#2ca02c",
+    "sent": "#9467bd",
+}
+"""One colour per arm, agent and task (and per role of a compared signal), defined once."""
+_FALLBACK = ("#393b79", "#637939", "#8c6d31", "#843c39", "#7b4173", "#3182bd", "#e6550d", "#31a354")
+
+
+def colour(name: str) -> str:
+    """The palette's colour of an arm, agent, task (``joint_limits_left`` -> ``joint_limits``;
+    ``left/joint_limits`` -> ``joint_limits``) or signal role; any other name a fixed colour of
+    its own (the same in every figure and every build)."""
+    if name in PALETTE:
+        return PALETTE[name]
+    base = name.split("/")[-1]
+    for suffix in ("_left", "_right"):
+        base = base.removesuffix(suffix)
+    if base in PALETTE:
+        return PALETTE[base]
+    return _FALLBACK[sum(map(ord, name)) % len(_FALLBACK)]
+
+
 THRESHOLD_STYLE = {"color": "black", "linestyle": "--", "linewidth": 0.9}
 BUFFER_STYLE = {"color": "grey", "linestyle": ":", "linewidth": 0.9}
 
@@ -41,12 +95,14 @@ def new_figure(nrows: int = 1, ncols: int = 1, height_in: float = 2.6, sharex: b
     # Fixed margins [in] instead of a layout engine: constrained layout doubles the rendering time.
     gap_in = 0.25 if sharex else 0.5
     fig.subplots_adjust(
-        left=0.8 / WIDTH_IN,
-        right=1 - 0.15 / WIDTH_IN,
+        left=LEFT_IN / WIDTH_IN,
+        right=1 - (RIGHT_IN + LEGEND_IN) / WIDTH_IN,
         bottom=0.45 / height,
         top=1 - 0.28 / height,
         hspace=gap_in / ((height - 0.73) / nrows - gap_in) if nrows > 1 else 0.2,
-        wspace=0.3,
+        wspace=0.3
+        if ncols == 1
+        else 0.35 + LEGEND_IN / ((WIDTH_IN - LEFT_IN - RIGHT_IN - LEGEND_IN) / ncols),
     )
     axes = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False)
     return fig, list(axes.flat)
@@ -104,7 +160,11 @@ def annotate_actions(ax: Axes, t: np.ndarray, switches: list[dict], first: str) 
     """Action names centred over the interval each action lasts (top axes of a figure)."""
     edges = [float(t[0])] + [sw["t_s"] for sw in switches] + [float(t[-1])]
     names = [first] + [sw["to"] for sw in switches]
+    lo, hi = sorted(ax.get_xlim())
     for name, a, b in zip(names, edges[:-1], edges[1:], strict=True):
+        a, b = max(a, lo), min(b, hi)  # only the part of the action the axes shows
+        if b <= a:
+            continue
         ax.text(
             (a + b) / 2, 1.02, name, transform=ax.get_xaxis_transform(), ha="center", va="bottom", fontsize=8
         )
@@ -118,11 +178,23 @@ def time_axes(ax: Axes, ylabel: str, switches: list[dict], xlabel: bool = True) 
     mark_switches(ax, switches)
 
 
-def finish(ax: Axes, ncol: int = 1, loc: str = "upper right") -> None:
-    """A legend whenever the axes holds more than one labelled artist."""
+def finish(ax: Axes, ncol: int = 1, loc: str | None = None) -> None:
+    """A legend whenever the axes holds more than one labelled artist, in the column beside the axes
+    (never over the data); ``ncol`` columns when the entries would not fit in one; ``loc`` is
+    ignored (kept for the callers written before the legends moved out)."""
     handles, labels = ax.get_legend_handles_labels()
     if len(handles) > 1:
-        ax.legend(fontsize=7, ncol=ncol, loc=loc, framealpha=0.8)
+        ax.legend(
+            handles,
+            [textwrap.fill(label, LEGEND_CHARS) for label in labels],
+            fontsize=7,
+            ncol=1 if len(handles) <= 12 else 2,
+            loc="upper left",
+            bbox_to_anchor=(1.02, 1.0),
+            borderaxespad=0.0,
+            frameon=False,
+            handlelength=1.5,
+        )
 
 
 def labelled_lines(ax: Axes) -> list:

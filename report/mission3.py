@@ -63,7 +63,7 @@ def weights_figure(run: Run) -> F.Figure:
     axes[1].axhline(
         metrics["fraction"], **F.THRESHOLD_STYLE, label=f"{100 * metrics['fraction']:g} % threshold"
     )
-    F.time_axes(axes[1], "||coop - desired|| / ||desired|| [-]", run.switches)
+    F.time_axes(axes[1], "gap / ||desired|| [-]", run.switches)
     F.finish(axes[1])
     F.annotate_actions(axes[0], log["t"], run.switches, str(log["phase_names"][0]))
     return fig

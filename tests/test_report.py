@@ -501,3 +501,62 @@ def test_summary_text_changes_with_the_numbers_it_quotes(results, tmp_path):
         "123 mm" in text and "expectation not met" in text and "did not meet their expectation: ex2" in text
     )
     assert "min_altitude_left (0.9)" in text
+
+
+# ----- figures an examiner can read --------------------------------------------------------------
+def _figure_problems(fig) -> list[str]:
+    """What is drawn outside the canvas (clipped in the page), and legends over plotted data."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    problems = []
+    drawn = fig.get_tightbbox(renderer)  # [in]: every artist drawn (tick labels beyond the view are not)
+    w, h = fig.get_size_inches()
+    if drawn.x0 < -0.01 or drawn.y0 < -0.01 or drawn.x1 > w + 0.01 or drawn.y1 > h + 0.01:
+        problems.append(f"drawn over {drawn.bounds} on a {w} x {h} in canvas")
+    for ax in fig.axes:
+        legend = ax.get_legend()
+        if legend is None:
+            continue
+        box = legend.get_window_extent(renderer)
+        for line in ax.get_lines():
+            xy = line.get_xydata()
+            if len(xy) < 3:  # a threshold or a switch marker (two points across the axes)
+                continue
+            px = ax.transData.transform(xy)
+            inside = (px[:, 0] > box.x0) & (px[:, 0] < box.x1) & (px[:, 1] > box.y0) & (px[:, 1] < box.y1)
+            if inside.any():
+                problems.append(f"legend covers {int(inside.sum())} points of {line.get_label()!r}")
+    return problems
+
+
+def test_no_figure_is_clipped_and_no_legend_covers_data(report):
+    bad = {f.key: p for f in report.book.figures if (p := _figure_problems(f.figure))}
+    assert not bad, bad
+
+
+def test_the_clipping_check_sees_a_clipped_label_and_a_legend_on_data():
+    """The check above fails on what it guards against (a label past the canvas, a legend on a line)."""
+    from report import figures as F
+
+    fig, (ax,) = F.new_figure(1, 1, 2.0)
+    t = np.linspace(0.0, 1.0, 50)
+    ax.plot(t, t, label="a")
+    ax.plot(t, 1 - t, label="b")
+    ax.set_ylabel("a label long enough to run past the top and the bottom of a short figure [m]")
+    ax.legend(loc="center")
+    problems = _figure_problems(fig)
+    assert any("drawn over" in p for p in problems) and any("legend covers" in p for p in problems)
+
+
+def test_one_colour_per_arm_agent_and_task():
+    from report.figures import PALETTE, colour
+
+    assert colour("joint_limits_left") == colour("right/joint_limits") == PALETTE["joint_limits"]
+    assert colour("left") != colour("right")
+    named = [v for k, v in PALETTE.items() if k not in ("rigid_grasp", "coop_twist", "vehicle_frozen")]
+    assert colour("an_unknown_task") == colour("an_unknown_task")
+    assert len({PALETTE[k] for k in ("left", "right", "object_pose", "tool_pose", "joint_limits")}) == 5
+    assert named
