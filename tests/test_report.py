@@ -155,7 +155,8 @@ def test_every_figure_has_units_on_both_axes_and_legends(report):
             assert any(UNIT.search(x) for x in xlabels), f"{f.key}: no x label with a unit in {xlabels}"
             if len(ax.get_lines()) > 1:
                 assert ax.get_legend() is not None, f"{f.key}: {len(ax.get_lines())} lines and no legend"
-                shown = {t.get_text() for t in ax.get_legend().get_texts()}
+                # a long label wraps in the legend's column: the same words
+                shown = {" ".join(t.get_text().split()) for t in ax.get_legend().get_texts()}
                 data = [ln.get_label() for ln in ax.get_lines() if not ln.get_label().startswith("_")]
                 assert shown == set(data), f"{f.key}: legend {shown} vs lines {data}"
         svg = (report.html_path.parent / f.path).read_text()
