@@ -140,10 +140,11 @@ def build_report(
         t = time.perf_counter()
         sections[key] = module.section(runs, book, links)
         timings[key] = time.perf_counter() - t
-    from report import robustness, summary
+    from report import appendix, robustness, summary
 
     sections["robustness"] = robustness.section(results_dir)
     sections["summary"] = summary.section(runs)
+    sections["appendix"] = appendix.section(runs)
     links.prune()
     t = time.perf_counter()
     book.render(out_dir)

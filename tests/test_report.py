@@ -561,3 +561,38 @@ def test_one_colour_per_arm_agent_and_task():
     assert colour("an_unknown_task") == colour("an_unknown_task")
     assert len({PALETTE[k] for k in ("left", "right", "object_pose", "tool_pose", "joint_limits")}) == 5
     assert named
+
+
+# ----- the appendix: defaults once, then what each run changes -----------------------------------
+def test_appendix_lists_only_what_differs_from_the_defaults(results, html):
+    import dataclasses
+
+    from diagrams.scenario import Scenario
+    from report.appendix import differences, section
+    from report.results import load_runs
+
+    runs = load_runs(results)
+    stress = runs["ex2_stress"]
+    default_cell = dataclasses.asdict(Scenario().cell)
+    changed = {p for p, _, _ in differences(stress)}
+    # independently: the cell fields of the stress file's scenario that are not the default's
+    run_cell = json.loads((results / "ex2_stress" / "summary.json").read_text())["scenario"]["cell"]
+    expected = {f"cell.{k}" for k, v in run_cell.items() if not isinstance(v, dict) and v != default_cell[k]}
+    assert expected and expected <= changed
+    assert all(
+        p.split(".")[0] in ("cell", "dt_s", "duration_s", "hold_s", "transition_time_s", "seed", "solver")
+        for p in changed
+    ), changed  # nothing of the UVMS or the broker in a mission-2 table
+    assert "duration_s" in changed  # the suite shortens every run
+    for p, v, d in differences(stress):
+        assert v != d, p
+    tables = section(runs)
+    assert {t.key for t in tables["defaults"]} == {
+        "tab-defaults-bimanual",
+        "tab-defaults-cooperative",
+        "tab-defaults-uvms",
+    }
+    assert 'id="tab-ex2_stress-parameters"' in html and 'id="tab-defaults-bimanual"' in html
+    body = html[: html.index('id="appendix"')]
+    assert "parameters" not in re.findall(r'<table id="tab-[^"]*parameters"', body)  # none in the body
+    assert not re.findall(r'<table id="tab-[^"]*-parameters"', body)
