@@ -19,6 +19,8 @@ from pydrake.common.yaml import yaml_load_typed
 
 MISSIONS = ("bimanual", "cooperative", "uvms")
 AVAILABLE_MISSIONS = ("bimanual", "cooperative", "uvms")
+CELL_PLANT_MODES = ("kinematic", "dynamic")
+"""``cell.plant.mode``: how the Panda cell of missions 2 and 3 moves."""
 """Missions whose diagram exists in this version."""
 
 # Datasheet / robust-arm.md joint ranges [rad], to reject initial configurations before any
@@ -125,6 +127,47 @@ class ToleranceConfig:
 
 
 @dataclass
+class JointControllerConfig:
+    """The dynamic cell's per-arm inverse-dynamics PID (the same gains on every joint; the controller
+    cancels the arm's modelled inertia, so the gains are per unit inertia). The defaults put the error's
+    three poles at -20 rad/s: ``kd = 3 w``, ``kp = 3 w^2``, ``ki = w^3`` for ``w`` = 20 rad/s."""
+
+    kp_1_s2: float = 1200.0
+    """Position gain [1/s^2]."""
+    ki_1_s3: float = 8000.0
+    """Integral gain [1/s^3] (0: none)."""
+    kd_1_s: float = 60.0
+    """Velocity gain [1/s]."""
+
+
+@dataclass
+class GripConfig:
+    """Each grip of the bar (and its fixture before the grasp): a 6-DOF spring-damper whose rest pose is
+    the tool's pose in the bar at the grasp; its wrench is what the logs read."""
+
+    stiffness_N_m: float = 2.0e4
+    damping_N_s_m: float = 100.0
+    stiffness_N_m_rad: float = 5.0
+    damping_N_m_s_rad: float = 0.01
+
+
+@dataclass
+class CellPlantConfig:
+    """How the cell moves: ``kinematic`` (the lab's: the joints integrate the command exactly) or
+    ``dynamic`` (a discrete SAP plant with gravity and effort limits, the bar a body held by grips, each
+    arm tracking the command through its joint controller)."""
+
+    mode: str = "kinematic"
+    time_step_s: float = 0.001
+    """The dynamic plant's step [s]; it must divide ``dt_s`` (the TPIK's period)."""
+    object_mass_kg: float = 0.5
+    """The bar's mass [kg] (the lab gives none); its inertia is a uniform box of the bar's length and
+    0.02 m square section."""
+    joint_controller: JointControllerConfig = field(default_factory=JointControllerConfig)
+    grip: GripConfig = field(default_factory=GripConfig)
+
+
+@dataclass
 class CellConfig:
     """The two-Panda cell of missions 2 and 3."""
 
@@ -153,6 +196,8 @@ class CellConfig:
     """go_to -> carry when both tools are this close to their grasp poses."""
     goal_tolerance: ToleranceConfig = field(default_factory=ToleranceConfig)
     """carry -> end when the object is this close to its goal."""
+    plant: CellPlantConfig = field(default_factory=CellPlantConfig)
+    """Kinematic (default) or dynamic motion of the cell."""
 
 
 @dataclass
@@ -439,6 +484,7 @@ def _sanity(s: Scenario) -> None:
             f"a bar the arms can hold is < 1 m, got {c.object_length_m}",
         )
         _check_joint_limits(c.joint_limits, _PANDA_RANGE_RAD, "cell.joint_limits", need)
+        _sanity_cell_plant(c.plant, s.dt_s, need)
         _check_min_altitude(c.min_altitude, "cell.min_altitude", need)
         need(
             c.object_origin_m[2] > 0.0,
@@ -464,6 +510,26 @@ def _sanity(s: Scenario) -> None:
         _sanity_cooperative(s.cooperative, s.dt_s, need)
     if s.mission == "uvms":
         _sanity_uvms(s.uvms, need)
+
+
+def _sanity_cell_plant(p: CellPlantConfig, dt_s: float, need) -> None:
+    need(p.mode in CELL_PLANT_MODES, "cell.plant.mode", f"expected one of {list(CELL_PLANT_MODES)}, got {p.mode!r}")
+    need(p.time_step_s > 0.0, "cell.plant.time_step_s", f"must be > 0, got {p.time_step_s}")
+    ratio = dt_s / p.time_step_s
+    need(
+        abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1,
+        "cell.plant.time_step_s",
+        f"must divide the control period dt_s = {dt_s} s, got {p.time_step_s}",
+    )
+    need(p.object_mass_kg > 0.0, "cell.plant.object_mass_kg", f"must be > 0, got {p.object_mass_kg}")
+    g = p.joint_controller
+    need(g.kp_1_s2 > 0.0, "cell.plant.joint_controller.kp_1_s2", f"must be > 0, got {g.kp_1_s2}")
+    need(g.kd_1_s > 0.0, "cell.plant.joint_controller.kd_1_s", f"must be > 0, got {g.kd_1_s}")
+    need(g.ki_1_s3 >= 0.0, "cell.plant.joint_controller.ki_1_s3", f"must be >= 0, got {g.ki_1_s3}")
+    for name in ("stiffness_N_m", "stiffness_N_m_rad"):
+        need(getattr(p.grip, name) > 0.0, f"cell.plant.grip.{name}", f"must be > 0, got {getattr(p.grip, name)}")
+    for name in ("damping_N_s_m", "damping_N_m_s_rad"):
+        need(getattr(p.grip, name) >= 0.0, f"cell.plant.grip.{name}", f"must be >= 0, got {getattr(p.grip, name)}")
 
 
 def _sanity_cooperative(c: CooperativeConfig, dt_s: float, need) -> None:

@@ -10,6 +10,13 @@ from pydrake.systems.framework import DiagramBuilder
 from controllers.missions.bimanual import ARMS, BimanualParams, build_bimanual
 from controllers.missions.cell import GraspGeometry
 from controllers.se3 import inverse, pose, rotation_log
+from diagrams.missions.cell_motion import (
+    add_cell_motion,
+    assemble_dynamics_log,
+    connect_and_log,
+    dynamics_metrics,
+    is_dynamic,
+)
 from diagrams.plants.panda_cell import (
     CELL_CAMERA_EYE_M,
     CELL_CAMERA_TARGET_M,
@@ -29,7 +36,6 @@ from diagrams.simulation import (
 )
 from diagrams.systems.command_map import JointCommandMap
 from diagrams.systems.controller import TpikController
-from diagrams.systems.integrator import KinematicIntegrator
 from diagrams.systems.kinematics import AgentView, Attachment, KinematicsSystem
 from diagrams.systems.plant_view import PlantView
 from diagrams.systems.supervisor import MissionSupervisor
@@ -120,7 +126,8 @@ def build_bimanual_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -
             [agent],
             logged_frames=logged,
             plant_view=view,
-            attachment=Attachment("object", "bimanual", "object_left", "X_TO_left"),
+            # A dynamic cell shows the bar where it measures it, not where the left tool says.
+            attachment=None if is_dynamic(scenario) else Attachment("object", "bimanual", "object_left", "X_TO_left"),
         ),
     )
     snap0 = kinematics.snapshot(q0, 0.0, "bimanual", {})
@@ -133,9 +140,7 @@ def build_bimanual_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -
     ydot_max = np.concatenate([PANDA_QDOT_MAX_RAD_S, PANDA_QDOT_MAX_RAD_S])
     controller = builder.AddNamedSystem("tpik", TpikController(hierarchy, 14, ydot_max, solver, TWIST_FRAMES))
     supervisor = builder.AddNamedSystem("supervisor", MissionSupervisor(plan, scenario.dt_s))
-    integrator = builder.AddNamedSystem(
-        "integrator", KinematicIntegrator(plant, command_map, q0, scenario.dt_s, plant_view=view)
-    )
+    integrator = add_cell_motion(builder, scenario, cell, command_map, q0, X_WO, view)
 
     connect_tpik_loop(builder, integrator, kinematics, controller, supervisor, "bimanual")
     visualizer = add_visualization(
@@ -143,6 +148,7 @@ def build_bimanual_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -
     )
     loggers = SentSignals(scenario.dt_s)
     log_loop_signals(loggers, integrator, kinematics, controller, supervisor)
+    connect_and_log(builder, integrator, supervisor.GetOutputPort("mission_state"), loggers)
     loggers.build(builder)
     diagram = builder.Build()
     diagram.set_name(f"mission_{scenario.mission}")
@@ -218,6 +224,7 @@ def assemble_cell_log(
     log["rigid_error_m"] = err_m
     log["rigid_error_rad"] = err_rad
     log["tool_distance_m"] = np.linalg.norm(log["X_WT_left"][:, :3, 3] - log["X_WT_right"][:, :3, 3], axis=1)
+    assemble_dynamics_log(sim, logs, log)
     return log
 
 
@@ -337,4 +344,7 @@ def bimanual_metrics(sim: Simulation, log: dict[str, np.ndarray]) -> dict:
     m["max_tool_speed_m_s"] = {
         arm: float(np.nanmax(np.linalg.norm(log[f"V_WT_{arm}"][:, 3:], axis=1))) for arm in ARMS
     }
+    dynamics = dynamics_metrics(sim, log, "carry")
+    if dynamics is not None:
+        m["dynamics"] = dynamics
     return m
