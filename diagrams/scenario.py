@@ -130,13 +130,14 @@ class ToleranceConfig:
 class JointControllerConfig:
     """The dynamic cell's per-arm inverse-dynamics PID (the same gains on every joint; the controller
     cancels the arm's modelled inertia, so the gains are per unit inertia). The defaults put the error's
-    three poles at -20 rad/s: ``kd = 3 w``, ``kp = 3 w^2``, ``ki = w^3`` for ``w`` = 20 rad/s."""
+    three poles at -40 rad/s: ``kd = 3 w``, ``kp = 3 w^2``, ``ki = w^3`` for ``w`` = 40 rad/s (6.4 Hz); a
+    step of ``q_ref`` settles to 1 % in 0.21 s."""
 
-    kp_1_s2: float = 1200.0
+    kp_1_s2: float = 4800.0
     """Position gain [1/s^2]."""
-    ki_1_s3: float = 8000.0
+    ki_1_s3: float = 64000.0
     """Integral gain [1/s^3] (0: none)."""
-    kd_1_s: float = 60.0
+    kd_1_s: float = 120.0
     """Velocity gain [1/s]."""
 
 
@@ -513,7 +514,11 @@ def _sanity(s: Scenario) -> None:
 
 
 def _sanity_cell_plant(p: CellPlantConfig, dt_s: float, need) -> None:
-    need(p.mode in CELL_PLANT_MODES, "cell.plant.mode", f"expected one of {list(CELL_PLANT_MODES)}, got {p.mode!r}")
+    need(
+        p.mode in CELL_PLANT_MODES,
+        "cell.plant.mode",
+        f"expected one of {list(CELL_PLANT_MODES)}, got {p.mode!r}",
+    )
     need(p.time_step_s > 0.0, "cell.plant.time_step_s", f"must be > 0, got {p.time_step_s}")
     ratio = dt_s / p.time_step_s
     need(
@@ -527,9 +532,17 @@ def _sanity_cell_plant(p: CellPlantConfig, dt_s: float, need) -> None:
     need(g.kd_1_s > 0.0, "cell.plant.joint_controller.kd_1_s", f"must be > 0, got {g.kd_1_s}")
     need(g.ki_1_s3 >= 0.0, "cell.plant.joint_controller.ki_1_s3", f"must be >= 0, got {g.ki_1_s3}")
     for name in ("stiffness_N_m", "stiffness_N_m_rad"):
-        need(getattr(p.grip, name) > 0.0, f"cell.plant.grip.{name}", f"must be > 0, got {getattr(p.grip, name)}")
+        need(
+            getattr(p.grip, name) > 0.0,
+            f"cell.plant.grip.{name}",
+            f"must be > 0, got {getattr(p.grip, name)}",
+        )
     for name in ("damping_N_s_m", "damping_N_m_s_rad"):
-        need(getattr(p.grip, name) >= 0.0, f"cell.plant.grip.{name}", f"must be >= 0, got {getattr(p.grip, name)}")
+        need(
+            getattr(p.grip, name) >= 0.0,
+            f"cell.plant.grip.{name}",
+            f"must be >= 0, got {getattr(p.grip, name)}",
+        )
 
 
 def _sanity_cooperative(c: CooperativeConfig, dt_s: float, need) -> None:

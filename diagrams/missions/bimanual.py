@@ -13,9 +13,9 @@ from controllers.se3 import inverse, pose, rotation_log
 from diagrams.missions.cell_motion import (
     add_cell_motion,
     assemble_dynamics_log,
+    carried_in_scene,
     connect_and_log,
     dynamics_metrics,
-    is_dynamic,
 )
 from diagrams.plants.panda_cell import (
     CELL_CAMERA_EYE_M,
@@ -126,8 +126,9 @@ def build_bimanual_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -
             [agent],
             logged_frames=logged,
             plant_view=view,
-            # A dynamic cell shows the bar where it measures it, not where the left tool says.
-            attachment=None if is_dynamic(scenario) else Attachment("object", "bimanual", "object_left", "X_TO_left"),
+            attachment=carried_in_scene(
+                scenario, Attachment("object", "bimanual", "object_left", "X_TO_left")
+            ),
         ),
     )
     snap0 = kinematics.snapshot(q0, 0.0, "bimanual", {})

@@ -27,6 +27,12 @@ def is_dynamic(scenario: Scenario) -> bool:
     return scenario.cell.plant.mode == "dynamic"
 
 
+def carried_in_scene(scenario: Scenario, attachment):
+    """The kinematic cell shows the bar carried by the left tool (``attachment``); a dynamic cell shows
+    it where it measures it (None)."""
+    return None if is_dynamic(scenario) else attachment
+
+
 def add_cell_motion(
     builder: DiagramBuilder,
     scenario: Scenario,
@@ -103,8 +109,11 @@ def dynamics_metrics(sim, log: dict, phase: str) -> dict | None:
     m: dict = {
         "time_step_s": p.time_step_s,
         "object_mass_kg": p.object_mass_kg,
-        "joint_gains": {"kp_1_s2": p.joint_controller.kp_1_s2, "ki_1_s3": p.joint_controller.ki_1_s3,
-                        "kd_1_s": p.joint_controller.kd_1_s},
+        "joint_gains": {
+            "kp_1_s2": p.joint_controller.kp_1_s2,
+            "ki_1_s3": p.joint_controller.ki_1_s3,
+            "kd_1_s": p.joint_controller.kd_1_s,
+        },
         "effort_limit_N_m": PANDA_EFFORT_LIMIT_N_M.tolist(),
     }
     for arm in ARMS:

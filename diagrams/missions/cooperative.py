@@ -17,6 +17,13 @@ from diagrams.missions.bimanual import (
     make_cell_from_scenario,
     safety_report,
 )
+from diagrams.missions.cell_motion import (
+    add_cell_motion,
+    assemble_dynamics_log,
+    carried_in_scene,
+    connect_and_log,
+    dynamics_metrics,
+)
 from diagrams.plants.panda_cell import PANDA_QDOT_MAX_RAD_S
 from diagrams.results import goal_report, monitor_arrays
 from diagrams.scenario import Scenario
@@ -24,7 +31,6 @@ from diagrams.simulation import SentSignals, Simulation, add_visualization, chec
 from diagrams.systems.broker import CooperationBroker, LinkParams
 from diagrams.systems.command_map import JointCommandMap
 from diagrams.systems.cooperative_controller import COOPERATION_SIGNALS, CooperativeTpikController
-from diagrams.systems.integrator import KinematicIntegrator
 from diagrams.systems.kinematics import AgentView, Attachment, KinematicsSystem
 from diagrams.systems.plant_view import PlantView
 from diagrams.systems.supervisor import MissionSupervisor
@@ -91,7 +97,9 @@ def build_cooperative_diagram(scenario: Scenario, meshcat: Meshcat | None = None
             views,
             logged_frames=logged,
             plant_view=view,
-            attachment=Attachment("object", "mission", "object_left", "X_TO_left"),
+            attachment=carried_in_scene(
+                scenario, Attachment("object", "mission", "object_left", "X_TO_left")
+            ),
         ),
     )
     snap0 = kinematics.snapshot(q0, 0.0, "mission", {})
@@ -117,9 +125,7 @@ def build_cooperative_diagram(scenario: Scenario, meshcat: Meshcat | None = None
     )
     supervisor = builder.AddNamedSystem("supervisor", MissionSupervisor(plan, scenario.dt_s))
     mux = builder.AddNamedSystem("command_mux", Multiplexer([7, 7]))
-    integrator = builder.AddNamedSystem(
-        "integrator", KinematicIntegrator(plant, both, q0, scenario.dt_s, plant_view=view)
-    )
+    integrator = add_cell_motion(builder, scenario, cell, both, q0, X_WO, view)
 
     builder.Connect(integrator.GetOutputPort("q"), kinematics.GetInputPort("q"))
     builder.Connect(supervisor.GetOutputPort("mission_state"), kinematics.GetInputPort("mission_state"))
@@ -148,6 +154,7 @@ def build_cooperative_diagram(scenario: Scenario, meshcat: Meshcat | None = None
     loggers = SentSignals(scenario.dt_s)
     for name, port in ports.items():
         loggers.add(name, port)
+    connect_and_log(builder, integrator, supervisor.GetOutputPort("mission_state"), loggers)
     loggers.build(builder)
     diagram = builder.Build()
     diagram.set_name(f"mission_{scenario.mission}")
@@ -245,6 +252,7 @@ def assemble_cooperative_log(
     else:
         log["rigid_error_m"] = log["rigid_error_rad"] = np.full(n, np.nan)
     log["tool_distance_m"] = np.linalg.norm(log["X_WT_left"][:, :3, 3] - log["X_WT_right"][:, :3, 3], axis=1)
+    assemble_dynamics_log(sim, logs, log)
     return log
 
 
@@ -353,4 +361,7 @@ def cooperative_metrics(sim: Simulation, log: dict[str, np.ndarray]) -> dict:
         )
         for arm in AGENTS
     }
+    dynamics = dynamics_metrics(sim, log, "cooperate")
+    if dynamics is not None:
+        m["dynamics"] = dynamics
     return m

@@ -62,7 +62,8 @@ class DynamicCell:
 
     def _joints(self, arm: str):
         return [
-            self.plant.GetJointByName(f"panda_joint{i}", self.arms[arm]) for i in range(1, PANDA_NUM_JOINTS + 1)
+            self.plant.GetJointByName(f"panda_joint{i}", self.arms[arm])
+            for i in range(1, PANDA_NUM_JOINTS + 1)
         ]
 
 

@@ -7,7 +7,7 @@ import numpy as np
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import Multiplexer
+from pydrake.systems.primitives import MatrixGain, Multiplexer
 
 from diagrams.plants.panda_cell import ARMS, PandaCell
 from diagrams.plants.panda_dynamics import DynamicCell, make_dynamic_cell
@@ -32,8 +32,12 @@ class MeasuredCell(LeafSystem):
         self._nk = kinematic.plant.num_positions()
         self._state = self.DeclareVectorInputPort("state", plant.num_multibody_states())
         self.DeclareVectorOutputPort("q", self._nk, self.CalcQ)
-        self.DeclareVectorOutputPort("q_arms", self._dq.size, lambda c, o: o.SetFromVector(self._x(c)[self._dq]))
-        self.DeclareVectorOutputPort("v_arms", self._dv.size, lambda c, o: o.SetFromVector(self._x(c)[self._dv]))
+        self.DeclareVectorOutputPort(
+            "q_arms", self._dq.size, lambda c, o: o.SetFromVector(self._x(c)[self._dq])
+        )
+        self.DeclareVectorOutputPort(
+            "v_arms", self._dv.size, lambda c, o: o.SetFromVector(self._x(c)[self._dv])
+        )
         self.DeclareVectorOutputPort("X_WB", 16, self.CalcBarPose)
 
     def _x(self, context: Context) -> np.ndarray:
@@ -80,28 +84,34 @@ def make_cell_dynamics(
     )
     tau = builder.AddNamedSystem("tau", Multiplexer([7] * len(ARMS)))
     for i, arm in enumerate(ARMS):
-        pid, inverse_dynamics = add_joint_controller(
-            builder, f"joint_controller_{arm}", dynamic.control_plant, gains, time_step_s
+        selector = builder.AddNamedSystem(
+            f"desired_state_{arm}", MatrixGain(reference.desired_state_selector(arm))
         )
-        arm_state = plant.get_state_output_port(dynamic.arms[arm])
-        builder.Connect(arm_state, pid.GetInputPort("estimated_state"))
-        builder.Connect(arm_state, inverse_dynamics.get_input_port_estimated_state())
-        builder.Connect(reference.GetOutputPort(f"desired_state_{arm}"), pid.GetInputPort("desired_state"))
-        builder.Connect(
-            inverse_dynamics.get_output_port_generalized_force(),
+        builder.Connect(reference.GetOutputPort("reference"), selector.get_input_port())
+        add_joint_controller(
+            builder,
+            f"joint_controller_{arm}",
+            dynamic.control_plant,
+            gains,
+            time_step_s,
+            selector.get_output_port(),
+            plant.get_state_output_port(dynamic.arms[arm]),
             plant.get_actuation_input_port(dynamic.arms[arm]),
         )
         builder.Connect(plant.get_net_actuation_output_port(dynamic.arms[arm]), tau.get_input_port(i))
     coupling = builder.AddNamedSystem(
         "grips",
         GraspCoupling(
-            dynamic.plant, dynamic.bar, dynamic.tool_frames, RigidTransform(X_WO), grip, grasp_key, time_step_s
+            dynamic.plant,
+            dynamic.bar,
+            dynamic.tool_frames,
+            RigidTransform(X_WO),
+            grip,
+            grasp_key,
+            control_period_s,
         ),
     )
-    builder.Connect(plant.get_body_poses_output_port(), coupling.GetInputPort("body_poses"))
-    builder.Connect(
-        plant.get_body_spatial_velocities_output_port(), coupling.GetInputPort("body_spatial_velocities")
-    )
+    builder.Connect(plant.get_state_output_port(), coupling.GetInputPort("state"))
     builder.Connect(coupling.GetOutputPort("spatial_forces"), plant.get_applied_spatial_force_input_port())
     measured = builder.AddNamedSystem("measured", MeasuredCell(dynamic, kinematic))
     builder.Connect(plant.get_state_output_port(), measured.GetInputPort("state"))

@@ -1,0 +1,70 @@
+"""The internal part of the wrenches several grips apply to one object: what squeezes or twists it."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from controllers.jit import jit
+
+
+def shift_to_origin(p_OG: np.ndarray) -> np.ndarray:
+    """``W`` (6 x 6): a wrench ``[torque; force]`` at point ``p_OG`` becomes the same wrench at the
+    object origin, ``[torque + p_OG x force; force]`` (same frame)."""
+    x, y, z = p_OG
+    W = np.eye(6)
+    W[:3, 3:] = [[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]]
+    return W
+
+
+def grasp_matrix(points_OG: list[np.ndarray]) -> np.ndarray:
+    """``G = [W_1 ... W_k]`` (6 x 6k): the grips' wrenches at their points -> their resultant at O."""
+    return np.hstack([shift_to_origin(np.asarray(p, dtype=float)) for p in points_OG])
+
+
+def internal_wrenches(points_OG: list[np.ndarray], wrenches_G: list[np.ndarray]) -> list[np.ndarray]:
+    """Each grip's internal wrench [N m; N] at its point: the grips' wrenches minus the minimum-norm
+    distribution ``G^+ G h`` of their resultant. The internal parts add up to no resultant
+    (``G h_int = 0``): they squeeze, stretch or twist the object and neither carry nor accelerate it.
+    A resultant carried by forces alone (the weight of a bar held at both ends) has no internal part."""
+    G = grasp_matrix(points_OG)
+    h = np.concatenate([np.asarray(w, dtype=float) for w in wrenches_G])
+    internal = h - np.linalg.pinv(G) @ (G @ h)
+    return [internal[6 * i : 6 * i + 6] for i in range(len(wrenches_G))]
+
+
+@jit
+def spring_damper_wrench(
+    X_WG: np.ndarray,
+    w_WG: np.ndarray,
+    v_WG: np.ndarray,
+    X_WA: np.ndarray,
+    w_WA: np.ndarray,
+    v_WA: np.ndarray,
+    gains: np.ndarray,
+) -> np.ndarray:
+    """The wrench ``[torque; force]`` [N m; N] (world-expressed, at G's origin) that a 6-DOF
+    spring-damper with rest at ``X_WG == X_WA`` applies to the body of frame G: ``force = -k (p_G - p_A)
+    - c (v_G - v_A)``, ``torque = -k_r theta - c_r (w_G - w_A)`` with ``theta`` the rotation vector of
+    ``R_WG R_WA^T``. ``v_WG``, ``v_WA``: the velocities of the two bodies' material points at G's origin;
+    ``gains = [k, c, k_r, c_r]`` [N/m, N s/m, N m/rad, N m s/rad]."""
+    R = X_WG[:3, :3] @ X_WA[:3, :3].T
+    axial = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    cos_theta = min(max((R[0, 0] + R[1, 1] + R[2, 2] - 1.0) * 0.5, -1.0), 1.0)
+    sin_theta = 0.5 * math.sqrt(axial[0] ** 2 + axial[1] ** 2 + axial[2] ** 2)
+    theta = math.atan2(sin_theta, cos_theta)
+    if cos_theta > -0.9:  # theta / (2 sin theta) -> 1/2 at 0
+        theta_W = (0.5 if theta < 1e-9 else theta / (2.0 * sin_theta)) * axial
+    else:  # near pi the axial part vanishes: the axis from the symmetric part's largest diagonal entry
+        S = 0.5 * (R + R.T) - cos_theta * np.eye(3)
+        j = int(np.argmax(np.array([S[0, 0], S[1, 1], S[2, 2]])))
+        axis = S[:, j] / math.sqrt(max(S[j, j], 1e-300))
+        if axis @ axial < 0.0:
+            axis = -axis
+        theta_W = theta * axis
+    k_lin, c_lin, k_rot, c_rot = gains[0], gains[1], gains[2], gains[3]
+    out = np.empty(6)
+    out[:3] = -k_rot * theta_W - c_rot * (w_WG - w_WA)
+    out[3:] = -k_lin * (X_WG[:3, 3] - X_WA[:3, 3]) - c_lin * (v_WG - v_WA)
+    return out
