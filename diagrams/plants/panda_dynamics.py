@@ -103,6 +103,10 @@ def make_dynamic_cell(
         raise ValueError(f"object_mass_kg must be > 0, got {object_mass_kg}")
     plant = MultibodyPlant(time_step=time_step_s)
     plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
+    # Live output ports: what the plant outputs at time t is its state at t. Drake's default (sampled)
+    # ports report what the last step computed, and the supervisor and the TPIK, evaluated at one
+    # instant, read positions one plant step apart.
+    plant.SetUseSampledOutputPorts(False)
     arms, tools = {}, {}
     for arm, X_W_base in (("left", LEFT_BASE_POSE), ("right", RIGHT_BASE_POSE)):
         arms[arm] = _add_actuated_arm(plant, ARM_MODEL_NAMES[arm], X_W_base)
