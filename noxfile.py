@@ -34,16 +34,18 @@ def _run_scenarios(session: nox.Session, *names: str) -> None:
 
 @nox.session
 def ex2(session: nox.Session) -> None:
-    """Mission 2 (bimanual): the nominal carry and the stress run; writes results/ex2*/."""
+    """Mission 2 (bimanual): the nominal carry, the stress run and the nominal carry on the dynamic
+    cell; writes results/ex2*/."""
     session.install("-e", ".")
-    _run_scenarios(session, "ex2", "ex2_stress")
+    _run_scenarios(session, "ex2", "ex2_stress", "ex2_dynamic")
 
 
 @nox.session
 def ex3(session: nox.Session) -> None:
-    """Mission 3 (cooperative): nominal, stress and lossy-link runs; writes results/ex3*/."""
+    """Mission 3 (cooperative): nominal, stress, lossy-link runs and the nominal run on the dynamic
+    cell; writes results/ex3*/."""
     session.install("-e", ".")
-    _run_scenarios(session, "ex3", "ex3_stress", "ex3_lossy")
+    _run_scenarios(session, "ex3", "ex3_stress", "ex3_lossy", "ex3_dynamic")
 
 
 @nox.session

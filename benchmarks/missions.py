@@ -28,3 +28,17 @@ def nominal_scenarios(folder: Path = SCENARIOS) -> dict[str, tuple[Path, Scenari
         exact = [f for f in files if re.fullmatch(r"ex\d+", f[0].stem)]
         out[mission] = (exact or files)[0]
     return out
+
+
+def dynamic_scenarios(folder: Path = SCENARIOS) -> dict[str, tuple[Path, Scenario]]:
+    """``<mission>_dynamic`` -> the scenario ``exN_dynamic.yaml`` of that mission on the dynamic cell
+    (``cell.plant.mode: dynamic``), for every such file of a registered mission."""
+    out = {}
+    for path in sorted(folder.glob("ex*_dynamic.yaml")):
+        try:
+            scenario = load_scenario(path)
+        except ScenarioError:
+            continue
+        if scenario.mission in MISSION_BUILDERS and scenario.cell.plant.mode == "dynamic":
+            out[f"{scenario.mission}_dynamic"] = (path, scenario)
+    return out

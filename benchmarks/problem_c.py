@@ -1,5 +1,6 @@
-"""Problem C: real-time factors of each mission's nominal run (dt = 5 ms, logs and the Meshcat
-recording on, results written as a user's run writes them) and the wall time of the README's
+"""Problem C: real-time factors of each mission's nominal run and of missions 2 and 3 on the dynamic
+cell (dt = 5 ms, logs and the Meshcat recording on, results written as a user's run writes them) and
+the wall time of the README's
 main command (``nox -s ex1 ex2 ex3 report``: every session's runs in new processes), set-up
 excluded."""
 
@@ -14,7 +15,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from benchmarks.missions import SCENARIOS, nominal_scenarios
+from benchmarks.missions import SCENARIOS, dynamic_scenarios, nominal_scenarios
 
 ROOT = SCENARIOS.parent
 
@@ -36,8 +37,8 @@ class MissionRuns:
     main_command: str = "nox -s ex1 ex2 ex3 report"
     main_command_steps: tuple[tuple[str, tuple[tuple[str, ...], ...]], ...] = (
         ("ex1", (("-c", EX1, "{results}"),)),
-        ("ex2", _cli_runs("ex2", "ex2_stress")),
-        ("ex3", _cli_runs("ex3", "ex3_stress", "ex3_lossy")),
+        ("ex2", _cli_runs("ex2", "ex2_stress", "ex2_dynamic")),
+        ("ex3", _cli_runs("ex3", "ex3_stress", "ex3_lossy", "ex3_dynamic")),
         ("report", (("-m", "diagrams.cli", "report", "--results", "{results}", "--out", "{report}"),)),
     )
     """What the README's main command runs after its set-up, session by session: each entry a
@@ -50,7 +51,8 @@ def run(problem: MissionRuns | None = None, main_command: bool = True) -> dict:
     problem = problem or MissionRuns()
     out: dict = {"problem": problem.__dict__, "missions": {}, "main_command": None}
     with tempfile.TemporaryDirectory(prefix="tpik-bench-") as tmp:
-        for mission, (path, scenario) in nominal_scenarios().items():
+        # The dynamic cell's runs beside the kinematic ones (``<mission>_dynamic``).
+        for mission, (path, scenario) in {**nominal_scenarios(), **dynamic_scenarios()}.items():
             scenario = copy.deepcopy(scenario)
             scenario.dt_s = problem.dt_s
             scenario.recording.meshcat_recording = True

@@ -104,8 +104,11 @@ def build_report(
         t = time.perf_counter()
         sections[key] = module.section(runs, book, links)
         timings[key] = time.perf_counter() - t
-    from report import robustness
+    from report import dynamics, robustness
 
+    t = time.perf_counter()
+    sections["dynamics"] = dynamics.section(runs, book, links)
+    timings["dynamics"] = time.perf_counter() - t
     sections["robustness"] = robustness.section(results_dir)
     t = time.perf_counter()
     book.render(out_dir)
