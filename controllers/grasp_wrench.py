@@ -49,7 +49,10 @@ def spring_damper_wrench(
     - c (v_G - v_A)``, ``torque = -k_r theta - c_r (w_G - w_A)`` with ``theta`` the rotation vector of
     ``R_WG R_WA^T``. ``v_WG``, ``v_WA``: the velocities of the two bodies' material points at G's origin;
     ``gains = [k, c, k_r, c_r]`` [N/m, N s/m, N m/rad, N m s/rad]."""
-    R = X_WG[:3, :3] @ X_WA[:3, :3].T
+    R = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            R[i, j] = X_WG[i, 0] * X_WA[j, 0] + X_WG[i, 1] * X_WA[j, 1] + X_WG[i, 2] * X_WA[j, 2]
     axial = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
     cos_theta = min(max((R[0, 0] + R[1, 1] + R[2, 2] - 1.0) * 0.5, -1.0), 1.0)
     sin_theta = 0.5 * math.sqrt(axial[0] ** 2 + axial[1] ** 2 + axial[2] ** 2)
@@ -68,3 +71,27 @@ def spring_damper_wrench(
     out[:3] = -k_rot * theta_W - c_rot * (w_WG - w_WA)
     out[3:] = -k_lin * (X_WG[:3, 3] - X_WA[:3, 3]) - c_lin * (v_WG - v_WA)
     return out
+
+
+@jit
+def grip_wrench(
+    X_WO: np.ndarray,
+    w_WO: np.ndarray,
+    v_WO: np.ndarray,
+    X_OG: np.ndarray,
+    X_WL: np.ndarray,
+    w_WL: np.ndarray,
+    v_WL: np.ndarray,
+    X_LA: np.ndarray,
+    gains: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One grip between the object O (its grip frame G, ``X_OG``) and the anchor frame A fixed on body L
+    (``X_LA``), from both bodies' poses and spatial velocities (world, at their origins): the grip point
+    ``p_WG`` [m] and the wrench on O at that point, world-expressed ``[torque; force]`` [N m; N]
+    (:func:`spring_damper_wrench`; the body L receives its opposite)."""
+    X_WG = X_WO @ X_OG
+    X_WA = X_WL @ X_LA
+    p_WG = X_WG[:3, 3].copy()
+    v_WG = v_WO + np.cross(w_WO, p_WG - X_WO[:3, 3])
+    v_WA = v_WL + np.cross(w_WL, p_WG - X_WL[:3, 3])
+    return p_WG, spring_damper_wrench(X_WG, w_WO, v_WG, X_WA, w_WL, v_WA, gains)

@@ -13,7 +13,7 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlan
 from pydrake.multibody.tree import Frame, RigidBody
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
 
-from controllers.grasp_wrench import internal_wrenches, spring_damper_wrench
+from controllers.grasp_wrench import grip_wrench, internal_wrenches
 from controllers.mission import MissionState
 
 
@@ -31,8 +31,8 @@ class GripParams:
     damping_N_m_s_rad: float = 0.01
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+_I4 = np.eye(4)
+_Z3 = np.zeros(3)
 
 
 class GraspCoupling(LeafSystem):
@@ -72,6 +72,12 @@ class GraspCoupling(LeafSystem):
         self._key = grasp_key
         self._weight_N = -bar.default_mass() * plant.gravity_field().gravity_vector()
         self._last: tuple[bytes, dict] | None = None
+        # One applied force per (grip, body it acts on), refilled at each evaluation (the output copies).
+        self._applied = {}
+        for grip in self._bodies:
+            for name in {None, grip}:
+                f = self._applied[grip, name] = ExternallyAppliedSpatialForce()
+                f.body_index = self._bodies[name].index()
         self._plant_state = self.DeclareVectorInputPort("state", plant.num_multibody_states())
         self._mission = self.DeclareAbstractInputPort("mission_state", AbstractValue.Make(MissionState(None)))
         # [grasped, X_OG_left (16), X_OG_right (16)]: each grip's rest pose, the tool frame in the bar's.
@@ -126,22 +132,16 @@ class GraspCoupling(LeafSystem):
         x = self._x(context)
         motion = self._motion(context)
         X_WO, w_WO, v_WO = motion[None]
+        if x[0] == 0.0:  # the fixture: a grip anchored in the world at the bar's initial pose
+            p_WG, wrench = grip_wrench(X_WO, w_WO, v_WO, _I4, self._X_WO0, _Z3, _Z3, _I4, self._gains)
+            wrench[3:] += self._weight_N
+            return [(None, p_WG, wrench)]
         grips = []
-        for i, arm in enumerate([None] if x[0] == 0.0 else self._arms):
-            if arm is None:  # the fixture: anchored in the world at the bar's initial pose
-                X_WA, X_OG = self._X_WO0, np.eye(4)
-                w_WA = v_WA = np.zeros(3)
-            else:  # the bar's grip frame G: where the tool frame was, in the bar, when the grip closed
-                X_WL, w_WA, v_WL = motion[arm]
-                X_WA, X_OG = X_WL @ self._X_LT[arm], x[1 + 16 * i : 17 + 16 * i].reshape(4, 4)
-            X_WG = X_WO @ X_OG
-            p_WG = X_WG[:3, 3]
-            v_WG = v_WO + _cross(w_WO, p_WG - X_WO[:3, 3])
-            if arm is not None:
-                v_WA = v_WL + _cross(w_WA, p_WG - X_WL[:3, 3])
-            wrench = spring_damper_wrench(X_WG, w_WO, v_WG, X_WA, w_WA, v_WA, self._gains)
-            if arm is None:
-                wrench[3:] += self._weight_N
+        for i, arm in enumerate(self._arms):
+            # The bar's grip frame G: where the tool frame was, in the bar, when the grip closed.
+            X_OG = x[1 + 16 * i : 17 + 16 * i].reshape(4, 4)
+            X_WL, w_WL, v_WL = motion[arm]
+            p_WG, wrench = grip_wrench(X_WO, w_WO, v_WO, X_OG, X_WL, w_WL, v_WL, self._X_LT[arm], self._gains)
             grips.append((arm, p_WG, wrench))
         return grips
 
@@ -151,8 +151,7 @@ class GraspCoupling(LeafSystem):
         for arm, p_WG, wrench in self._grips(context):
             for name, sign in ((None, 1.0), (arm, -1.0)) if arm is not None else ((None, 1.0),):
                 X_WB = motion[name][0]
-                f = ExternallyAppliedSpatialForce()
-                f.body_index = self._bodies[name].index()
+                f = self._applied[arm, name]
                 f.p_BoBq_B = X_WB[:3, :3].T @ (p_WG - X_WB[:3, 3])
                 f.F_Bq_W = SpatialForce(sign * wrench[:3], sign * wrench[3:])
                 forces.append(f)
