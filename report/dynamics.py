@@ -36,7 +36,7 @@ def paths_figure(kin: Run, dyn: Run) -> F.Figure:
         ax.set_ylabel(ylabel)
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(True, linewidth=0.3)
-    F.finish(axes[1], ncol=1, loc="best")
+        F.finish(ax, ncol=1, loc="best")
     return fig
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import copy
 
+import markupsafe
 import numpy as np
 import pytest
 from pydrake.common.value import AbstractValue
@@ -205,3 +206,46 @@ def test_the_default_mode_is_kinematic_and_its_run_has_no_dynamic_keys():
     assert Scenario().cell.plant.mode == "kinematic"
     assert "F_internal" not in outcome.log and "dynamics" not in outcome.metrics
     assert outcome.sim.diagram.HasSubsystemNamed("integrator")
+
+
+@pytest.fixture(scope="module")
+def dynamics_section(quick_runs, tmp_path_factory):
+    """The report's "Kinematic vs dynamic" context and HTML from the quick runs written as results
+    (the kinematic run: the same scenario, kinematic), named as the section expects them."""
+    from diagrams.results import write_results
+    from report import dynamics
+    from report.build import _environment
+    from report.figures import FigureBook
+    from report.results import load_runs
+
+    out = tmp_path_factory.mktemp("results")
+    kinematic = copy.deepcopy(quick_grasp())
+    kinematic.cell.plant.mode = "kinematic"
+    outcomes = {"ex2": simulate(kinematic), "ex2_dynamic": quick_runs[0]}
+    for name, o in outcomes.items():
+        write_results(out / name, o.sim, o.stats, o.log, o.metrics, None)
+    runs = load_runs(out)
+    book = FigureBook()
+    ctx = dynamics.section(runs, book, lambda run: None)
+    html = _environment().get_template("dynamics.html.j2").render(dynamics=ctx)
+    return ctx, book, html, runs
+
+
+def test_the_report_section_compares_the_modes_with_the_runs_numbers(dynamics_section):
+    ctx, book, html, runs = dynamics_section
+    m2 = ctx["missions"]["mission2"]
+    assert m2["available"] and not ctx["missions"]["mission3"]["available"]
+    assert "ex3_dynamic" in html and "Not run" in html  # mission 3's note names what is missing
+    d = runs["ex2_dynamic"].metrics["dynamics"]
+    assert f"{d['max_tracking_error_rad']:.2g} rad" in m2["hides"]
+    assert f"{d['internal_wrench']['max_force_N']:.2g} N" in m2["hides"]
+    assert str(markupsafe.escape(m2["hides"])) in html and "Kinematic vs dynamic" in html
+    assert m2["poles_rad_s"] == "-40"
+    keys = {f.key for f in book.figures}
+    assert keys == {f"fig-ex2_dynamic-{k}" for k in ("paths", "tracking", "torques", "internal")}
+    for f in book.figures:
+        for ax in f.figure.get_axes():
+            assert "[" in ax.get_ylabel(), (f.key, ax.get_ylabel())
+            lines = [ln for ln in ax.get_lines() if not ln.get_label().startswith("_")]
+            if len(lines) > 1:
+                assert ax.get_legend() is not None, f.key
