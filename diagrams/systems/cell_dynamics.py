@@ -93,7 +93,6 @@ def make_cell_dynamics(
             f"joint_controller_{arm}",
             dynamic.control_plant,
             gains,
-            time_step_s,
             selector.get_output_port(),
             plant.get_state_output_port(dynamic.arms[arm]),
             plant.get_actuation_input_port(dynamic.arms[arm]),

@@ -1,5 +1,5 @@
 """The arms' joint control in the dynamic cell: the TPIK command held and integrated into ``q_ref``, and
-per arm a PID through Drake's inverse dynamics tracking ``[q_ref; qdot_ref]`` at the plant's rate."""
+per arm Drake's inverse-dynamics controller tracking ``[q_ref; qdot_ref]`` at the plant's rate."""
 
 from __future__ import annotations
 
@@ -7,9 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.controllers import InverseDynamics
+from pydrake.systems.controllers import InverseDynamicsController
 from pydrake.systems.framework import Context, DiagramBuilder, DiscreteValues, LeafSystem
-from pydrake.systems.primitives import DiscreteTimeIntegrator, MatrixGain, Multiplexer
 
 
 @dataclass(frozen=True)
@@ -89,37 +88,28 @@ def add_joint_controller(
     name: str,
     control_plant: MultibodyPlant,
     gains: JointGains,
-    time_step_s: float,
     desired_state,
     arm_state,
     torque_input,
-) -> None:
-    """One arm's joint controller, all in Drake's C++ systems: the acceleration
-    ``a = kp e + kd e_dot + ki z`` [rad/s^2] (``e = q_ref - q``, ``z`` its integral stepped with the plant:
-    ``DiscreteTimeIntegrator``; Drake's ``InverseDynamicsController`` would hold it as a continuous state
-    and make the simulator integrate between the plant's steps) into Drake's ``InverseDynamics`` on
-    ``control_plant``: ``tau = M(q) a + C(q, v) v - tau_g(q)`` [N m], which the plant clamps at the effort
-    limits. ``desired_state``, ``arm_state``: output ports ``[q; v]`` (2n); ``torque_input``: the arm's
+) -> InverseDynamicsController:
+    """One arm's joint controller: Drake's ``InverseDynamicsController`` on ``control_plant``,
+    ``tau = M(q) (kp e + kd e_dot + ki z) + C(q, v) v - tau_g(q)`` [N m] with ``e = q_ref - q`` and ``z``
+    its integral (a continuous state; the plant's state is constant between its steps, so the
+    simulator integrates it exactly), which the plant clamps at the effort limits.
+    ``desired_state``, ``arm_state``: output ports ``[q; v]`` (2n); ``torque_input``: the arm's
     actuation input port."""
     n = control_plant.num_velocities()
-    I = np.eye(2 * n)
-    states = builder.AddNamedSystem(f"{name}_states", Multiplexer([2 * n, 2 * n]))
-    error = builder.AddNamedSystem(f"{name}_error", MatrixGain(np.hstack([I, -I])))
-    integral = builder.AddNamedSystem(f"{name}_integral", DiscreteTimeIntegrator(2 * n, time_step_s))
-    signals = builder.AddNamedSystem(f"{name}_pid_signals", Multiplexer([2 * n, 2 * n]))
-    K = np.zeros((n, 4 * n))
-    K[:, :n] = gains.kp_1_s2 * np.eye(n)
-    K[:, n : 2 * n] = gains.kd_1_s * np.eye(n)
-    K[:, 2 * n : 3 * n] = gains.ki_1_s3 * np.eye(n)
-    pid = builder.AddNamedSystem(f"{name}_pid", MatrixGain(K))
-    inverse_dynamics = builder.AddNamedSystem(f"{name}_inverse_dynamics", InverseDynamics(control_plant))
-    builder.Connect(desired_state, states.get_input_port(0))
-    builder.Connect(arm_state, states.get_input_port(1))
-    builder.Connect(states.get_output_port(0), error.get_input_port())
-    builder.Connect(error.get_output_port(), integral.get_input_port())
-    builder.Connect(error.get_output_port(), signals.get_input_port(0))
-    builder.Connect(integral.get_output_port(), signals.get_input_port(1))
-    builder.Connect(signals.get_output_port(0), pid.get_input_port())
-    builder.Connect(pid.get_output_port(), inverse_dynamics.get_input_port_desired_acceleration())
-    builder.Connect(arm_state, inverse_dynamics.get_input_port_estimated_state())
-    builder.Connect(inverse_dynamics.get_output_port_generalized_force(), torque_input)
+    controller = builder.AddNamedSystem(
+        name,
+        InverseDynamicsController(
+            control_plant,
+            kp=np.full(n, gains.kp_1_s2),
+            ki=np.full(n, gains.ki_1_s3),
+            kd=np.full(n, gains.kd_1_s),
+            has_reference_acceleration=False,
+        ),
+    )
+    builder.Connect(desired_state, controller.get_input_port_desired_state())
+    builder.Connect(arm_state, controller.get_input_port_estimated_state())
+    builder.Connect(controller.get_output_port_control(), torque_input)
+    return controller
