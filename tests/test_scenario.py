@@ -46,7 +46,9 @@ def test_committed_scenario_loads_and_builds(path):
     assert s.dt_s > 0 and s.duration_s > 0
     s.recording.meshcat_recording = False
     sim = build(s)
-    assert sim.diagram.GetSubsystemByName("integrator") is not None
+    # The cell's motion: the kinematic integrator, or the dynamic cell (cell.plant.mode: dynamic).
+    motion = "cell_dynamics" if s.mission != "uvms" and s.cell.plant.mode == "dynamic" else "integrator"
+    assert sim.diagram.GetSubsystemByName(motion) is not None
 
 
 def test_ex2_values_come_from_the_file():
