@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import copy
 import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +29,7 @@ def study(scenario_path: Path, steps_ms: list[float]) -> dict:
         s = copy.deepcopy(base)
         s.cell.plant.time_step_s = h_ms / 1e3
         row: dict = {"time_step_s": s.cell.plant.time_step_s}
+        cpu = time.process_time()
         try:
             o = simulate(s)
         except Exception as e:  # an unstable step ends in a non-finite command or state
@@ -44,6 +46,8 @@ def study(scenario_path: Path, steps_ms: list[float]) -> dict:
             "ended_by": o.stats.ended_by,
             "sim_time_s": o.stats.sim_time_s,
             "real_time_factor": o.stats.real_time_factor,
+            # Simulated seconds per CPU second of the whole run (waiting for a core excluded).
+            "cpu_real_time_factor": o.stats.sim_time_s / (time.process_time() - cpu),
             "max_tracking_error_rad": d.get("max_tracking_error_rad"),
             "max_torque_use": d.get("max_torque_use"),
             "max_internal_force_N": d.get("internal_wrench", {}).get("max_force_N"),
@@ -72,10 +76,11 @@ def main(argv: list[str] | None = None) -> int:
             fmt(r.get("max_internal_force_N"), 3),
             fmt(1e3 * r["object_final_error_m"], 3) if r.get("object_final_error_m") is not None else "-",
             fmt(r.get("real_time_factor"), 2),
+            fmt(r.get("cpu_real_time_factor"), 2),
         ]
         for name, r in data["study"]["runs"].items()
     ]
-    header = ["plant step", "stable", "track err rad", "torque use", "F_int N", "obj err mm", "RTF"]
+    header = ["plant step", "stable", "track err rad", "torque use", "F_int N", "obj err mm", "RTF", "RTF cpu"]
     print(table(rows, header))
     write_json(args.out, data)
     print(f"wrote {args.out}")

@@ -147,9 +147,9 @@ class GripConfig:
     the tool's pose in the bar at the grasp; its wrench is what the logs read."""
 
     stiffness_N_m: float = 2.0e4
-    damping_N_s_m: float = 100.0
-    stiffness_N_m_rad: float = 5.0
-    damping_N_m_s_rad: float = 0.01
+    damping_N_s_m: float = 20.0
+    stiffness_N_m_rad: float = 2.0
+    damping_N_m_s_rad: float = 0.002
 
 
 @dataclass
@@ -159,8 +159,9 @@ class CellPlantConfig:
     arm tracking the command through its joint controller)."""
 
     mode: str = "kinematic"
-    time_step_s: float = 0.001
-    """The dynamic plant's step [s]; it must divide ``dt_s`` (the TPIK's period)."""
+    time_step_s: float = 0.0025
+    """The dynamic plant's step [s]; it must divide ``dt_s`` (the TPIK's period). 2.5 ms from the study
+    in the README (``python -m benchmarks.dynamic_time_step``): 0.5, 1 and 2.5 ms agree, 5 ms diverges."""
     object_mass_kg: float = 0.5
     """The bar's mass [kg] (the lab gives none); its inertia is a uniform box of the bar's length and
     0.02 m square section."""

@@ -12,4 +12,4 @@ cell:
   object_goal_m: [0.60, 0.40, 0.48]
   plant:
     mode: dynamic
-    time_step_s: 0.001
+    time_step_s: 0.0025

@@ -22,7 +22,7 @@ from diagrams.cli import EXIT_INVALID, main
 from diagrams.plants.panda_cell import ARMS, PANDA_Q0_RAD, make_panda_cell
 from diagrams.plants.panda_dynamics import PANDA_EFFORT_LIMIT_N_M
 from diagrams.run import simulate
-from diagrams.scenario import Scenario
+from diagrams.scenario import CellPlantConfig, Scenario
 from diagrams.systems.cell_dynamics import make_cell_dynamics
 from diagrams.systems.grasp_coupling import GripParams
 from diagrams.systems.joint_controller import JointGains
@@ -31,7 +31,7 @@ X_WO = np.eye(4)
 X_WO[:3, 3] = [0.5, 0.0, 0.59]
 
 
-def cell_alone(gains: JointGains | None = None, time_step_s: float = 0.001):
+def cell_alone(gains: JointGains | None = None, time_step_s: float = CellPlantConfig().time_step_s):
     """The dynamic cell with a zero command and the bar in its fixture: (simulator, dynamics, q0)."""
     kinematic = make_panda_cell(None, 0.10, RigidTransform(X_WO))
     q0 = kinematic.positions(PANDA_Q0_RAD, PANDA_Q0_RAD, RigidTransform(X_WO))

@@ -20,15 +20,19 @@ from controllers.mission import MissionState
 @dataclass(frozen=True)
 class GripParams:
     """One grip (or the fixture): a 6-DOF spring-damper between two frames, rest at the pose they had
-    when it closed. The plant applies it explicitly (SAP treats external forces explicitly), so its
-    stiffness is bounded by the bar's smallest inertia at the plant step: the defaults give the bar's
-    stiffest modes ``w h`` of 0.3 (along the bar), 0.5 (about y, z) and 0.55 (about x, inertia
-    3.3e-5 kg m^2 for 0.5 kg) at ``h`` = 1 ms."""
+    when it closed. The plant applies it explicitly (SAP treats external forces explicitly), so its gains
+    are bounded at the plant step ``h`` by the bar's stiffest modes (``w h < 2`` and ``c h / I < 2``).
+    For the 0.5 kg, 0.10 m bar at ``h`` = 2.5 ms: along its axis between the grips
+    ``sqrt(2 k / m) h`` = 0.71; about y and z (``I`` = 4.3e-4 kg m^2) by the two springs at ``+-L/2``
+    ``sqrt(2 k (L/2)^2 / I) h`` = 1.2 and ``2 c (L/2)^2 h / I`` = 0.58; about its own axis (``I`` =
+    3.3e-5 kg m^2) ``sqrt(2 k_r / I) h`` = 0.87 and ``2 c_r h / I`` = 0.30 (the 0.06 m bar of mission 3:
+    1.2 and 0.54 about y, z). With ``c`` = 100 N s/m the damping term about y, z was 3.0 at 2.5 ms and
+    the run diverged at the grasp; at 1 ms it was 1.2."""
 
     stiffness_N_m: float = 2.0e4
-    damping_N_s_m: float = 100.0
-    stiffness_N_m_rad: float = 5.0
-    damping_N_m_s_rad: float = 0.01
+    damping_N_s_m: float = 20.0
+    stiffness_N_m_rad: float = 2.0
+    damping_N_m_s_rad: float = 0.002
 
 
 _I4 = np.eye(4)

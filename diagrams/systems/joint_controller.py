@@ -17,9 +17,9 @@ class JointGains:
     inertia, so each joint's error obeys ``e''' + kd e'' + kp e' + ki e = 0`` (a disturbance torque
     enters divided by the joint's inertia). The defaults place the three poles at -40 rad/s
     (``(s + w)^3``: ``kd = 3 w``, ``kp = 3 w^2``, ``ki = w^3``): a 40 rad/s (6.4 Hz) bandwidth, a step of
-    ``q_ref`` settled to 1 % in 0.21 s (``(1 + x + x^2/2) e^-x = 0.01`` at ``x = w t = 8.4``), ``w h`` = 0.04
-    at the 1 ms plant step. 20 rad/s left 5.0e-3 rad of error in ex2_dynamic (the TPIK's first command is
-    a 0.47 rad/s step of joint 6 from rest), 40 rad/s 2.2e-3 rad."""
+    ``q_ref`` settled to 1 % in 0.21 s (``(1 + x + x^2/2) e^-x = 0.01`` at ``x = w t = 8.4``), ``w h`` = 0.1
+    at the 2.5 ms plant step. At 1 ms, 20 rad/s left 4.95e-3 rad of error in ex2_dynamic (the TPIK's first
+    command is a 0.47 rad/s step of joint 6 from rest), 40 rad/s 2.2e-3 rad."""
 
     kp_1_s2: float = 4800.0
     """Position gain [1/s^2] (joint acceleration per rad of error)."""
