@@ -80,7 +80,16 @@ def main(argv: list[str] | None = None) -> int:
         ]
         for name, r in data["study"]["runs"].items()
     ]
-    header = ["plant step", "stable", "track err rad", "torque use", "F_int N", "obj err mm", "RTF", "RTF cpu"]
+    header = [
+        "plant step",
+        "stable",
+        "track err rad",
+        "torque use",
+        "F_int N",
+        "obj err mm",
+        "RTF",
+        "RTF cpu",
+    ]
     print(table(rows, header))
     write_json(args.out, data)
     print(f"wrote {args.out}")
