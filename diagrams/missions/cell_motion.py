@@ -47,7 +47,7 @@ def add_cell_motion(
 
     ``kinematic``: the kinematic integrator, named ``integrator``, as before this seam. ``dynamic``:
     the dynamic cell (:func:`make_cell_dynamics`), named ``cell_dynamics``, whose ``q`` is measured; it
-    also needs ``mission_state`` (:func:`connect_mission_state`)."""
+    also needs ``mission_state`` (:func:`connect_and_log`)."""
     if not is_dynamic(scenario):
         return builder.AddNamedSystem(
             "integrator", KinematicIntegrator(cell.plant, command_map, q0, scenario.dt_s, plant_view=view)

@@ -42,14 +42,16 @@ _Z3 = np.zeros(3)
 class GraspCoupling(LeafSystem):
     """Inputs ``state`` (the plant's) and ``mission_state``.
 
-    Until the mission memory holds ``grasp_key`` the bar is held by a fixture (a grip to the world at the
-    bar's initial pose, plus its weight); from the first plant step after, each tool holds it by a grip
-    whose rest pose is the tools' pose relative to the bar at that step (discrete state, latched once;
-    the grips stay closed to the end of the run). Outputs ``spatial_forces`` (to the plant's applied
-    spatial force input), ``grip_wrenches`` (12: each tool's wrench on the bar ``[torque; force]`` at its
-    grip point, expressed in the object frame, left then right [N m; N]), ``F_internal`` (6: the left grip's
-    internal wrench, :func:`controllers.grasp_wrench.internal_wrenches`, the part of the grip wrenches that
-    squeezes or twists the bar and does not carry it; the right grip's balances it) and ``grasped`` (1).
+    Until the mission memory holds ``grasp_key`` the bar is held by a fixture (a grip to the world at
+    the bar's initial pose, plus its weight); from the next ``latch_period_s`` tick after, each tool
+    holds it by a grip whose rest pose is the tool's pose relative to the bar at that tick (discrete
+    state, latched once; the grips stay closed to the end of the run).
+
+    Outputs ``spatial_forces`` (to the plant's applied spatial force input), ``grip_wrenches`` (12:
+    each tool's wrench on the bar ``[torque; force]`` at its grip point, expressed in the object frame,
+    left then right [N m; N]), ``F_internal`` (6: the left grip's internal wrench,
+    :func:`controllers.grasp_wrench.internal_wrenches`, the part of the grip wrenches that squeezes or
+    twists the bar and does not carry it; the right grip's balances it) and ``grasped`` (1).
     """
 
     def __init__(
