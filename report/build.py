@@ -140,8 +140,11 @@ def build_report(
         t = time.perf_counter()
         sections[key] = module.section(runs, book, links)
         timings[key] = time.perf_counter() - t
-    from report import appendix, robustness, summary
+    from report import appendix, dynamics, robustness, summary
 
+    t = time.perf_counter()
+    sections["dynamics"] = dynamics.section(runs, book, links)
+    timings["dynamics"] = time.perf_counter() - t
     sections["robustness"] = robustness.section(results_dir)
     sections["summary"] = summary.section(runs)
     sections["appendix"] = appendix.section(runs)
