@@ -1,13 +1,23 @@
-"""Sessions of tpik-lab: each installs what it needs into its own virtual environment.
+"""Sessions of tpik-lab: each installs what it needs into its own virtual environment under .nox/.
 
 Sessions run on the interpreter nox runs under (no pinned version): README lists the
-supported ones.
+supported ones. With uv beside nox (``pip install 'nox[uv]'``, as the README's commands do) every
+environment is made by uv from its package cache with hard links: the six main sessions' environments
+then share one copy of Drake and the rest on disk (``du -sh .nox`` counts it once), and setting one
+up from a warm cache takes seconds. Without uv, nox falls back to virtualenv and pip (a full copy
+per session).
 """
+
+import os
 
 import nox
 
 nox.options.sessions = ["tests"]
 nox.options.reuse_existing_virtualenvs = True
+nox.options.default_venv_backend = "uv|virtualenv"
+# Hard links from uv's cache (uv's default on Linux, said here because .nox's size depends on it);
+# on another file system than the cache uv copies instead, and says so.
+os.environ.setdefault("UV_LINK_MODE", "hardlink")
 
 
 @nox.session
@@ -17,24 +27,25 @@ def tests(session: nox.Session) -> None:
     session.run("pytest", "-n", "2", *session.posargs)
 
 
-def _run_scenarios(session: nox.Session, *names: str) -> None:
-    """Every named scenario into results/<name>/, on one worker process per core."""
+def _run_scenarios(session: nox.Session, *names: str, options: tuple[str, ...] = ()) -> None:
+    """Every named scenario into results/<name>/, on one worker process per core: a progress bar
+    per run, then its line (``options``: more ``tpik-lab run`` options, e.g. ``--print-summary``)."""
     files = [f"scenarios/{name}.yaml" for name in names]
-    session.run("tpik-lab", "run", *files, "--results", "results", "--print-summary")
+    session.run("tpik-lab", "run", *files, "--results", "results", *options)
 
 
 @nox.session
 def ex2(session: nox.Session) -> None:
     """Mission 2 (bimanual): the nominal carry and the stress run; writes results/ex2*/."""
     session.install("-e", ".")
-    _run_scenarios(session, "ex2", "ex2_stress")
+    _run_scenarios(session, "ex2", "ex2_stress", options=tuple(session.posargs))
 
 
 @nox.session
 def ex3(session: nox.Session) -> None:
     """Mission 3 (cooperative): nominal, stress and lossy-link runs; writes results/ex3*/."""
     session.install("-e", ".")
-    _run_scenarios(session, "ex3", "ex3_stress", "ex3_lossy")
+    _run_scenarios(session, "ex3", "ex3_stress", "ex3_lossy", options=tuple(session.posargs))
 
 
 @nox.session
