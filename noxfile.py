@@ -62,10 +62,22 @@ def robustness(session: nox.Session) -> None:
 @nox.session
 def ex1(session: nox.Session) -> None:
     """Mission 1 (UVMS): the nominal mission, Q4 (alignment gains 0.001, 0.1, 1.0 with the lab's
-    and the gated landing) and Q6 (workspace task off/on); writes results/ex1*/ and prints a
-    line per run."""
+    and the gated landing) and Q6 (workspace task off/on); writes results/ex1*/ (the list is
+    report.ex1_runs.EX1_RUNS; ``python -m report.ex1_runs`` prints their landings again)."""
     session.install("-e", ".")
-    session.run("python", "-m", "report.ex1_runs", "--run")
+    _run_scenarios(
+        session,
+        "ex1",
+        "ex1_q4_gain0001_lab",
+        "ex1_q4_gain01_lab",
+        "ex1_q4_gain10_lab",
+        "ex1_q4_gain0001_gated",
+        "ex1_q4_gain01_gated",
+        "ex1_q4_gain10_gated",
+        "ex1_q6_no_workspace",
+        "ex1_q6_workspace",
+        options=tuple(session.posargs),
+    )
 
 
 BENCH_PACKAGES = (

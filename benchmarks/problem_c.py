@@ -15,17 +15,15 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from benchmarks.missions import SCENARIOS, nominal_scenarios
+from report.ex1_runs import EX1_RUNS
 
 ROOT = SCENARIOS.parent
-
-
-EX1 = "import sys; from report.ex1_runs import run_all; sys.exit(run_all(sys.argv[1]))"
 
 
 def _cli_runs(*names: str) -> tuple[tuple[str, ...], ...]:
     """One ``tpik-lab run`` of every named scenario, as the nox session runs it."""
     files = tuple(f"scenarios/{n}.yaml" for n in names)
-    return (("-m", "diagrams.cli", "run", *files, "--results", "{results}", "--print-summary"),)
+    return (("-m", "diagrams.cli", "run", *files, "--results", "{results}"),)
 
 
 @dataclass(frozen=True)
@@ -35,7 +33,7 @@ class MissionRuns:
     dt_s: float = 0.005
     main_command: str = "nox -s ex1 ex2 ex3 report"
     main_command_steps: tuple[tuple[str, tuple[tuple[str, ...], ...]], ...] = (
-        ("ex1", (("-c", EX1, "{results}"),)),
+        ("ex1", _cli_runs(*EX1_RUNS)),
         ("ex2", _cli_runs("ex2", "ex2_stress")),
         ("ex3", _cli_runs("ex3", "ex3_stress", "ex3_lossy")),
         ("report", (("-m", "diagrams.cli", "report", "--results", "{results}", "--out", "{report}"),)),

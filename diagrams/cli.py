@@ -8,27 +8,67 @@ import json
 import sys
 from pathlib import Path
 
+from diagrams.console import Board, ProgressSender, RunLines, pump, quiet_drake, run_line, uvms_line
+
 EXIT_OK, EXIT_FAILED, EXIT_INVALID = 0, 1, 2
 
 
-def _progress_bar(duration_s: float):
-    from tqdm import tqdm
+def _goal_words(scenario) -> str:
+    """How far from what the run's goal report measures (see each mission's ``goal_report``)."""
+    if scenario.mission == "uvms":
+        return (
+            "vehicle {d} from the waypoint"
+            if scenario.uvms.plan == "navigation"
+            else "tool {d} from the nodule"
+        )
+    return "object {d} from its goal"
 
-    bar = tqdm(
-        total=duration_s,
-        unit="s sim",
-        file=sys.stderr,
-        disable=None,
-        mininterval=0.5,
-        bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s {postfix}",
+
+def _execute(path: str | Path, out_arg, print_summary: bool, meshcat=None, progress=None) -> RunLines:
+    """Run one scenario file into its results folder; returns its exit code and its lines (printed
+    by the caller). A run whose goal status is not the one its ``expect:`` names exits 1 (its
+    results are written all the same: they show why)."""
+    import dataclasses
+
+    from diagrams.expect import expectation
+    from diagrams.scenario import ScenarioError, load_scenario
+
+    try:
+        scenario = load_scenario(path)
+    except ScenarioError as e:
+        return RunLines(EXIT_INVALID, err=[f"tpik-lab: invalid scenario: {e}"])
+    out = Path(out_arg) if out_arg else Path("results") / scenario.name
+    if out.exists() and not out.is_dir():
+        return RunLines(
+            EXIT_INVALID, err=[f"tpik-lab: invalid --out: {out}: is a file; expected a results folder"]
+        )
+    if progress is not None:
+        progress.start(scenario.name, scenario.duration_s)
+    from diagrams.run import run_scenario
+
+    try:
+        outcome = run_scenario(scenario, out, meshcat, progress, realtime_rate=1.0 if meshcat else 0.0)
+    except ScenarioError as e:
+        where = "" if str(e).startswith(str(path)) else f"{path}: "
+        return RunLines(EXIT_INVALID, err=[f"tpik-lab: invalid scenario: {where}{e}".replace("\n", " ")])
+    except Exception as e:  # a failure during the run: one line, the result folder untouched
+        return RunLines(
+            EXIT_FAILED, err=[f"tpik-lab: run failed: {path}: {type(e).__name__}: {e}".replace("\n", " ")]
+        )
+    s, goal = outcome.stats, outcome.metrics.get("goal")
+    expected = expectation(dataclasses.asdict(scenario.expect), goal)
+    words = {scenario.mission: _goal_words(scenario)}
+    lines = RunLines(EXIT_FAILED if expected["met"] is False else EXIT_OK)
+    lines.out.append(
+        run_line(scenario.name, scenario.mission, goal, s.sim_time_s, s.real_time_factor, expected, words)
     )
-
-    def update(t: float, wall: float) -> None:
-        bar.n = t
-        bar.set_postfix_str(f"real-time x{t / wall:.1f}" if wall > 0 else "")
-        bar.refresh()
-
-    return bar, update
+    if scenario.mission == "uvms" and scenario.uvms.plan != "navigation":
+        lines.out.append(uvms_line(outcome.metrics))
+    lines.out.append(f"{'':<22}  results: {outcome.out_dir}")
+    if print_summary:
+        summary = json.loads((Path(outcome.out_dir) / "summary.json").read_text())
+        lines.out.extend(json.dumps(summary["metrics"], indent=2).splitlines())
+    return lines
 
 
 def run_one(
@@ -38,74 +78,47 @@ def run_one(
     live_meshcat: bool = False,
     bar: bool = True,
 ) -> int:
-    """Run one scenario file into its results folder, printing its lines; returns the exit code."""
-    from diagrams.scenario import ScenarioError, load_scenario
-
-    try:
-        scenario = load_scenario(path)
-    except ScenarioError as e:
-        print(f"tpik-lab: invalid scenario: {e}", file=sys.stderr)
-        return EXIT_INVALID
-    out = Path(out_arg) if out_arg else Path("results") / scenario.name
-    if out.exists() and not out.is_dir():
-        print(f"tpik-lab: invalid --out: {out}: is a file; expected a results folder", file=sys.stderr)
-        return EXIT_INVALID
-    from diagrams.results import goal_line
-    from diagrams.run import run_scenario
-    from diagrams.simulation import local_meshcat
-
+    """Run one scenario file into its results folder with a progress bar, then print its lines;
+    returns the exit code."""
     meshcat = None
     if live_meshcat:
+        from diagrams.simulation import local_meshcat
+
         meshcat = local_meshcat()
         print(f"Meshcat: {meshcat.web_url()}", flush=True)
-    progress_bar, update = _progress_bar(scenario.duration_s) if bar else (None, None)
+    else:
+        quiet_drake()
+    board = Board(enabled=None if bar else False)
     try:
-        outcome = run_scenario(scenario, out, meshcat, update, realtime_rate=1.0 if live_meshcat else 0.0)
-    except ScenarioError as e:
-        if progress_bar is not None:
-            progress_bar.close()
-        where = "" if str(e).startswith(str(path)) else f"{path}: "
-        print(f"tpik-lab: invalid scenario: {where}{e}".replace("\n", " "), file=sys.stderr)
-        return EXIT_INVALID
-    except Exception as e:  # a failure during the run: one line, the result folder untouched
-        if progress_bar is not None:
-            progress_bar.close()
-        print(f"tpik-lab: run failed: {path}: {type(e).__name__}: {e}".replace("\n", " "), file=sys.stderr)
-        return EXIT_FAILED
-    if progress_bar is not None:
-        progress_bar.close()
-    s = outcome.stats
-    print(
-        f"{scenario.name}: {s.sim_time_s:.2f} s simulated in {s.wall_time_s:.2f} s "
-        f"(x{s.real_time_factor:.1f}), ended by {s.ended_by}"
-    )
-    if "goal" in outcome.metrics:
-        print(f"{scenario.name}: {goal_line(outcome.metrics['goal'])}")
-    print(f"results: {outcome.out_dir}")
-    if print_summary:
-        print(
-            json.dumps(json.loads((Path(outcome.out_dir) / "summary.json").read_text())["metrics"], indent=2)
-        )
-    if meshcat is not None and sys.stdin.isatty():
+        lines = _execute(path, out_arg, print_summary, meshcat, ProgressSender(board.handle, 0))
+    finally:
+        board.close()
+    board.finish(0, lines)
+    if meshcat is not None and lines.code == EXIT_OK and sys.stdin.isatty():
         input(f"Meshcat still serves {meshcat.web_url()}: press Enter to exit. ")
-    return EXIT_OK
+    return lines.code
 
 
-def _run_captured(path: str, out: str, print_summary: bool) -> tuple[int, str, str]:
-    """``run_one`` in a worker process: its exit code and what it printed (stdout, stderr)."""
+def _run_captured(path: str, out: str, print_summary: bool, index: int = 0, queue=None) -> RunLines:
+    """``_execute`` in a worker process, its progress sent to the parent through ``queue``; what
+    else it prints (a warning) is kept and returned with its lines."""
     import contextlib
     import io
 
+    quiet_drake()
     stdout, stderr = io.StringIO(), io.StringIO()
+    progress = ProgressSender(queue.put, index) if queue is not None else None
     with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
-        code = run_one(path, out, print_summary, bar=False)
-    return code, stdout.getvalue(), stderr.getvalue()
+        lines = _execute(path, out, print_summary, None, progress)
+    lines.out = stdout.getvalue().splitlines() + lines.out
+    lines.err = stderr.getvalue().splitlines() + lines.err
+    return lines
 
 
 def run_many(paths: list[str], results: Path, workers: int, print_summary: bool = False) -> int:
     """Run several scenario files, each into ``results/<file stem>``, on ``workers`` processes;
-    every file is validated first (one invalid file: exit 2, nothing runs). Each run's lines are
-    printed as it ends; the exit code is the worst of the runs'."""
+    every file is validated first (one invalid file: exit 2, nothing runs). Each run has a progress
+    bar while it runs and prints its lines as it ends; the exit code is the worst of the runs'."""
     from diagrams.scenario import ScenarioError, load_scenario
 
     invalid = 0
@@ -118,23 +131,35 @@ def run_many(paths: list[str], results: Path, workers: int, print_summary: bool 
     if invalid:
         return EXIT_INVALID
     jobs = [(str(p), str(results / Path(p).stem), print_summary) for p in paths]
+    board = Board()
     worst = EXIT_OK
     if workers <= 1:
-        for job in jobs:
-            worst = max(worst, run_one(*job, bar=False))
+        quiet_drake()
+        for i, job in enumerate(jobs):
+            lines = _execute(*job, None, ProgressSender(board.handle, i))
+            board.finish(i, lines)
+            worst = max(worst, lines.code)
         return worst
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     # spawn: each worker imports Drake afresh (no fork of a process holding Drake's threads).
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as pool:
-        for future in as_completed([pool.submit(_run_captured, *job) for job in jobs]):
-            code, out, err = future.result()
-            sys.stdout.write(out)
-            sys.stderr.write(err)
-            sys.stdout.flush()
-            worst = max(worst, code)
+    with ctx.Manager() as manager:
+        queue = manager.Queue() if board.enabled else None
+        thread = pump(queue, board) if queue is not None else None
+        try:
+            with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as pool:
+                futures = {pool.submit(_run_captured, *job, i, queue): i for i, job in enumerate(jobs)}
+                for future in as_completed(futures):
+                    lines = future.result()
+                    board.finish(futures[future], lines)
+                    worst = max(worst, lines.code)
+        finally:
+            if queue is not None:
+                queue.put(None)
+                thread.join(timeout=5.0)
+            board.close()
     return worst
 
 

@@ -50,7 +50,7 @@ def build(scenario: Scenario, meshcat: Meshcat | None = None) -> Simulation:
 def simulate(
     scenario: Scenario,
     meshcat: Meshcat | None = None,
-    progress: Callable[[float, float], None] | None = None,
+    progress: Callable[[float, float, str], None] | None = None,
     realtime_rate: float = 0.0,
 ) -> RunOutcome:
     """Build and simulate; no files written."""
@@ -74,7 +74,7 @@ def run_scenario(
     scenario: Scenario,
     out_dir: str | Path | None = None,
     meshcat: Meshcat | None = None,
-    progress: Callable[[float, float], None] | None = None,
+    progress: Callable[[float, float, str], None] | None = None,
     realtime_rate: float = 0.0,
     compare_variants: bool = True,
 ) -> RunOutcome:

@@ -17,6 +17,8 @@ from pathlib import Path
 import yaml
 from pydrake.common.yaml import yaml_load_typed
 
+from diagrams.expect import GOAL_EXPECTATIONS
+
 MISSIONS = ("bimanual", "cooperative", "uvms")
 AVAILABLE_MISSIONS = ("bimanual", "cooperative", "uvms")
 """Missions whose diagram exists in this version."""
@@ -310,6 +312,16 @@ class RecordingConfig:
 
 
 @dataclass
+class ExpectConfig:
+    """What the run is expected to show; a run that does not meet it exits 1 (``diagrams/expect.py``)."""
+
+    goal: str = ""
+    """``reached``, ``not_reached`` (a run that demonstrates a failure on purpose) or empty: either."""
+    because: str = ""
+    """Why: printed on the run's line and in the report (required with ``not_reached``)."""
+
+
+@dataclass
 class Scenario:
     """One run: the mission, its world and controller parameters, integration and duration."""
 
@@ -331,6 +343,7 @@ class Scenario:
     uvms: UvmsConfig = field(default_factory=UvmsConfig)
     cooperative: CooperativeConfig = field(default_factory=CooperativeConfig)
     recording: RecordingConfig = field(default_factory=RecordingConfig)
+    expect: ExpectConfig = field(default_factory=ExpectConfig)
 
 
 # --- checking the raw YAML against the schema ---------------------------------------------------
@@ -419,6 +432,16 @@ def _sanity(s: Scenario) -> None:
     need(s.solver.threshold > 0.0, "solver.threshold", f"must be > 0, got {s.solver.threshold}")
     need(s.solver.eta >= 0.0, "solver.eta", f"must be >= 0, got {s.solver.eta}")
     need(s.recording.frames_per_second > 0.0, "recording.frames_per_second", "must be > 0")
+    need(
+        s.expect.goal in GOAL_EXPECTATIONS,
+        "expect.goal",
+        f"expected one of {[g for g in GOAL_EXPECTATIONS if g]} (or none), got {s.expect.goal!r}",
+    )
+    need(
+        s.expect.goal != "not_reached" or s.expect.because.strip() != "",
+        "expect.because",
+        'a run expected not to reach its goal says why (e.g. "the workspace task is off (Q6)")',
+    )
     if s.mission in ("bimanual", "cooperative"):
         c = s.cell
         for name in ("q0_left_rad", "q0_right_rad"):

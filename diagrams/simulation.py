@@ -184,12 +184,13 @@ class RunStats:
 
 def run_simulation(
     sim: Simulation,
-    progress: Callable[[float, float], None] | None = None,
+    progress: Callable[[float, float, str], None] | None = None,
     chunk_s: float = 0.25,
     realtime_rate: float = 0.0,
 ) -> tuple[RunStats, dict[str, tuple[np.ndarray, np.ndarray]], object]:
     """Simulate until ``duration_s``, or until the plan's last action has held ``hold_s``.
 
+    ``progress(t_s, wall_s, action)`` is called after every ``chunk_s`` of simulated time.
     Returns the stats, the raw logs (name -> (times, data N x size)) and the final context.
     Row k of every log is step k: at time ``t_k``, what the integrator stepped from and the
     command, phase and monitor that produced ``q[k+1]``. The final positions, which no
@@ -213,9 +214,9 @@ def run_simulation(
     while t < t_end - 1e-12:
         t = min(t + chunk_s, t_end)
         simulator.AdvanceTo(t)
-        if progress is not None:
-            progress(t, time.perf_counter() - start)
         action = supervisor.GetOutputPort("mission_state").Eval(sup_context).action
+        if progress is not None:
+            progress(t, time.perf_counter() - start, action.current)
         if (
             action.current == final_action
             and t - action.t_switch_s >= scenario.hold_s + scenario.transition_time_s

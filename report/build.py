@@ -107,6 +107,9 @@ def build_report(
     from report import robustness
 
     sections["robustness"] = robustness.section(results_dir)
+    from report import runs as runs_list
+
+    sections["runs_section"] = runs_list.section(runs)
     t = time.perf_counter()
     book.render(out_dir)
     timings["svg"] = time.perf_counter() - t

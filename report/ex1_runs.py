@@ -1,5 +1,5 @@
-"""Mission 1's runs in one line each (``nox -s ex1`` runs ``python -m report.ex1_runs --run``:
-every scenario of ``EX1_RUNS`` into ``results/<name>``; without ``--run`` it reads the folders)."""
+"""Mission 1's runs in one line each, read from their results folders (``python -m report.ex1_runs
+[FOLDER ...]``; ``nox -s ex1`` runs every scenario of ``EX1_RUNS`` into ``results/<name>``)."""
 
 from __future__ import annotations
 
@@ -52,41 +52,6 @@ def run_line(summary: dict) -> str:
     return " ".join(parts)
 
 
-def run_one(name: str, results_dir: str, scenarios_dir: str) -> str:
-    """Run one scenario of ``EX1_RUNS`` into ``results_dir/<name>``; returns its line."""
-    from diagrams.run import run_scenario
-    from diagrams.scenario import load_scenario
-
-    scenario = load_scenario(Path(scenarios_dir) / f"{name}.yaml")
-    outcome = run_scenario(scenario, Path(results_dir) / name)
-    s = outcome.stats
-    summary = json.loads((Path(outcome.out_dir) / "summary.json").read_text())
-    return f"{run_line(summary)} | {s.sim_time_s:.1f} s simulated in {s.wall_time_s:.1f} s"
-
-
-def run_all(
-    results_dir: str | Path = "results", scenarios_dir: str | Path = "scenarios", workers: int | None = None
-) -> int:
-    """Run every scenario of ``EX1_RUNS`` into ``results_dir/<name>`` on ``workers`` processes
-    (default: the core count) and print a line per run, in ``EX1_RUNS`` order."""
-    import multiprocessing
-    import os
-    from concurrent.futures import ProcessPoolExecutor
-
-    workers = workers or os.cpu_count() or 1
-    jobs = [(name, str(results_dir), str(scenarios_dir)) for name in EX1_RUNS]
-    if workers <= 1:
-        for job in jobs:
-            print(run_one(*job), flush=True)
-        return 0
-    # spawn: each worker imports Drake afresh (no fork of a process holding Drake's threads).
-    ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as pool:
-        for line in pool.map(run_one, *zip(*jobs, strict=True)):
-            print(line, flush=True)
-    return 0
-
-
 def main(folders: list[str]) -> int:
     for folder in folders:
         path = Path(folder) / "summary.json"
@@ -98,6 +63,4 @@ def main(folders: list[str]) -> int:
 
 
 if __name__ == "__main__":
-    if sys.argv[1:] == ["--run"]:
-        sys.exit(run_all())
     sys.exit(main(sys.argv[1:] or [f"results/{name}" for name in EX1_RUNS]))

@@ -3,6 +3,7 @@
 # A 0.1 m/s sea current pushes the vehicle while it is not landed.
 mission: uvms
 description: Navigate, land aligned to the nodule with a 0.1 m/s current, reach the nodule with the tool.
+expect: {goal: reached}
 duration_s: 120.0
 uvms:
   eta0: [8.5, 38.5, -36.0, 0.0, -0.06, 0.5]

@@ -2,6 +2,7 @@
 # navigation and 2 s during the landing's descent. The vehicle holds its depth while the reading is stale.
 mission: uvms
 description: "Mission 1, altimeter outages 4-6 s (navigation) and 25-27 s (landing), outage_mode: none."
+expect: {goal: reached}
 duration_s: 60.0
 uvms:
   eta0: [8.5, 38.5, -36.0, 0.0, -0.06, 0.5]

@@ -1,6 +1,7 @@
 # Mission 2 (lab exercise 2): bimanual grasp of a 0.10 m bar, carried to its goal.
 mission: bimanual
 description: Two Pandas as one 14-DOF robot carry the bar from [0.5, 0, 0.59] to [0.65, -0.35, 0.28].
+expect: {goal: reached}
 dt_s: 0.005
 duration_s: 40.0
 cell:

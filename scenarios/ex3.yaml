@@ -2,6 +2,7 @@
 # joined only by the cooperation broker (an ideal link here).
 mission: cooperative
 description: Two agents carry the bar from [0.5, 0, 0.59] to [0.60, 0.40, 0.48]; ideal communication.
+expect: {goal: reached}
 dt_s: 0.005
 duration_s: 40.0
 cell:

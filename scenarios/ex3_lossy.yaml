@@ -2,6 +2,7 @@
 # arrive 3 control periods late (seeded: the run is a pure function of this file).
 mission: cooperative
 description: The nominal carry with 30 % message loss and a 3-period delay between agents and broker.
+expect: {goal: reached}
 dt_s: 0.005
 duration_s: 40.0
 seed: 3

@@ -46,7 +46,7 @@ def _nox_runs() -> dict[str, list[str]]:
     tree = ast.parse((ROOT / "noxfile.py").read_text())
     runs = {}
     for node in tree.body:
-        if isinstance(node, ast.FunctionDef) and node.name in ("ex2", "ex3"):
+        if isinstance(node, ast.FunctionDef) and node.name in ("ex1", "ex2", "ex3"):
             call = next(
                 n
                 for n in ast.walk(node)
@@ -58,11 +58,12 @@ def _nox_runs() -> dict[str, list[str]]:
 
 def test_problem_c_runs_what_the_main_command_runs():
     """Problem C times the README's main command by running its sessions' commands itself: they
-    must stay the same scenarios as noxfile.py's (ex1: report.ex1_runs.EX1_RUNS)."""
+    must stay the same scenarios as noxfile.py's (ex1's are also report.ex1_runs.EX1_RUNS)."""
     steps = dict(problem_c.MissionRuns().main_command_steps)
     assert list(steps) == ["ex1", "ex2", "ex3", "report"]
-    assert "run_all" in steps["ex1"][0][1]
-    for session, names in _nox_runs().items():
+    runs = _nox_runs()
+    assert set(runs) == {"ex1", "ex2", "ex3"}
+    for session, names in runs.items():
         (argv,) = steps[session]
         assert [a for a in argv if a.startswith("scenarios/")] == [f"scenarios/{n}.yaml" for n in names]
-    assert "--run" in (ROOT / "noxfile.py").read_text() and len(EX1_RUNS) == 9
+    assert runs["ex1"] == list(EX1_RUNS) and len(EX1_RUNS) == 9
