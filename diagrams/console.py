@@ -108,15 +108,22 @@ def uvms_line(metrics: dict) -> str:
     parts = [
         f"{'':<23}",
         switches,
-        f"| landed misalignment {num(landing.get('landed_misalignment_deg'), '+.2f', ' deg')}",
+        f"| misalignment {num(landing.get('landed_misalignment_deg'), '+.2f', ' deg')} landed",
         f"| base-nodule {num(landing.get('workspace_distance_at_touchdown_m'), '.2f', ' m')}",
     ]
     if manip:
         parts.append(
-            f"| vehicle moved {manip['vehicle_position_change_m'] * 1e3:.3f} mm while manipulating"
-            f" | nodule {'within reach' if manip['nodule_reachable'] else 'out of reach'}"
+            f"| vehicle moved {manip['vehicle_position_change_m'] * 1e3:.3f} mm manipulating"
+            f" | nodule {'in reach' if manip['nodule_reachable'] else 'out of reach'}"
         )
     return " ".join(parts)
+
+
+def _bar_columns() -> int:
+    """A bar's width: the terminal's less one (a full-width line wraps in some terminals), at most 150."""
+    import shutil
+
+    return max(40, min(150, shutil.get_terminal_size((120, 24)).columns - 1))
 
 
 class Board:
@@ -158,10 +165,10 @@ class Board:
             desc=f"{name:<22}",
             file=sys.stderr,
             leave=False,
-            dynamic_ncols=True,
+            ncols=_bar_columns(),
             mininterval=0.0,
             bar_format="{desc}  {bar}  {n:5.1f}/{total:.1f} s simulated{postfix}",
-            postfix="starting",
+            postfix="building the diagram",
         )
 
     def finish(self, i: int, lines: RunLines) -> None:

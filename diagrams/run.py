@@ -53,8 +53,11 @@ def simulate(
     progress: Callable[[float, float, str], None] | None = None,
     realtime_rate: float = 0.0,
 ) -> RunOutcome:
-    """Build and simulate; no files written."""
+    """Build and simulate; no files written. ``progress`` may also have ``stage(text)``, told when
+    the diagram is built."""
     sim = build(scenario, meshcat)
+    if hasattr(progress, "stage"):
+        progress.stage("simulating (a new checkout compiles the solver in the first steps)")
     stats, logs, _ = run_simulation(sim, progress, realtime_rate=realtime_rate)
     log = sim.assemble_log(sim, logs)
     metrics = sim.compute_metrics(sim, log)

@@ -35,7 +35,7 @@ def marker_source(name: str) -> tuple[str, str]:
 
 
 def update_readme(readme: str | Path, scenarios_dir: str | Path = "scenarios") -> None:
-    """Rewrite each marked table of the README from its scenario's controller."""
+    """Rewrite each marked table of a Markdown file (docs/missions.md) from its scenario's controller."""
     path = Path(readme)
     text = path.read_text()
 
@@ -48,7 +48,7 @@ def update_readme(readme: str | Path, scenarios_dir: str | Path = "scenarios") -
 
 
 if __name__ == "__main__":
-    update_readme("README.md")
+    update_readme("docs/missions.md")
 
 
 # --- tables of the report (HTML), from the controller objects and the scenario as loaded ----------

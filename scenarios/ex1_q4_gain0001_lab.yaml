@@ -1,7 +1,7 @@
 # Mission 1, Q4: alignment gain 0.001 with the lab's landing (descent independent of the alignment, plain proportional alignment).
 mission: uvms
 description: "Q4: alignment gain 0.001, landing gated: false."
-expect: {goal: not_reached, because: "the lab's landing at gain 0.001 touches down misaligned, no workspace task (Q4)"}
+expect: {goal: not_reached, because: "the lab's landing at gain 0.001 lands misaligned (Q4)"}
 duration_s: 45.0
 uvms:
   eta0: [8.5, 38.5, -36.0, 0.0, -0.06, 0.5]

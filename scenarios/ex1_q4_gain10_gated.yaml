@@ -1,7 +1,7 @@
 # Mission 1, Q4: alignment gain 1.0 with the project's landing (descent gated by the misalignment, alignment rate floor 0.05 rad/s).
 mission: uvms
 description: "Q4: alignment gain 1.0, landing gated: true."
-expect: {goal: not_reached, because: "no workspace task: landed aligned at the lab's waypoint, the nodule is out of the arm's reach (Q4, Q5)"}
+expect: {goal: not_reached, because: "no workspace task: the nodule is out of reach (Q4, Q5)"}
 duration_s: 45.0
 uvms:
   eta0: [8.5, 38.5, -36.0, 0.0, -0.06, 0.5]

@@ -3,7 +3,7 @@
 # with it the landing pulls the arm base to within reach (and the descent waits for it).
 mission: uvms
 description: "Q6: waypoint 3 m from the nodule, workspace task: false."
-expect: {goal: not_reached, because: "the workspace task is off: landed where sent, the nodule is out of the arm's reach (Q6)"}
+expect: {goal: not_reached, because: "the workspace task is off (Q6)"}
 duration_s: 45.0
 uvms:
   eta0: [8.5, 38.5, -36.0, 0.0, -0.06, 0.5]

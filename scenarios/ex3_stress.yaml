@@ -4,7 +4,7 @@
 # cooperative twist departs from the desired one (the bar stops short of the goal).
 mission: cooperative
 description: Carry toward [0.30, 0.10, 0.17]; the left elbow limit and minimum altitude hold the pair back.
-expect: {goal: not_reached, because: "the left elbow's joint limit and both tools' minimum altitude hold the bar back short of a goal near the left base"}
+expect: {goal: not_reached, because: "a joint limit and minimum altitude hold the bar back"}
 dt_s: 0.005
 duration_s: 14.0
 cell:

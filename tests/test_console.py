@@ -73,8 +73,12 @@ def test_worst_status_wins_serially(tmp_path, files, capsys):
     good2 = write(tmp_path / "met2.yaml", MET)
     res = tmp_path / "res"
     assert main(["run", files["met"], good2, "--results", str(res), "--workers", "1"]) == EXIT_OK
-    assert main(["run", files["met"], files["missed"], "--results", str(res), "--workers", "1"]) == EXIT_FAILED
-    assert main(["run", files["missed"], files["met"], "--results", str(res), "--workers", "1"]) == EXIT_FAILED
+    assert (
+        main(["run", files["met"], files["missed"], "--results", str(res), "--workers", "1"]) == EXIT_FAILED
+    )
+    assert (
+        main(["run", files["missed"], files["met"], "--results", str(res), "--workers", "1"]) == EXIT_FAILED
+    )
     # The report lists each run with its expectation, and the one that missed it.
     context = section(load_runs(res))
     assert context["missed"] == ["missed"]
@@ -87,7 +91,9 @@ def test_worst_status_wins_on_workers(tmp_path, files):
     good2 = write(tmp_path / "met2.yaml", MET)
     ok = cli("run", files["met"], good2, "--results", tmp_path / "a", "--workers", "2", cwd=tmp_path)
     assert ok.returncode == EXIT_OK, ok.stderr
-    bad = cli("run", files["met"], files["missed"], "--results", tmp_path / "b", "--workers", "2", cwd=tmp_path)
+    bad = cli(
+        "run", files["met"], files["missed"], "--results", tmp_path / "b", "--workers", "2", cwd=tmp_path
+    )
     assert bad.returncode == EXIT_FAILED, bad.stderr
     assert "NOT MET, expected: reached" in bad.stdout
 
@@ -112,7 +118,9 @@ def test_progress_bars_from_workers_then_at_most_three_lines_per_run(tmp_path):
 
 
 def test_progress_bar_of_a_serial_run(tmp_path):
-    done = cli("run", write(tmp_path / "b.yaml", NONE), "--out", tmp_path / "out", cwd=tmp_path, progress=True)
+    done = cli(
+        "run", write(tmp_path / "b.yaml", NONE), "--out", tmp_path / "out", cwd=tmp_path, progress=True
+    )
     assert done.returncode == EXIT_OK, done.stderr
     assert "0.5 s simulated" in done.stderr and "safe_navigation" in done.stderr
     assert len(done.stdout.splitlines()) == 3
@@ -160,6 +168,7 @@ def test_scenarios_that_fail_on_purpose_say_why():
         "ex1_q4_gain01_gated",
         "ex1_q4_gain10_gated",
         "ex1_q6_no_workspace",
+        "ex2_stress",
         "ex3_stress",
     }
     assert all(expect[n].because for n in on_purpose)

@@ -1,4 +1,4 @@
-"""The Panda's visuals converted to glTF (geometry in the .dae frame, colours kept, cached) and the
+"""The Panda's visuals converted to glTF (geometry in the .dae frame, decimated, colours kept, cached) and the
 scene rendered by RenderEngineVtk from them (the report's screenshots)."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from diagrams.plants.meshes import Z_UP_TO_Y_UP, converted_meshes
+from diagrams.plants.meshes import DECIMATE_ABOVE_FACES, Z_UP_TO_Y_UP, converted_meshes
 from diagrams.plants.panda_cell import example_robot_data_share_dir
 
 VISUAL = "robots/panda_description/meshes/visual"
@@ -36,7 +36,10 @@ def _colours(scene) -> set[tuple[int, ...]]:
     return out
 
 
-def test_every_mesh_keeps_its_geometry_and_colours(gltf_dir):
+def test_every_mesh_keeps_its_shape_and_colours_with_fewer_triangles(gltf_dir):
+    """Decimated (a quarter of the triangles of every large part), the meshes keep their extent to
+    2 mm, their surface area to 5 % (a triangle soup decimated unmerged loses most of it: holes) and
+    every colour; one Panda's meshes fit in 2.5 MB (a cell recording holds two)."""
     daes = sorted((example_robot_data_share_dir() / VISUAL).glob("*.dae"))
     assert len(daes) == 10
     for dae in daes:
@@ -44,11 +47,15 @@ def test_every_mesh_keeps_its_geometry_and_colours(gltf_dir):
         converted = trimesh.load(gltf_dir / f"{dae.stem}.gltf", force="scene")
         # Drake turns glTF y-up into z-up: undoing the export's rotation must give the .dae frame back
         converted.apply_transform(np.linalg.inv(Z_UP_TO_Y_UP))
-        np.testing.assert_allclose(converted.bounds, source.bounds, atol=1e-6, err_msg=dae.name)
-        assert sum(len(g.faces) for g in converted.geometry.values()) == sum(
-            len(g.faces) for g in source.geometry.values()
-        ), dae.name
+        np.testing.assert_allclose(converted.bounds, source.bounds, atol=2e-3, err_msg=dae.name)
+        area = sum(g.area for g in converted.geometry.values())
+        assert area == pytest.approx(sum(g.area for g in source.geometry.values()), rel=0.05), dae.name
+        faces = sum(len(g.faces) for g in converted.geometry.values())
+        large = sum(len(g.faces) for g in source.geometry.values() if len(g.faces) > DECIMATE_ABOVE_FACES)
+        small = sum(len(g.faces) for g in source.geometry.values() if len(g.faces) <= DECIMATE_ABOVE_FACES)
+        assert faces <= small + 0.3 * large, dae.name
         assert _colours(converted) == _colours(source), dae.name
+    assert sum(p.stat().st_size for p in gltf_dir.glob("*.gltf")) < 2.5e6
 
 
 def test_conversion_is_cached(gltf_dir, monkeypatch):

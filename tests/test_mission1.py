@@ -188,7 +188,7 @@ def test_an_empty_marked_table_does_not_swallow_the_next_one():
 
 
 def test_readme_hierarchy_table_is_the_controllers():
-    tables = readme_tables(ROOT / "README.md")
+    tables = readme_tables(ROOT / "docs" / "missions.md")
     hierarchy = build(_quiet(load_scenario(SCENARIOS / "ex1.yaml"))).hierarchies["tpik"]
     assert tables["ex1"] == hierarchy.table_markdown()
 

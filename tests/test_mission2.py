@@ -239,4 +239,5 @@ def test_stress_object_velocity_differs_from_desired(stress):
 
 
 def test_readme_table_is_the_controllers_table():
-    assert readme_tables(ROOT / "README.md")["ex2"] == scenario_table(ROOT / "scenarios" / "ex2.yaml")
+    tables = readme_tables(ROOT / "docs" / "missions.md")
+    assert tables["ex2"] == scenario_table(ROOT / "scenarios" / "ex2.yaml")

@@ -392,6 +392,6 @@ def test_silence_beyond_the_timeout_stops_both_agents_and_they_resume():
 
 
 def test_readme_tables_are_the_controllers_tables():
-    tables = readme_tables(ROOT / "README.md")
+    tables = readme_tables(ROOT / "docs" / "missions.md")
     for arm in AGENTS:
         assert tables[f"ex3-{arm}"] == scenario_table(ROOT / "scenarios" / "ex3.yaml", arm)

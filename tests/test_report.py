@@ -27,6 +27,13 @@ SHORT_S = {"ex2": 6.5, "ex2_stress": 6.0, "ex1": 2.0, "ex3": 6.0, "ex1_dropout":
 """Long enough to reach carry (the grasp switch is near 4.8 s), short enough for the suite; mission 1
 only navigates in 2 s (its later questions then say what the run did not reach); ex1_dropout's first
 outage (4-6 s, during navigation) is over by 6.5 s."""
+RECORDED = ("ex1", "ex2")
+"""The short runs that write a recording (a UVMS scene and the Panda cell)."""
+RECORDING_MAX_BYTES = 10e6
+"""Issue 20: every recording of the main command at most 10 MB."""
+SHORT_RUN_RECORDING_MAX_BYTES = 7e6
+"""A short run's recording leaves room for a whole run's longer animation: the main command's longest
+Panda run (ex3, 40 s of recording at 32 frames/s) adds about 1.5 MB to the meshes and the viewer."""
 HIERARCHY_TABLES = {
     "tab-m2-hierarchy": (("ex2", "ex2_stress"), "tpik"),
     "tab-m1-hierarchy": (("ex1",), "tpik"),
@@ -95,7 +102,7 @@ def results(tmp_path_factory) -> Path:
     for name, duration in SHORT_S.items():
         scenario = load_scenario(ROOT / "scenarios" / f"{name}.yaml")
         scenario.duration_s = duration
-        scenario.recording.meshcat_recording = name == "ex2"
+        scenario.recording.meshcat_recording = name in RECORDED
         run_scenario(scenario, out / name, compare_variants=name == "ex2")
     return out
 
@@ -209,9 +216,13 @@ def test_numbers_in_the_text_come_from_the_summary(html, results):
 def test_recording_is_linked_relative(html, results, report):
     p = parse(html)
     links = [u for u in p.urls if u.endswith("recording.html")]
-    assert links, "the ex2 run's recording is not linked"
+    assert links, "the recordings are not linked"
+    recordings = {(results / name / "recording.html").resolve() for name in RECORDED}
+    assert (results / "ex2" / "recording.html").resolve() in {
+        (report.html_path.parent / u).resolve() for u in links
+    }
     for link in links:
-        assert (report.html_path.parent / link).resolve() == (results / "ex2" / "recording.html").resolve()
+        assert (report.html_path.parent / link).resolve() in recordings
 
 
 def test_pdf_is_written(report):
@@ -384,12 +395,19 @@ def test_report_loads_in_chromium_without_errors(browser, report, tmp_path):
     _not_blank(tmp_path / "report.png")
 
 
-def test_recording_loads_in_chromium_without_errors(browser, results, tmp_path):
-    recording = results / "ex2" / "recording.html"
+@pytest.mark.parametrize("name", RECORDED)
+def test_recording_loads_in_chromium_without_errors(browser, results, tmp_path, name):
+    recording = results / name / "recording.html"
     seen = _visit(browser, recording.resolve().as_uri(), tmp_path / "recording.png", settle_ms=3000)
     assert not seen["console"] and not seen["pageerror"], seen
     assert not seen["failed"] and not seen["external"], seen
     _not_blank(tmp_path / "recording.png")
+
+
+@pytest.mark.parametrize("name", RECORDED)
+def test_recording_is_small(results, name):
+    size = (results / name / "recording.html").stat().st_size
+    assert size <= SHORT_RUN_RECORDING_MAX_BYTES < RECORDING_MAX_BYTES, f"{name}: {size / 1e6:.1f} MB"
 
 
 def test_pdf_pages_are_not_blank(report, tmp_path):
