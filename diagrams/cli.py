@@ -99,15 +99,20 @@ def run_one(
     return lines.code
 
 
-def _run_captured(path: str, out: str, print_summary: bool, index: int = 0, queue=None) -> RunLines:
-    """``_execute`` in a worker process, its progress sent to the parent through ``queue``; what
-    else it prints (a warning) is kept and returned with its lines."""
+def _run_captured(
+    path: str, out: str, print_summary: bool, index: int = 0, queue=None, title: tuple[str, float] = ("", 1.0)
+) -> RunLines:
+    """``_execute`` in a worker process, its progress sent to the parent through ``queue`` (its bar
+    first, ``title``: name and duration, before Drake is imported); what else it prints (a warning)
+    is kept and returned with its lines."""
     import contextlib
     import io
 
+    progress = ProgressSender(queue.put, index) if queue is not None else None
+    if progress is not None:
+        progress.start(*title)
     quiet_drake()
     stdout, stderr = io.StringIO(), io.StringIO()
-    progress = ProgressSender(queue.put, index) if queue is not None else None
     with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
         lines = _execute(path, out, print_summary, None, progress)
     lines.out = stdout.getvalue().splitlines() + lines.out
@@ -121,10 +126,11 @@ def run_many(paths: list[str], results: Path, workers: int, print_summary: bool 
     bar while it runs and prints its lines as it ends; the exit code is the worst of the runs'."""
     from diagrams.scenario import ScenarioError, load_scenario
 
-    invalid = 0
+    invalid, titles = 0, []
     for path in paths:
         try:
-            load_scenario(path)
+            scenario = load_scenario(path)
+            titles.append((scenario.name, scenario.duration_s))
         except ScenarioError as e:
             print(f"tpik-lab: invalid scenario: {e}", file=sys.stderr)
             invalid += 1
@@ -150,7 +156,9 @@ def run_many(paths: list[str], results: Path, workers: int, print_summary: bool 
         thread = pump(queue, board) if queue is not None else None
         try:
             with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as pool:
-                futures = {pool.submit(_run_captured, *job, i, queue): i for i, job in enumerate(jobs)}
+                futures = {
+                    pool.submit(_run_captured, *job, i, queue, titles[i]): i for i, job in enumerate(jobs)
+                }
                 for future in as_completed(futures):
                     lines = future.result()
                     board.finish(futures[future], lines)

@@ -160,6 +160,8 @@ class Board:
     def _start(self, i: int, name: str, duration_s: float) -> None:
         from tqdm import tqdm
 
+        if i in self._bars:  # told again once the run has loaded its scenario
+            return
         self._bars[i] = tqdm(
             total=duration_s,
             desc=f"{name:<22}",
