@@ -14,6 +14,7 @@ from diagrams.missions.cooperative import build_cooperative_diagram
 from diagrams.missions.uvms import build_uvms_diagram
 from diagrams.results import write_results
 from diagrams.scenario import Scenario, ScenarioError
+from diagrams.scene_marks import add_task_marks
 from diagrams.simulation import RunStats, Simulation, local_meshcat, run_simulation
 
 
@@ -99,6 +100,8 @@ def run_scenario(
         and scenario.cell.rigid_grasp_gain_1_s > 0.0
     ):
         metrics["rigid_grasp"]["lab_variant_zero_reference"] = lab_variant_metrics(scenario)
+    if recording and add_task_marks(outcome.sim, outcome.log):
+        outcome.sim.visualizer.PublishRecording()  # again: with the tool triads' motion
     html = meshcat.StaticHtml() if recording else None
     outcome.out_dir = write_results(out, outcome.sim, outcome.stats, outcome.log, metrics, html)
     return outcome
