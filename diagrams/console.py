@@ -119,10 +119,13 @@ def uvms_line(metrics: dict) -> str:
     return " ".join(parts)
 
 
-def _bar_columns() -> int:
-    """A bar's width: the terminal's less one (a full-width line wraps in some terminals), at most 150."""
+def _bar_columns() -> int | None:
+    """A bar's width on a terminal: its width less one (a full-width line wraps in some terminals),
+    at most 150; elsewhere (bars forced on a pipe) no limit, so nothing is cut off."""
     import shutil
 
+    if not sys.stderr.isatty():
+        return None
     return max(40, min(150, shutil.get_terminal_size((120, 24)).columns - 1))
 
 
@@ -180,6 +183,8 @@ class Board:
             bar = self._bars.pop(i, None)
             if bar is not None:
                 bar.close()
+                # tqdm clears a bar below the first line without returning the cursor to column 0
+                sys.stderr.write("\r")
             for text, stream in [(t, sys.stdout) for t in lines.out] + [(t, sys.stderr) for t in lines.err]:
                 if self._bars:
                     from tqdm import tqdm

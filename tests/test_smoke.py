@@ -49,6 +49,7 @@ def run_short(tmp_path_factory, source: str):
     raw["duration_s"] = DURATION_S
     raw["name"] = f"smoke_{Path(source).stem}"
     raw.pop("recording", None)  # the default: a Meshcat recording
+    raw.pop("expect", None)  # cut short, the run expects nothing of its goal
     path = base / f"{raw['name']}.yaml"
     path.write_text(yaml.safe_dump(raw))
     out = base / "results" / raw["name"]
