@@ -26,6 +26,7 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, ModelInstanceIndex, RigidBody
 
+from diagrams.plants.iauv_visual import with_iauv_visual
 from diagrams.plants.terrain import NODULE_RADIUS_M, Terrain
 
 
@@ -238,7 +239,8 @@ def make_uvms(scene_graph: SceneGraph | None = None, terrain: Terrain | None = N
         plant.RegisterAsSourceForSceneGraph(scene_graph)
     parser = Parser(plant)
     parser.package_map().Remove("drake_models")
-    (instance,) = parser.AddModels(str(UVMS_SDF))
+    vehicle_sdf = with_iauv_visual(UVMS_SDF.read_text(), HULL_SIZE_M, HULL_BOTTOM_P_V[2])
+    (instance,) = parser.AddModelsFromString(vehicle_sdf, "sdf")
     nodule_p_W = nodule_resting_on(terrain)
     if terrain == Terrain():
         parser.AddModels(str(SEABED_SDF))
