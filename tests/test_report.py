@@ -32,8 +32,9 @@ RECORDED = ("ex1", "ex2")
 RECORDING_MAX_BYTES = 10e6
 """Issue 20: every recording of the main command at most 10 MB."""
 SHORT_RUN_RECORDING_MAX_BYTES = 7e6
-"""A short run's recording leaves room for a whole run's longer animation: the main command's longest
-Panda run (ex3, 40 s of recording at 32 frames/s) adds about 1.5 MB to the meshes and the viewer."""
+"""A short run's recording leaves room for a whole run's longer animation: the main command's
+recordings measured 4.7-6.2 MB (the largest ex2_stress, 25 s at 32 frames/s), about 4.5 MB of them the
+viewer and the meshes."""
 HIERARCHY_TABLES = {
     "tab-m2-hierarchy": (("ex2", "ex2_stress"), "tpik"),
     "tab-m1-hierarchy": (("ex1",), "tpik"),
