@@ -2,7 +2,7 @@
 # during the carry the right arm runs into several joint limits while the rigid grasp holds.
 mission: bimanual
 description: Carry to [1.065, 0.225, 0.348], beside the right base; the right arm's shoulder and elbow limits activate.
-expect: {goal: not_reached, because: "the right arm's joint limits stop the bar short of a goal beside its base"}
+expect: {goal: not_reached, because: "the right arm's joint limits stop the bar short of its goal"}
 dt_s: 0.005
 duration_s: 25.0
 cell:
