@@ -1,13 +1,23 @@
-"""Sessions of tpik-lab: each installs what it needs into its own virtual environment.
+"""Sessions of tpik-lab: each installs what it needs into its own virtual environment under .nox/.
 
 Sessions run on the interpreter nox runs under (no pinned version): README lists the
-supported ones.
+supported ones. With uv beside nox (``pip install 'nox[uv]'``, as the README's commands do) every
+environment is made by uv from its package cache with hard links: the six main sessions' environments
+then share one copy of Drake and the rest on disk (``du -sh .nox`` counts it once), and setting one
+up from a warm cache takes seconds. Without uv, nox falls back to virtualenv and pip (a full copy
+per session).
 """
+
+import os
 
 import nox
 
 nox.options.sessions = ["tests"]
 nox.options.reuse_existing_virtualenvs = True
+nox.options.default_venv_backend = "uv|virtualenv"
+# Hard links from uv's cache (uv's default on Linux, said here because .nox's size depends on it);
+# on another file system than the cache uv copies instead, and says so.
+os.environ.setdefault("UV_LINK_MODE", "hardlink")
 
 
 @nox.session
@@ -26,10 +36,11 @@ def explore(session: nox.Session) -> None:
     session.run("pytest", "-n", "2", "-m", "not slow", *session.posargs, env=explore_env)
 
 
-def _run_scenarios(session: nox.Session, *names: str) -> None:
-    """Every named scenario into results/<name>/, on one worker process per core."""
+def _run_scenarios(session: nox.Session, *names: str, options: tuple[str, ...] = ()) -> None:
+    """Every named scenario into results/<name>/, on one worker process per core: a progress bar
+    per run, then its line (``options``: more ``tpik-lab run`` options, e.g. ``--print-summary``)."""
     files = [f"scenarios/{name}.yaml" for name in names]
-    session.run("tpik-lab", "run", *files, "--results", "results", "--print-summary")
+    session.run("tpik-lab", "run", *files, "--results", "results", *options)
 
 
 @nox.session
@@ -37,7 +48,7 @@ def ex2(session: nox.Session) -> None:
     """Mission 2 (bimanual): the nominal carry, the stress run and the nominal carry on the dynamic
     cell; writes results/ex2*/."""
     session.install("-e", ".")
-    _run_scenarios(session, "ex2", "ex2_stress", "ex2_dynamic")
+    _run_scenarios(session, "ex2", "ex2_stress", "ex2_dynamic", options=tuple(session.posargs))
 
 
 @nox.session
@@ -45,7 +56,7 @@ def ex3(session: nox.Session) -> None:
     """Mission 3 (cooperative): nominal, stress, lossy-link runs and the nominal run on the dynamic
     cell; writes results/ex3*/."""
     session.install("-e", ".")
-    _run_scenarios(session, "ex3", "ex3_stress", "ex3_lossy", "ex3_dynamic")
+    _run_scenarios(session, "ex3", "ex3_stress", "ex3_lossy", "ex3_dynamic", options=tuple(session.posargs))
 
 
 @nox.session
@@ -62,10 +73,22 @@ def robustness(session: nox.Session) -> None:
 @nox.session
 def ex1(session: nox.Session) -> None:
     """Mission 1 (UVMS): the nominal mission, Q4 (alignment gains 0.001, 0.1, 1.0 with the lab's
-    and the gated landing) and Q6 (workspace task off/on); writes results/ex1*/ and prints a
-    line per run."""
+    and the gated landing) and Q6 (workspace task off/on); writes results/ex1*/ (the list is
+    report.ex1_runs.EX1_RUNS; ``python -m report.ex1_runs`` prints their landings again)."""
     session.install("-e", ".")
-    session.run("python", "-m", "report.ex1_runs", "--run")
+    _run_scenarios(
+        session,
+        "ex1",
+        "ex1_q4_gain0001_lab",
+        "ex1_q4_gain01_lab",
+        "ex1_q4_gain10_lab",
+        "ex1_q4_gain0001_gated",
+        "ex1_q4_gain01_gated",
+        "ex1_q4_gain10_gated",
+        "ex1_q6_no_workspace",
+        "ex1_q6_workspace",
+        options=tuple(session.posargs),
+    )
 
 
 BENCH_PACKAGES = (

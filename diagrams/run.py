@@ -14,6 +14,7 @@ from diagrams.missions.cooperative import build_cooperative_diagram
 from diagrams.missions.uvms import build_uvms_diagram
 from diagrams.results import write_results
 from diagrams.scenario import Scenario, ScenarioError
+from diagrams.scene_marks import add_task_marks
 from diagrams.simulation import RunStats, Simulation, local_meshcat, run_simulation
 
 
@@ -50,11 +51,14 @@ def build(scenario: Scenario, meshcat: Meshcat | None = None) -> Simulation:
 def simulate(
     scenario: Scenario,
     meshcat: Meshcat | None = None,
-    progress: Callable[[float, float], None] | None = None,
+    progress: Callable[[float, float, str], None] | None = None,
     realtime_rate: float = 0.0,
 ) -> RunOutcome:
-    """Build and simulate; no files written."""
+    """Build and simulate; no files written. ``progress`` may also have ``stage(text)``, told when
+    the diagram is built."""
     sim = build(scenario, meshcat)
+    if hasattr(progress, "stage"):
+        progress.stage("simulating (a new checkout compiles the solver in the first steps)")
     stats, logs, _ = run_simulation(sim, progress, realtime_rate=realtime_rate)
     log = sim.assemble_log(sim, logs)
     metrics = sim.compute_metrics(sim, log)
@@ -74,7 +78,7 @@ def run_scenario(
     scenario: Scenario,
     out_dir: str | Path | None = None,
     meshcat: Meshcat | None = None,
-    progress: Callable[[float, float], None] | None = None,
+    progress: Callable[[float, float, str], None] | None = None,
     realtime_rate: float = 0.0,
     compare_variants: bool = True,
 ) -> RunOutcome:
@@ -96,6 +100,8 @@ def run_scenario(
         and scenario.cell.rigid_grasp_gain_1_s > 0.0
     ):
         metrics["rigid_grasp"]["lab_variant_zero_reference"] = lab_variant_metrics(scenario)
+    if recording and add_task_marks(outcome.sim, outcome.log):
+        outcome.sim.visualizer.PublishRecording()  # again: with the tool triads' motion
     html = meshcat.StaticHtml() if recording else None
     outcome.out_dir = write_results(out, outcome.sim, outcome.stats, outcome.log, metrics, html)
     return outcome

@@ -67,16 +67,16 @@ def safety_activations(run: Run) -> dict[str, float]:
 
 
 def expectation(run: Run) -> tuple[str | None, bool]:
-    """The scenario's stated expectation (``expect: {goal, because}``) and whether the run met it;
-    a scenario without one expects its goal reached."""
-    expect = run.summary["scenario"].get("expect") or {}
-    goal = run.metrics.get("goal", {})
-    reached = bool(goal.get("reached"))
-    wanted = expect.get("goal", "reached") if isinstance(expect, dict) else "reached"
-    because = expect.get("because") if isinstance(expect, dict) else None
-    met = reached if wanted == "reached" else not reached
-    text = None if wanted == "reached" and not because else f"goal {wanted.replace('_', ' ')}: {because}"
-    return text, met
+    """The scenario's stated expectation as the summary prints it (``goal not reached: because``;
+    ``None`` when the scenario states none) and whether the run met it (``diagrams.expect``, the
+    rule the CLI's exit status follows: no expectation is always met)."""
+    from diagrams.expect import expectation as expect_of
+
+    e = expect_of(run.summary["scenario"].get("expect") or {}, run.metrics.get("goal"))
+    if not e["goal"]:
+        return None, True
+    text = f"goal {e['goal'].replace('_', ' ')}" + (f": {e['because']}" if e["because"] else "")
+    return text, bool(e["met"])
 
 
 def summary_row(run: Run) -> SummaryRow:

@@ -3,6 +3,7 @@
 # 0.5 kg body held by two grips whose internal wrench is logged.
 mission: cooperative
 description: ex3 on the dynamic cell (SAP plant, inverse-dynamics joint control, the bar a body).
+expect: {goal: reached}
 dt_s: 0.005
 duration_s: 40.0
 cell:
