@@ -201,18 +201,21 @@ class LandingConfig:
     gated: bool = True
     """Descent gated by the misalignment (and by the reach, with the workspace task); false:
     the lab's landing, independent of the alignment."""
-    contact_altitude_m: float = 0.02
-    """Altimeter altitude the landing task brings the hull bottom to [m]."""
+    target_clearance_m: float = -0.02
+    """The landing task drives the hull's predicted clearance (from the range beams) towards this [m]:
+    below 0, so that the descent ends pressed on the seabed, which stops it."""
     gain_1_s: float = 0.5
     max_speed_m_s: float = 0.3
     gate_open_rad: float = 0.00873
     """Misalignment below which the descent is free [rad] (0.5 deg)."""
     gate_closed_rad: float = 0.0262
     """Misalignment above which the descent stops [rad] (1.5 deg)."""
-    landed_tolerance_m: float = 0.01
-    """landing -> fixed_base_manipulation once the altitude is within this of contact [m] ..."""
     aligned_tolerance_rad: float = 0.0349
-    """... and the misalignment is below this [rad] (2 deg)."""
+    """landing -> fixed_base_manipulation once the hull touches the seabed (the skids' switch) and
+    the misalignment is below this [rad] (2 deg)."""
+    min_altitude_until_descent: bool = True
+    """Keep the minimum altitude in the landing until the descent begins (its activation times one
+    minus the descent gates' factor); false: the landing drops it at once."""
     hold_gain_1_s: float = 0.5
     """Horizontal position hold at the waypoint's x, y while descending [1/s]."""
     hold_max_speed_m_s: float = 0.3
@@ -242,6 +245,61 @@ class DriftObserverConfig:
 
 
 @dataclass
+class ContactConfig:
+    """The hull's contact with the seabed (diagrams.plants.hull_contact)."""
+
+    friction_coefficient: float = 0.5
+    """Friction coefficient of the hull's skids on the seabed [-]."""
+    submerged_weight_n: float = 200.0
+    """The vehicle's weight minus its buoyancy [N]: what presses it on the seabed."""
+    linear_drag_n_s_m: float = 500.0
+    """Linear drag [N s/m]: a velocity v (a command, the current) stands for a force D v."""
+    tolerance_m: float = 0.002
+    """The hull touches (the skids' switch closes) within this clearance [m]."""
+
+
+@dataclass
+class BeamConfig:
+    origin_m: list[float] = field(default_factory=lambda: [1.0, 0.6, -0.42])
+    """Where the beam starts, on the hull's bottom face, in the vehicle frame [m]; it looks along -z_V."""
+    rate_hz: float = 10.0
+    """Its sampling rate [Hz]."""
+
+
+def _corner_beams() -> list[BeamConfig]:
+    corners = [BeamConfig([sx * 1.0, sy * 0.6, -0.42], 10.0) for sx in (1.0, -1.0) for sy in (1.0, -1.0)]
+    return [*corners, BeamConfig([0.0, 0.0, -0.42], 10.0)]
+
+
+@dataclass
+class RangeBeamsConfig:
+    """The downward range beams the landing predicts the hull's clearance from."""
+
+    beams: list[BeamConfig] = field(default_factory=_corner_beams)
+    """Default: one beam at each corner of the hull's bottom face and one at its centre, 10 Hz each."""
+    max_age_s: float = 0.3
+    """A beam's reading older than this [s] is left out of the clearance prediction."""
+    noise_std_m: float = 0.0
+
+
+@dataclass
+class RidgeConfig:
+    height_m: float = 1.0
+    width_m: float = 0.5
+    """Standard deviation of the ridge's Gaussian cross-section [m]."""
+    point_m: list[float] = field(default_factory=lambda: [9.5, 38.0])
+    """A point (x, y) of its crest [m]."""
+    direction_rad: float = 0.0
+    """Direction of the crest from world x [rad]."""
+
+
+@dataclass
+class TerrainConfig:
+    ridges: list[RidgeConfig] = field(default_factory=list)
+    """Ridges added to the lab's seabed (none: the lab's seabed)."""
+
+
+@dataclass
 class UvmsConfig:
     """The vehicle-manipulator system of mission 1."""
 
@@ -259,12 +317,15 @@ class UvmsConfig:
     joint_limits: JointLimitsConfig = field(default_factory=JointLimitsConfig)
     altimeter: AltimeterConfig = field(default_factory=AltimeterConfig)
     current_m_s: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
-    """Sea current, a constant world-frame velocity added to the vehicle's while not landed [m/s]."""
-    landed_altitude_m: float = 0.05
-    """Below this true altitude of the hull bottom the vehicle rests on the seabed [m]."""
+    """Sea current, a constant world-frame velocity added to the vehicle's at all times [m/s]
+    (a landed vehicle is held by friction, ``contact``)."""
+    contact: ContactConfig = field(default_factory=ContactConfig)
+    range_beams: RangeBeamsConfig = field(default_factory=RangeBeamsConfig)
+    terrain: TerrainConfig = field(default_factory=TerrainConfig)
     plan: str = "complete"
-    """``complete`` (safe_navigation -> landing -> fixed_base_manipulation -> end) or
-    ``navigation`` (safe_navigation -> end)."""
+    """``complete`` (safe_navigation -> landing -> fixed_base_manipulation -> end),
+    ``navigation`` (safe_navigation -> end) or ``landing`` (safe_navigation -> landing -> end at
+    touchdown, aligned or not: Q4's runs)."""
     horizontal_attitude: HorizontalAttitudeConfig = field(default_factory=HorizontalAttitudeConfig)
     alignment: AlignmentConfig = field(default_factory=AlignmentConfig)
     landing: LandingConfig = field(default_factory=LandingConfig)
@@ -547,10 +608,12 @@ def _sanity_uvms(u: UvmsConfig, need) -> None:
     need(u.min_altitude.h_min_m > 0.0, "uvms.min_altitude.h_min_m", "must be > 0 above the seabed")
     _check_joint_limits(u.joint_limits, _ROBUST_ARM_RANGE_RAD, "uvms.joint_limits", need)
     need(u.vehicle_pose.gain_1_s > 0.0, "uvms.vehicle_pose.gain_1_s", "must be > 0")
-    need(u.landed_altitude_m >= 0.0, "uvms.landed_altitude_m", "must be >= 0")
     need(
-        u.plan in ("complete", "navigation"), "uvms.plan", f"expected complete or navigation, got {u.plan!r}"
+        u.plan in ("complete", "navigation", "landing"),
+        "uvms.plan",
+        f"expected complete, navigation or landing, got {u.plan!r}",
     )
+    _sanity_uvms_world(u, need)
     ha = u.horizontal_attitude
     need(
         0.0 < ha.buffer_rad <= ha.max_rad, "uvms.horizontal_attitude.buffer_rad", "need 0 < buffer <= max_rad"
@@ -568,7 +631,11 @@ def _sanity_uvms(u: UvmsConfig, need) -> None:
     need(al.min_rate_rad_s >= 0.0, "uvms.alignment.min_rate_rad_s", "must be >= 0")
     need(al.floor_full_rad > 0.0, "uvms.alignment.floor_full_rad", "must be > 0")
     la = u.landing
-    need(la.contact_altitude_m >= 0.0, "uvms.landing.contact_altitude_m", "must be >= 0")
+    need(
+        -0.1 <= la.target_clearance_m <= 0.0,
+        "uvms.landing.target_clearance_m",
+        f"must be in [-0.1, 0] m (at or just below contact), got {la.target_clearance_m}",
+    )
     need(la.gain_1_s > 0.0, "uvms.landing.gain_1_s", "must be > 0")
     need(la.max_speed_m_s > 0.0, "uvms.landing.max_speed_m_s", "must be > 0")
     need(
@@ -576,7 +643,6 @@ def _sanity_uvms(u: UvmsConfig, need) -> None:
         "uvms.landing.gate_closed_rad",
         "need gate_closed_rad > gate_open_rad >= 0",
     )
-    need(la.landed_tolerance_m > 0.0, "uvms.landing.landed_tolerance_m", "must be > 0")
     need(la.aligned_tolerance_rad > 0.0, "uvms.landing.aligned_tolerance_rad", "must be > 0")
     need(la.hold_gain_1_s > 0.0, "uvms.landing.hold_gain_1_s", "must be > 0")
     ws = u.workspace
@@ -598,12 +664,52 @@ def _sanity_uvms(u: UvmsConfig, need) -> None:
             f"uvms.{name}",
             "pitch must stay away from +-pi/2 (roll-pitch-yaw singularity)",
         )
-        _check_above_seabed(eta[:3], f"uvms.{name}", need, clearance_m=_HULL_BOTTOM_DEPTH_M)
+        _check_above_seabed(
+            eta[:3], f"uvms.{name}", need, clearance_m=_HULL_BOTTOM_DEPTH_M, terrain=uvms_terrain(u)
+        )
 
 
-def _check_above_seabed(p_W, where: str, need, clearance_m: float = 0.0) -> None:
-    """``p_W`` [m] over the modelled seabed (its x, y range), ``clearance_m`` above the terrain and
-    below the surface."""
+def _sanity_uvms_world(u: UvmsConfig, need) -> None:
+    """The contact, the range beams and the terrain's ridges."""
+    from diagrams.plants.hull_sensors import beam_origin_error
+
+    c = u.contact
+    need(c.friction_coefficient >= 0.0, "uvms.contact.friction_coefficient", f"must be >= 0, got {c.friction_coefficient}")
+    need(c.submerged_weight_n >= 0.0, "uvms.contact.submerged_weight_n", f"must be >= 0, got {c.submerged_weight_n}")
+    need(c.linear_drag_n_s_m > 0.0, "uvms.contact.linear_drag_n_s_m", f"must be > 0, got {c.linear_drag_n_s_m}")
+    need(0.0 < c.tolerance_m <= 0.01, "uvms.contact.tolerance_m", f"must be in (0, 0.01] m, got {c.tolerance_m}")
+    rb = u.range_beams
+    need(len(rb.beams) >= 3, "uvms.range_beams.beams", f"need at least 3 beams for a plane, got {len(rb.beams)}")
+    for i, b in enumerate(rb.beams):
+        where = f"uvms.range_beams.beams[{i}]"
+        need(len(b.origin_m) == 3, f"{where}.origin_m", f"expected [x, y, z] [m], got {b.origin_m}")
+        why = beam_origin_error(b.origin_m)
+        need(why is None, f"{where}.origin_m", f"the beam must start on the hull's bottom face: {why}")
+        need(b.rate_hz > 0.0, f"{where}.rate_hz", f"must be > 0, got {b.rate_hz}")
+        need(
+            rb.max_age_s > 1.0 / b.rate_hz if b.rate_hz > 0.0 else True,
+            "uvms.range_beams.max_age_s",
+            f"must be > beam {i}'s sample period 1/rate_hz = {1.0 / b.rate_hz:g} s",
+        )
+    need(rb.noise_std_m >= 0.0, "uvms.range_beams.noise_std_m", f"must be >= 0, got {rb.noise_std_m}")
+    for i, r in enumerate(u.terrain.ridges):
+        where = f"uvms.terrain.ridges[{i}]"
+        need(r.width_m > 0.0, f"{where}.width_m", f"must be > 0, got {r.width_m}")
+        need(abs(r.height_m) <= 3.0, f"{where}.height_m", f"expected at most 3 m, got {r.height_m}")
+        need(len(r.point_m) == 2, f"{where}.point_m", f"expected [x, y] [m], got {r.point_m}")
+
+
+def uvms_terrain(u: UvmsConfig):
+    """The seabed of a scenario: the lab's, with ``u.terrain.ridges`` added."""
+    from diagrams.plants.terrain import Ridge, Terrain
+
+    ridges = tuple(Ridge(r.height_m, r.width_m, tuple(r.point_m), r.direction_rad) for r in u.terrain.ridges)
+    return Terrain(ridges=ridges)
+
+
+def _check_above_seabed(p_W, where: str, need, clearance_m: float = 0.0, terrain=None) -> None:
+    """``p_W`` [m] over the modelled seabed (its x, y range), ``clearance_m`` above the terrain
+    (default: the lab's) and below the surface."""
     from diagrams.plants.terrain import Terrain
     from diagrams.plants.uvms import SEABED_X_RANGE_M, SEABED_Y_RANGE_M
 
@@ -614,7 +720,7 @@ def _check_above_seabed(p_W, where: str, need, clearance_m: float = 0.0) -> None
         where,
         f"({x}, {y}) is outside the seabed: expected x in [{x0}, {x1}] m and y in [{y0}, {y1}] m",
     )
-    h = float(Terrain().height_m(x, y))
+    h = float((terrain or Terrain()).height_m(x, y))
     need(
         z > h + clearance_m,
         where,

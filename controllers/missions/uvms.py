@@ -4,11 +4,13 @@ The command is ``ydot = [qdot (7) [rad/s]; omega_V [rad/s]; v_V [m/s]]`` with th
 twist in the vehicle frame. Snapshot frames: ``vehicle``, ``arm_base`` and ``tool``; snapshot
 values ``altitude_m`` (the altimeter's held reading), ``altitude_age_s`` (its age [s]) and
 ``drift_m_s`` (the observed drift of the vehicle, world [m/s]: the sea current, which the vehicle
-tasks' references compensate).
+tasks' references compensate), ``beam_range_m`` and ``beam_age_s`` (the range beams' held
+ranges [m] and ages [s]) and ``hull_touching`` (1.0 while the skids' contact switch is closed).
 
 Actions: ``safe_navigation`` (waypoint, minimum altitude, horizontal attitude) -> ``landing``
-(align to the nodule, descend to contact, hold x, y; optionally keep the nodule within reach)
--> ``fixed_base_manipulation`` (vehicle frozen, tool to the nodule, tool z axis down) -> ``end``.
+(align to the nodule, descend until the hull touches the seabed, hold x, y; minimum altitude kept
+until the descent begins; optionally keep the nodule within reach) -> ``fixed_base_manipulation``
+(vehicle frozen, tool to the nodule's top, tool z axis down) -> ``end``.
 """
 
 from __future__ import annotations
@@ -36,8 +38,8 @@ from controllers.tasks import (
     StaleDepthHoldTask,
     VehicleFrozenTask,
     WorkspaceTask,
-    altitude_is_fresh,
 )
+from controllers.tasks.hull_clearance import HullClearanceEstimate
 from controllers.tasks.vehicle_tasks import roll_pitch_rad, yaw_rad
 
 N_DOF = 13
@@ -45,7 +47,8 @@ VEHICLE_COLUMNS = np.arange(7, 13)
 ACTIONS = ("safe_navigation", "landing", "fixed_base_manipulation", "end")
 NAVIGATION_ACTIONS = ("safe_navigation", "end")
 TOOL_DOWN_W = np.array([0.0, 0.0, -1.0])
-PLANS = ("complete", "navigation")
+PLANS = ("complete", "navigation", "landing")
+LANDING_ACTIONS = ("safe_navigation", "landing", "end")
 
 
 @dataclass(frozen=True)
@@ -76,14 +79,21 @@ class UvmsParams:
     align_max_rate_rad_s: float = 0.3
     align_min_rate_rad_s: float = 0.05
     align_floor_full_rad: float = 0.0175
-    landing_contact_m: float = 0.02
+    landing_target_m: float = -0.02
+    """The clearance the landing drives the hull's lowest point to [m] (below 0: pressed on the seabed)."""
     landing_gain_1_s: float = 0.5
     landing_max_speed_m_s: float = 0.3
     landing_gated: bool = True
     gate_open_rad: float = 0.00873
     gate_closed_rad: float = 0.0262
-    landed_tolerance_m: float = 0.01
     aligned_tolerance_rad: float = 0.0349
+    min_altitude_until_descent: bool = True
+    beam_origins_V: tuple = ()
+    """Origins of the range beams in V [m] (n x 3), in the order of ``beam_range_m``; empty: the
+    landing drives the altimeter's reading instead of the predicted hull clearance."""
+    beam_max_age_s: float = 0.3
+    hull_size_m: tuple = (2.0, 1.2, 0.84)
+    """The hull box [m], centred on the vehicle origin (the clearance prediction's corners)."""
     hold_gain_1_s: float = 0.5
     hold_max_speed_m_s: float = 0.3
     workspace: bool = True
@@ -109,14 +119,18 @@ class UvmsParams:
 
 
 def build_mission(
-    p: UvmsParams, X_WV_goal: np.ndarray, p_WN: np.ndarray
+    p: UvmsParams, X_WV_goal: np.ndarray, p_WN: np.ndarray, p_WG: np.ndarray | None = None
 ) -> tuple[UnifiedHierarchy, MissionPlan]:
     """The unified hierarchy and the plan of mission 1: waypoint ``X_WV_goal`` (4 x 4), nodule
-    ``p_WN`` [m]. ``p.plan == "navigation"`` stops at the waypoint (safe_navigation -> end)."""
+    centre ``p_WN`` [m] (what the vehicle aligns to and keeps within reach) and the tool's goal
+    ``p_WG`` [m] (default ``p_WN``; the scene gives the top of the nodule's sphere).
+    ``p.plan == "navigation"`` stops at the waypoint (safe_navigation -> end); ``"landing"`` stops
+    at touchdown (safe_navigation -> landing -> end)."""
     if p.plan not in PLANS:
         raise ValueError(f"plan must be one of {PLANS}, got {p.plan!r}")
     X_WV_goal = np.asarray(X_WV_goal, dtype=float)
     p_WN = np.asarray(p_WN, dtype=float).reshape(3)
+    p_WG = p_WN if p_WG is None else np.asarray(p_WG, dtype=float).reshape(3)
     drift = "drift_m_s" if p.drift_compensation else None
     R_goal = X_WV_goal[:3, :3]
     roll_goal, pitch_goal = roll_pitch_rad(R_goal)
@@ -202,11 +216,16 @@ def build_mission(
                     p.workspace_max_m + p.workspace_gate_band_m,
                 )
             )
+    clearance = None
+    if len(p.beam_origins_V):
+        clearance = HullClearanceEstimate(
+            "vehicle", "beam_range_m", "beam_age_s", p.beam_origins_V, p.hull_size_m, p.beam_max_age_s
+        )
     landing = LandingTask(
         "landing",
         "vehicle",
         "altitude_m",
-        p.landing_contact_m,
+        p.landing_target_m,
         p.landing_gain_1_s,
         p.landing_max_speed_m_s,
         gates,
@@ -216,6 +235,20 @@ def build_mission(
         p.altitude_hold_ramp_in_s,
         "altitude_resumed_s",
         p.altitude_hold_ramp_out_s,
+        clearance,
+    )
+    # The landing keeps the minimum altitude while its descent is gated off (the workspace task
+    # moves the vehicle first); it lets go as the gates open. Ungated (the lab's), it never acts.
+    landing_min_altitude = MinAltitudeTask(
+        "landing_min_altitude",
+        "vehicle",
+        p.h_min_m,
+        p.h_buffer_m,
+        0.0,
+        p.h_gain_1_s,
+        p.h_max_speed_m_s,
+        altitude_value="altitude_m",
+        release=landing.gate,
     )
     position = FramePositionTask(
         "vehicle_position",
@@ -243,7 +276,7 @@ def build_mission(
         "landing_attitude", "vehicle", roll_goal, pitch_goal, p.vehicle_gain_1_s, p.vehicle_max_angular_rad_s
     )
     frozen = VehicleFrozenTask("vehicle_frozen", N_DOF, VEHICLE_COLUMNS)
-    tool_position = FramePositionTask("tool_position", "tool", p_WN, p.tool_gain_1_s, p.tool_max_linear_m_s)
+    tool_position = FramePositionTask("tool_position", "tool", p_WG, p.tool_gain_1_s, p.tool_max_linear_m_s)
     tool_axis = FrameAxisTask(
         "tool_axis_down", "tool", 2, TOOL_DOWN_W, p.tool_gain_1_s, p.tool_max_angular_rad_s
     )
@@ -254,7 +287,7 @@ def build_mission(
     levels = [
         [frozen],
         [joint_limits],
-        [min_altitude],
+        [min_altitude, landing_min_altitude],
         [depth_hold],
         [horizontal_attitude],
         [landing_attitude],
@@ -292,10 +325,27 @@ def build_mission(
         return UnifiedHierarchy(levels, actions, p.transition_time_s), plan
 
     landing_tasks = ("joint_limits", "stale_depth_hold", "horizontal_attitude", "landing_attitude")
+    landing_tasks += ("landing_min_altitude",) if p.min_altitude_until_descent else ()
     landing_tasks += ("workspace",) if p.workspace else ()
+    landing_action = Action("landing", landing_tasks + ("position_hold", "alignment", "landing"))
+
+    def touching(s: Snapshot) -> bool:
+        return bool(s.value("hull_touching")[0] > 0.5)
+
+    if p.plan == "landing":
+        actions = [navigation, landing_action, Action("end", ("stop",))]
+        plan = MissionPlan(
+            LANDING_ACTIONS,
+            [
+                Switch("safe_navigation", "landing", at_waypoint, "vehicle at the waypoint"),
+                Switch("landing", "end", lambda s, m: touching(s), "the hull touches the seabed"),
+            ],
+        )
+        return UnifiedHierarchy(levels, actions, p.transition_time_s), plan
+
     actions = [
         navigation,
-        Action("landing", landing_tasks + ("position_hold", "alignment", "landing")),
+        landing_action,
         Action(
             "fixed_base_manipulation",
             ("vehicle_frozen", "joint_limits", "horizontal_attitude", "tool_position", "tool_axis_down"),
@@ -304,12 +354,7 @@ def build_mission(
     ]
 
     def landed_and_aligned(s: Snapshot, memory) -> bool:
-        h = float(s.value("altitude_m")[0])
-        return bool(
-            altitude_is_fresh(s, "altitude_m", "altitude_age_s", p.altitude_max_age_s)
-            and h <= p.landing_contact_m + p.landed_tolerance_m
-            and abs(alignment.misalignment_rad(s)) <= p.aligned_tolerance_rad
-        )
+        return touching(s) and abs(alignment.misalignment_rad(s)) <= p.aligned_tolerance_rad
 
     def tool_at_nodule(s: Snapshot, memory) -> bool:
         return bool(
@@ -321,7 +366,7 @@ def build_mission(
         ACTIONS,
         [
             Switch("safe_navigation", "landing", at_waypoint, "vehicle at the waypoint"),
-            Switch("landing", "fixed_base_manipulation", landed_and_aligned, "landed and aligned"),
+            Switch("landing", "fixed_base_manipulation", landed_and_aligned, "hull on the seabed, aligned"),
             Switch("fixed_base_manipulation", "end", tool_at_nodule, "tool at the nodule, axis down"),
         ],
     )

@@ -37,6 +37,7 @@ class MinAltitudeTask(Task):
         max_speed_m_s: float = 0.2,
         altitude_value: str | None = None,
         aim_beyond_m: float = 0.02,
+        release=None,
     ):
         super().__init__(name, 1, ("h",))
         if buffer_m <= 0.0:
@@ -53,6 +54,9 @@ class MinAltitudeTask(Task):
         self.altitude_value = altitude_value
         self.h_aim = self.h_min + self.buffer + self.aim_beyond
         """Where the reference points [m]: ``aim_beyond`` above the buffer's safe edge."""
+        self.release = release
+        """A function of the snapshot in [0, 1] (e.g. the landing's descent gates): the activation is
+        multiplied by one minus it, so the task lets go as the descent it would forbid begins."""
 
     def height_m(self, s: Snapshot) -> float:
         """The altitude [m]; NaN when the altimeter gives NaN."""
@@ -69,7 +73,10 @@ class MinAltitudeTask(Task):
             return TaskValue(f.J_WF[_VZ : _VZ + 1], np.zeros(1), np.zeros(1))
         # Scalars in plain floats (numpy's overhead on 0-d values is most of this task's time);
         # the bounds were checked in the constructor.
-        a = np.array([decreasing_bell_scalar(h, self.h_min, self.h_min + self.buffer)])
+        a = decreasing_bell_scalar(h, self.h_min, self.h_min + self.buffer)
+        if self.release is not None and a > 0.0:
+            a *= 1.0 - float(self.release(s))
+        a = np.array([a])
         xdot = np.array([min(max(self.gain * (self.h_aim - h), -self.max_speed), self.max_speed)])
         return TaskValue(f.J_WF[_VZ : _VZ + 1], xdot, a)
 

@@ -358,11 +358,17 @@ class DescentGate:
 
 
 class LandingTask(Task):
-    """Bring the altimeter's altitude ``h`` (snapshot value ``altitude_value``) to ``contact_m``
-    (equality, 1 row).
+    """Bring the altitude ``h`` to ``contact_m`` (equality, 1 row): the hull's predicted clearance
+    (``clearance``, a :class:`~controllers.tasks.hull_clearance.HullClearanceEstimate` from the
+    beams: the lowest corner over the fitted seabed plane) or, without it, the altimeter's reading
+    (snapshot value ``altitude_value``).
 
-    ``J`` = the linear z row of ``J_WV`` (with a horizontal vehicle over a locally flat seabed
-    the altitude changes as the vehicle's height). Reference [m/s]:
+    ``J``: the clearance's own Jacobian (the lowest corner's velocity along the plane's normal
+    ``[-b, -c, 1]``), or, for the altimeter, the linear z row of ``J_WV``. A ``contact_m`` below 0
+    aims into the seabed, so the descent ends pressed on it (the seabed stops the hull) rather
+    than creeping towards it. The trust, the staleness and the ramps stay the altimeter's (an
+    altimeter outage holds the depth). Without enough fresh beams for a plane the descent holds.
+    Reference [m/s]:
     ``g(s) clip(gain (contact - h), -max_speed, max_speed)`` with ``g`` the product of the
     gates' factors (1 without gates: the lab's landing, independent of the alignment), minus
     the vertical drift when ``drift_value`` names one [m/s]. With ``age_value`` (the reading's age
@@ -389,6 +395,7 @@ class LandingTask(Task):
         ramp_in_s: float = 0.0,
         resumed_value: str | None = None,
         ramp_out_s: float = 0.0,
+        clearance=None,
     ):
         super().__init__(name, 1, ("h",))
         for g in gates:
@@ -406,6 +413,7 @@ class LandingTask(Task):
         self.ramp_in_s = float(ramp_in_s)
         self.resumed_value = resumed_value
         self.ramp_out_s = float(ramp_out_s)
+        self.clearance = clearance
 
     def gate(self, s: Snapshot) -> float:
         g = 1.0
@@ -424,14 +432,27 @@ class LandingTask(Task):
             self.resumed_value,
             self.ramp_out_s,
         )
+        J = f.J_WF[_VZ : _VZ + 1]
+        h = float(s.value(self.altitude_value)[0])
+        if self.clearance is not None:
+            predicted = self.clearance.predict(s)
+            if predicted is None:
+                trust, h = 0.0, math.nan
+            else:
+                J, h = predicted.J, predicted.clearance_m
         if trust > 0.0:
-            h = float(s.value(self.altitude_value)[0])
             v = trust * self.gate(s) * _saturate(self.gain * (self.contact - h), self.max_speed)
         else:
             v = 0.0
         if self.drift_value is not None:
             v -= float(s.value(self.drift_value)[2])
-        return TaskValue(f.J_WF[_VZ : _VZ + 1], np.array([v]), _ONE)
+        return TaskValue(J, np.array([v]), _ONE)
+
+    def height_m(self, s: Snapshot) -> float:
+        """The altitude this task drives [m]: the predicted clearance, or the altimeter's reading."""
+        if self.clearance is not None:
+            return self.clearance.clearance_m(s)
+        return float(s.value(self.altitude_value)[0])
 
 
 class VehicleFrozenTask(Task):

@@ -1,4 +1,5 @@
-"""Mission 1's diagram: the UVMS plant, altimeter, sea current, its TPIK, supervisor, logs and metrics."""
+"""Mission 1's diagram: the UVMS plant, its sensors, the current and the seabed contact, its TPIK,
+supervisor, logs and metrics."""
 
 from __future__ import annotations
 
@@ -6,13 +7,20 @@ import numpy as np
 from pydrake.geometry import Meshcat, SceneGraph
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import Demultiplexer
 
 from controllers.missions.uvms import TOOL_DOWN_W, UvmsParams, build_mission
 from controllers.se3 import rotation_log
 from controllers.tasks.point_tasks import axis_angle_rad
 from controllers.tasks.vehicle_tasks import misalignment_rad, tilt_rad
+from controllers.snapshot import FrameState, Snapshot
+from controllers.tasks.hull_clearance import HullClearanceEstimate
+from diagrams.plants.hull_contact import ContactParams, HullContact, SeaWorld
+from diagrams.plants.hull_sensors import ContactSwitch, MultiBeamSensor
 from diagrams.plants.range_sensor import AltitudeSensor
+from diagrams.plants.terrain import NODULE_RADIUS_M
 from diagrams.plants.uvms import (
+    HULL_SIZE_M,
     ROBUST_ARM_QDOT_MAX_RAD_S,
     VEHICLE_V_MAX_M_S,
     VEHICLE_W_MAX_RAD_S,
@@ -21,7 +29,7 @@ from diagrams.plants.uvms import (
     make_uvms,
 )
 from diagrams.results import goal_report, loop_log
-from diagrams.scenario import Scenario, ScenarioError
+from diagrams.scenario import Scenario, ScenarioError, uvms_terrain
 from diagrams.simulation import (
     SentSignals,
     Simulation,
@@ -48,40 +56,9 @@ ROBUST_WRIST_TO_TOOL_M = 0.132
 """The wrist centre (axes 5-7) lies this far from the tool along the tool's z axis [m]."""
 
 
-def sea_current(uvms: Uvms, current_W: np.ndarray, landed_altitude_m: float):
-    """A disturbance adding ``current_W`` [m/s] to the vehicle's world velocity while the hull
-    bottom is more than ``landed_altitude_m`` above the seabed (a landed vehicle holds)."""
-    plant = uvms.plant
-    v_idx = uvms.vehicle_velocity_indices[3:]
-    current_W = np.asarray(current_W, dtype=float)
-    body = uvms.vehicle_body
-    if not (body.is_floating_base_body() and body.has_quaternion_dofs()):
-        raise ValueError(f"sea_current: the vehicle body {body.name()!r} is not a quaternion floating body")
-    # The hull point's height from the floating joint's positions [qw qx qy qz x y z] directly: no
-    # plant kinematics for one point, every control step.
-    i0 = body.floating_positions_start()
-    bx, by, bz = (float(c) for c in uvms.hull_bottom_p_V)
-
-    def disturbance(q: np.ndarray, t: float) -> np.ndarray:
-        v = np.zeros(plant.num_velocities())
-        if not current_W.any():
-            return v
-        w, x, y, z, px, py, pz = q[i0 : i0 + 7].tolist()
-        s = 1.0 / (w * w + x * x + y * y + z * z)  # unit quaternions, up to the integrator's rounding
-        p0 = px + s * (
-            (w * w + x * x - y * y - z * z) * bx + 2 * (x * y - w * z) * by + 2 * (x * z + w * y) * bz
-        )
-        p1 = py + s * (
-            2 * (x * y + w * z) * bx + (w * w - x * x + y * y - z * z) * by + 2 * (y * z - w * x) * bz
-        )
-        p2 = pz + s * (
-            2 * (x * z - w * y) * bx + 2 * (y * z + w * x) * by + (w * w - x * x - y * y + z * z) * bz
-        )
-        if p2 - uvms.terrain.height_at_m(p0, p1) > landed_altitude_m:
-            v[v_idx] = current_W
-        return v
-
-    return disturbance
+def tool_goal_W(uvms: Uvms) -> np.ndarray:
+    """The tool's goal [m]: the top of the nodule's sphere (the tool tip touching it)."""
+    return np.asarray(uvms.nodule_p_W, dtype=float) + np.array([0.0, 0.0, NODULE_RADIUS_M])
 
 
 def uvms_params(scenario: Scenario, uvms: Uvms) -> UvmsParams:
@@ -111,14 +88,17 @@ def uvms_params(scenario: Scenario, uvms: Uvms) -> UvmsParams:
         align_max_rate_rad_s=u.alignment.max_rate_rad_s,
         align_min_rate_rad_s=u.alignment.min_rate_rad_s,
         align_floor_full_rad=u.alignment.floor_full_rad,
-        landing_contact_m=u.landing.contact_altitude_m,
+        landing_target_m=u.landing.target_clearance_m,
         landing_gain_1_s=u.landing.gain_1_s,
         landing_max_speed_m_s=u.landing.max_speed_m_s,
         landing_gated=u.landing.gated,
         gate_open_rad=u.landing.gate_open_rad,
         gate_closed_rad=u.landing.gate_closed_rad,
-        landed_tolerance_m=u.landing.landed_tolerance_m,
         aligned_tolerance_rad=u.landing.aligned_tolerance_rad,
+        min_altitude_until_descent=u.landing.min_altitude_until_descent,
+        beam_origins_V=tuple(tuple(b.origin_m) for b in u.range_beams.beams),
+        beam_max_age_s=u.range_beams.max_age_s,
+        hull_size_m=tuple(float(c) for c in HULL_SIZE_M),
         hold_gain_1_s=u.landing.hold_gain_1_s,
         hold_max_speed_m_s=u.landing.hold_max_speed_m_s,
         workspace=u.workspace.enabled,
@@ -146,7 +126,7 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
     u = scenario.uvms
     builder = DiagramBuilder()
     scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
-    uvms = make_uvms(scene_graph)
+    uvms = make_uvms(scene_graph, uvms_terrain(u))
     plant = uvms.plant
     q_arm0 = np.asarray(u.q0_rad, dtype=float)
     bad = [j + 1 for j in range(7) if not uvms.q_min_rad[j] <= q_arm0[j] <= uvms.q_max_rad[j]]
@@ -166,15 +146,27 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
             "altitude_age_s": "altitude_age",
             "altitude_resumed_s": "altitude_resumed",
             "drift_m_s": "drift",
+            "beam_range_m": "beam_range",
+            "beam_age_s": "beam_age",
+            "hull_touching": "hull_touching",
         },
     )
+    n_beams = len(u.range_beams.beams)
     view = PlantView(plant)  # kinematics, integrator and drift observer: the plant once per step
     kinematics = builder.AddNamedSystem(
         "kinematics",
         KinematicsSystem(
             plant,
             [agent],
-            {"altitude": 1, "altitude_age": 1, "altitude_resumed": 1, "drift": 3},
+            {
+                "altitude": 1,
+                "altitude_age": 1,
+                "altitude_resumed": 1,
+                "drift": 3,
+                "beam_range": n_beams,
+                "beam_age": n_beams,
+                "hull_touching": 1,
+            },
             logged_frames=[("uvms", "vehicle"), ("uvms", "tool"), ("uvms", "arm_base")],
             plant_view=view,
         ),
@@ -193,19 +185,45 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
             outage_mode=alt.outage_mode,
         ),
     )
+    beams = builder.AddNamedSystem(
+        "range_beams",
+        MultiBeamSensor(
+            uvms,
+            [b.origin_m for b in u.range_beams.beams],
+            [b.rate_hz for b in u.range_beams.beams],
+            scenario.dt_s,
+            u.range_beams.noise_std_m,
+            scenario.seed,
+        ),
+    )
+    c = u.contact
+    contact = HullContact(
+        uvms.terrain,
+        HULL_SIZE_M,
+        ContactParams(c.friction_coefficient, c.submerged_weight_n, c.linear_drag_n_s_m, c.tolerance_m),
+    )
+    switch = builder.AddNamedSystem("contact_switch", ContactSwitch(uvms, contact))
     hierarchy, plan = build_mission(
-        uvms_params(scenario, uvms), X_WV_from_eta(u.navigation_goal).GetAsMatrix4(), uvms.nodule_p_W
+        uvms_params(scenario, uvms),
+        X_WV_from_eta(u.navigation_goal).GetAsMatrix4(),
+        uvms.nodule_p_W,
+        tool_goal_W(uvms),
     )
     solver = solver_params(scenario)
     ydot_max = np.concatenate([ROBUST_ARM_QDOT_MAX_RAD_S, [VEHICLE_W_MAX_RAD_S] * 3, [VEHICLE_V_MAX_M_S] * 3])
     controller = builder.AddNamedSystem("tpik", TpikController(hierarchy, 13, ydot_max, solver, TWIST_FRAMES))
     supervisor = builder.AddNamedSystem("supervisor", MissionSupervisor(plan, scenario.dt_s))
-    disturbance = sea_current(uvms, np.asarray(u.current_m_s), u.landed_altitude_m)
+    world = SeaWorld(contact, u.current_m_s, uvms.vehicle_position_indices, uvms.vehicle_velocity_indices)
     integrator = builder.AddNamedSystem(
-        "integrator", KinematicIntegrator(plant, command_map, q0, scenario.dt_s, disturbance, view)
+        "integrator", KinematicIntegrator(plant, command_map, q0, scenario.dt_s, plant_view=view, world=world)
     )
     connect_tpik_loop(builder, integrator, kinematics, controller, supervisor, "uvms")
     builder.Connect(integrator.GetOutputPort("q"), sensor.GetInputPort("q"))
+    builder.Connect(integrator.GetOutputPort("q"), beams.GetInputPort("q"))
+    builder.Connect(integrator.GetOutputPort("q"), switch.GetInputPort("q"))
+    builder.Connect(beams.GetOutputPort("range_m"), kinematics.GetInputPort("beam_range"))
+    builder.Connect(beams.GetOutputPort("age_s"), kinematics.GetInputPort("beam_age"))
+    builder.Connect(switch.GetOutputPort("touching"), kinematics.GetInputPort("hull_touching"))
     builder.Connect(sensor.GetOutputPort("altitude"), kinematics.GetInputPort("altitude"))
     builder.Connect(sensor.GetOutputPort("age_s"), kinematics.GetInputPort("altitude_age"))
     watch = builder.AddNamedSystem("altimeter_watch", ReadingWatch(alt.max_age_s, scenario.dt_s))
@@ -222,8 +240,12 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
             scenario.dt_s,
             u.drift_observer.time_constant_s,
             view,
+            contact=True,
         ),
     )
+    in_contact = builder.AddNamedSystem("in_contact", Demultiplexer([3, 1, 1]))
+    builder.Connect(integrator.GetOutputPort("world"), in_contact.get_input_port())
+    builder.Connect(in_contact.get_output_port(1), observer.GetInputPort("in_contact"))
     builder.Connect(integrator.GetOutputPort("q"), observer.GetInputPort("q"))
     builder.Connect(controller.GetOutputPort("ydot"), observer.GetInputPort("ydot"))
     builder.Connect(observer.GetOutputPort("drift"), kinematics.GetInputPort("drift"))
@@ -235,6 +257,9 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
     for name, port in (("altitude", "altitude"), ("altitude_valid", "valid"), ("altitude_age", "age_s")):
         loggers.add(name, sensor.GetOutputPort(port))
     loggers.add("drift", observer.GetOutputPort("drift"))
+    loggers.add("world", integrator.GetOutputPort("world"))
+    loggers.add("beam_range", beams.GetOutputPort("range_m"))
+    loggers.add("beam_age", beams.GetOutputPort("age_s"))
     loggers.build(builder)
     diagram = builder.Build()
     diagram.set_name(f"mission_{scenario.mission}")
@@ -256,6 +281,15 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
             "uvms": uvms,
             "ydot_max": ydot_max,
             "X_WV_goal": RigidTransform(X_WV_from_eta(u.navigation_goal)),
+            "clearance": HullClearanceEstimate(
+                "vehicle",
+                "beam_range_m",
+                "beam_age_s",
+                [b.origin_m for b in u.range_beams.beams],
+                HULL_SIZE_M,
+                u.range_beams.max_age_s,
+            ),
+            "contact": contact,
         },
     )
 
@@ -283,16 +317,37 @@ def assemble_uvms_log(
     max_age_s = sim.scenario.uvms.altimeter.max_age_s
     log["altitude_stale"] = ~np.isfinite(log["altitude_m"]) | (log["altitude_age_s"] > max_age_s)
     log["drift_m_s"] = logs["drift"][1]
+    world = logs["world"][1]
+    log["current_m_s"] = world[:, :3]
+    log["in_contact"] = world[:, 3]
+    log["hull_clearance_m"] = world[:, 4]
+    log["beam_range_m"] = logs["beam_range"][1]
+    log["beam_age_s"] = logs["beam_age"][1]
+    log["predicted_clearance_m"] = predicted_clearances(
+        sim.extra["clearance"], log["X_WV"], log["beam_range_m"], log["beam_age_s"]
+    )
     bottom = np.einsum("nij,j->ni", log["X_WV"][:, :3, :3], uvms.hull_bottom_p_V) + log["X_WV"][:, :3, 3]
     log["true_altitude_m"] = bottom[:, 2] - uvms.terrain.height_m(bottom[:, 0], bottom[:, 1])
     p_N = np.asarray(uvms.nodule_p_W, dtype=float)
     log["p_nodule"] = np.tile(p_N, (n, 1))
+    p_G = tool_goal_W(uvms)
+    log["p_tool_goal"] = np.tile(p_G, (n, 1))
     log["misalignment_rad"] = np.array([misalignment_rad(X, p_N) for X in log["X_WV"]])
-    log["tool_nodule_distance_m"] = np.linalg.norm(log["X_WT"][:, :3, 3] - p_N, axis=1)
+    log["tool_goal_distance_m"] = np.linalg.norm(log["X_WT"][:, :3, 3] - p_G, axis=1)
     log["tool_axis_angle_rad"] = np.array([axis_angle_rad(X[:3, 2], TOOL_DOWN_W) for X in log["X_WT"]])
     log["horizontal_attitude_rad"] = np.array([tilt_rad(X[:3, :3]) for X in log["X_WV"]])
     log["workspace_distance_m"] = np.hypot(*(p_N[:2] - log["X_WB"][:, :2, 3]).T)
     return log
+
+
+def predicted_clearances(estimate: HullClearanceEstimate, X_WV, ranges, ages) -> np.ndarray:
+    """The landing's predicted hull clearance [m] at each logged row (NaN without a plane)."""
+    J0 = np.zeros((6, 1))
+    out = np.empty(len(X_WV))
+    for k, X in enumerate(X_WV):
+        s = Snapshot(0.0, 1, np.zeros(0), {"vehicle": FrameState(X, J0)}, {"beam_range_m": ranges[k], "beam_age_s": ages[k]})
+        out[k] = estimate.clearance_m(s)
+    return out
 
 
 def _first(mask: np.ndarray) -> int | None:
@@ -355,10 +410,13 @@ def uvms_metrics(sim: Simulation, log: dict[str, np.ndarray]) -> dict:
     if not nav.any():  # started at the waypoint: the switch happened at the first step
         nav[0] = True
     k_nav_end = int(np.flatnonzero(nav)[-1])
+    # The pose that met the switch condition is the next action's first row (the last row of the run
+    # when navigation never ended).
+    k_nav_switch = min(k_nav_end + 1, len(t) - 1)
     switch_rows = np.flatnonzero(np.diff(phase)) + 1
     if phase[0] != 0:
         switch_rows = np.concatenate([[0], switch_rows])
-    X_nav = log["X_WV"][k_nav_end]
+    X_nav = log["X_WV"][k_nav_switch]
     ha = u.horizontal_attitude
     # "after the first transient": from the first instant the tilt is back within its threshold
     k_tilt = _first(log["horizontal_attitude_rad"] <= ha.max_rad)
@@ -376,6 +434,14 @@ def uvms_metrics(sim: Simulation, log: dict[str, np.ndarray]) -> dict:
         "switch_times_s": {names[int(phase[k])]: float(t[k]) for k in switch_rows},
         "final_action": names[int(phase[-1])],
         "altimeter": stale_report(log, u.altimeter),
+        "max_activation": {
+            name: float(np.max(log[f"A/{name}"], initial=0.0))
+            for name in ("min_altitude", "landing_min_altitude", "horizontal_attitude")
+            if f"A/{name}" in log
+        },
+        "min_true_altitude_m_all": float(np.min(log["true_altitude_m"])),
+        "min_hull_clearance_m": float(np.min(log["hull_clearance_m"])),
+        "final_horizontal_attitude_rad": float(log["horizontal_attitude_rad"][-1]),
     }
     if "landing" not in names:
         X_end = log["X_WV"][-1]
@@ -386,58 +452,84 @@ def uvms_metrics(sim: Simulation, log: dict[str, np.ndarray]) -> dict:
         )
         return metrics
     landing = phase == names.index("landing")
-    manip = phase >= names.index("fixed_base_manipulation")
-    k_touch = _first(landing & (log["true_altitude_m"] <= u.landed_altitude_m))
+    manip = (
+        phase >= names.index("fixed_base_manipulation")
+        if "fixed_base_manipulation" in names
+        else np.zeros(len(t), bool)
+    )
+    touching = log["hull_clearance_m"] <= u.contact.tolerance_m
+    k_touch = _first(touching & (phase >= names.index("landing")))
     k_land_end = int(np.flatnonzero(landing)[-1]) if landing.any() else None
+    k_land_switch = None if k_land_end is None or k_land_end + 1 >= len(t) else k_land_end + 1
+    mis_deg = np.rad2deg(log["misalignment_rad"])
     metrics["landing"] = {
         "gated": u.landing.gated,
         "alignment_gain_1_s": u.alignment.gain_1_s,
         "alignment_min_rate_rad_s": u.alignment.min_rate_rad_s,
         "touchdown_t_s": None if k_touch is None else float(t[k_touch]),
+        "time_to_land_s": None
+        if k_touch is None or not landing.any()
+        else float(t[k_touch] - t[_first(landing)]),
         "landed_misalignment_rad": None if k_touch is None else float(log["misalignment_rad"][k_touch]),
-        "landed_misalignment_deg": None
+        "landed_misalignment_deg": None if k_touch is None else float(mis_deg[k_touch]),
+        "landed_aligned": None
         if k_touch is None
-        else float(np.rad2deg(log["misalignment_rad"][k_touch])),
-        "misalignment_at_landing_start_deg": None
-        if not landing.any()
-        else float(np.rad2deg(log["misalignment_rad"][_first(landing)])),
-        "misalignment_at_landing_end_deg": None
-        if k_land_end is None
-        else float(np.rad2deg(log["misalignment_rad"][k_land_end])),
-        "max_misalignment_below_0p1m_deg": None
-        if not landing.any()
-        else float(
-            np.rad2deg(
-                np.max(
-                    np.abs(log["misalignment_rad"][landing & (log["true_altitude_m"] <= 0.1)]), initial=0.0
-                )
-            )
-        ),
+        else bool(abs(log["misalignment_rad"][k_touch]) <= u.landing.aligned_tolerance_rad),
+        "misalignment_at_landing_start_deg": None if not landing.any() else float(mis_deg[_first(landing)]),
+        "misalignment_at_landing_end_deg": None if k_land_end is None else float(mis_deg[k_land_end]),
+        "max_landed_misalignment_deg": None
+        if k_touch is None
+        else float(np.max(np.abs(mis_deg[k_touch:]))),
+        "hull_clearance_at_landing_end_m": None
+        if k_land_switch is None
+        else float(log["hull_clearance_m"][k_land_switch]),
+        "predicted_clearance_at_landing_end_m": None
+        if k_land_switch is None
+        else float(log["predicted_clearance_m"][k_land_switch]),
         "workspace_task": u.workspace.enabled,
         "workspace_distance_at_touchdown_m": None
         if k_touch is None
         else float(log["workspace_distance_m"][k_touch]),
     }
+    metrics["current_m_s"] = [float(c) for c in u.current_m_s]
+    if k_touch is not None:
+        dp, dr = _pose_change(log["X_WV"][k_touch:])
+        metrics["landed"] = {
+            "from_t_s": float(t[k_touch]),
+            "vehicle_position_change_m": dp,
+            "vehicle_rotation_change_deg": float(np.rad2deg(dr)),
+            "in_contact_fraction": float(np.mean(log["in_contact"][k_touch:] > 0.5)),
+            "max_misalignment_deg": float(np.max(np.abs(mis_deg[k_touch:]))),
+        }
+    else:
+        metrics["landed"] = None
     if manip.any():
         k0 = _first(manip)
         dp, dr = _pose_change(log["X_WV"][manip])
+        current = np.linalg.norm(log["current_m_s"][manip], axis=1)
         metrics["manipulation"] = {
             "start_t_s": float(t[k0]),
             "vehicle_position_change_m": dp,
             "vehicle_rotation_change_rad": dr,
             "vehicle_rotation_change_deg": float(np.rad2deg(dr)),
             "max_vehicle_twist": float(np.max(np.abs(log["nu"][manip]))),
-            "nodule_reachable": arm_can_reach(uvms, log["X_WB"][k0], np.asarray(uvms.nodule_p_W)),
+            "nodule_reachable": arm_can_reach(uvms, log["X_WB"][k0], tool_goal_W(uvms)),
             "workspace_distance_m": float(log["workspace_distance_m"][k0]),
+            "misalignment_at_start_deg": float(mis_deg[k0]),
+            "current_on_fraction": float(np.mean(current >= 0.05)),
+            "min_current_m_s": float(np.min(current)),
         }
     else:
         metrics["manipulation"] = None
-    metrics["tool_final_distance_m"] = float(log["tool_nodule_distance_m"][-1])
+    if "fixed_base_manipulation" not in names:  # the landing plan: its goal is the touchdown
+        metrics["goal"] = goal_report(log, float(log["hull_clearance_m"][-1]), float(abs(log["misalignment_rad"][-1])))
+        return metrics
+    metrics["tool_final_distance_m"] = float(log["tool_goal_distance_m"][-1])
     metrics["tool_final_axis_angle_deg"] = float(np.rad2deg(log["tool_axis_angle_rad"][-1]))
     metrics["goal"] = goal_report(
         log, metrics["tool_final_distance_m"], float(log["tool_axis_angle_rad"][-1])
     )
     metrics["tool_reached_nodule"] = bool(
-        log["tool_nodule_distance_m"][-1] <= 0.01 and log["tool_axis_angle_rad"][-1] <= np.deg2rad(5.0)
+        log["tool_goal_distance_m"][-1] <= 0.01 and log["tool_axis_angle_rad"][-1] <= np.deg2rad(5.0)
     )
     return metrics

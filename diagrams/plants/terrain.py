@@ -49,6 +49,33 @@ class Undulation:
         return (k * math.cos(self.direction_rad), k * math.sin(self.direction_rad))
 
 
+@dataclass(frozen=True)
+class Ridge:
+    """A ridge on the seabed: ``height_m * exp(-u^2 / (2 width_m^2))`` with ``u`` the horizontal
+    distance [m] from its crest, the line through ``point_xy_m`` along ``direction_rad`` (from world x)."""
+
+    height_m: float
+    width_m: float
+    point_xy_m: tuple[float, float]
+    direction_rad: float
+
+    def __post_init__(self) -> None:
+        if not self.width_m > 0.0:
+            raise ValueError(f"width_m must be > 0, got {self.width_m}")
+
+    @property
+    def normal_xy(self) -> tuple[float, float]:
+        """Horizontal unit vector across the crest (``u`` grows along it)."""
+        return (-math.sin(self.direction_rad), math.cos(self.direction_rad))
+
+    def offset_m(self, x, y):
+        """``u`` [m]: signed horizontal distance of ``(x, y)`` from the crest (vectorised)."""
+        nx, ny = self.normal_xy
+        return nx * (np.asarray(x, dtype=float) - self.point_xy_m[0]) + ny * (
+            np.asarray(y, dtype=float) - self.point_xy_m[1]
+        )
+
+
 _DEFAULT_UNDULATIONS = (
     Undulation(amplitude_m=0.25, wavelength_m=11.0, direction_rad=0.35, phase_rad=3.0),
     Undulation(amplitude_m=0.06, wavelength_m=4.3, direction_rad=2.1, phase_rad=1.0),
@@ -68,6 +95,8 @@ class Terrain:
     slope_y: float = 0.02
     undulations: tuple[Undulation, ...] = _DEFAULT_UNDULATIONS
     reference_xy_m: tuple[float, float] = _DEFAULT_REFERENCE_XY_M
+    ridges: tuple[Ridge, ...] = ()
+    """Ridges added on top (mission 1's relief scenario): the height at the reference includes them."""
 
     @classmethod
     def flat(cls, z_m: float) -> Terrain:
@@ -101,6 +130,8 @@ class Terrain:
         for u in self.undulations:
             kx, ky = u.wavevector_rad_m
             z = z + u.amplitude_m * (np.sin(kx * dx + ky * dy + u.phase_rad) - math.sin(u.phase_rad))
+        for r in self.ridges:
+            z = z + r.height_m * np.exp(-0.5 * (r.offset_m(x, y) / r.width_m) ** 2)
         return float(z) if np.ndim(z) == 0 else z
 
     def height_at_m(self, x: float, y: float) -> float:
@@ -110,6 +141,8 @@ class Terrain:
         for u in self.undulations:
             kx, ky = u.wavevector_rad_m
             z += u.amplitude_m * (math.sin(kx * dx + ky * dy + u.phase_rad) - math.sin(u.phase_rad))
+        for r in self.ridges:
+            z += r.height_m * math.exp(-0.5 * (float(r.offset_m(x, y)) / r.width_m) ** 2)
         return z
 
     def gradient(self, x, y) -> np.ndarray:
@@ -123,6 +156,11 @@ class Terrain:
             c = u.amplitude_m * np.cos(kx * dx + ky * dy + u.phase_rad)
             gx = gx + c * kx
             gy = gy + c * ky
+        for r in self.ridges:
+            u = r.offset_m(x, y)
+            g = -r.height_m * u / r.width_m**2 * np.exp(-0.5 * (u / r.width_m) ** 2)
+            gx = gx + g * r.normal_xy[0]
+            gy = gy + g * r.normal_xy[1]
         return np.stack([gx, gy], axis=-1)
 
     def normal(self, x, y) -> np.ndarray:
@@ -136,12 +174,14 @@ class Terrain:
         """An upper bound of ``|grad h|`` over the whole plane (dimensionless)."""
         return math.hypot(self.slope_x, self.slope_y) + sum(
             abs(u.amplitude_m) * 2.0 * math.pi / u.wavelength_m for u in self.undulations
-        )
+        ) + sum(abs(r.height_m) / r.width_m * math.exp(-0.5) for r in self.ridges)
 
     @property
     def curvature_bound_1_m(self) -> float:
         """An upper bound of the Hessian's spectral norm of h over the whole plane [1/m]."""
-        return sum(abs(u.amplitude_m) * (2.0 * math.pi / u.wavelength_m) ** 2 for u in self.undulations)
+        return sum(
+            abs(u.amplitude_m) * (2.0 * math.pi / u.wavelength_m) ** 2 for u in self.undulations
+        ) + sum(abs(r.height_m) / r.width_m**2 for r in self.ridges)
 
     # ----- ray casting ------------------------------------------------------------------------
     def ray_intersection(
@@ -179,6 +219,14 @@ class Terrain:
             # along the ray the phase is w0 + w1 s, and d(phase)/ds = w1
             waves.append((u.amplitude_m, kx * px + ky * py + u.phase_rad, kx * ex + ky * ey))
         h0, h1 = z0 + self.slope_x * px + self.slope_y * py, self.slope_x * ex + self.slope_y * ey
+        ridges = []
+        for r in self.ridges:
+            # along the ray the distance from the crest is u0 + u1 s (metres)
+            nx, ny = r.normal_xy
+            u0 = nx * (px + self.reference_xy_m[0] - r.point_xy_m[0]) + ny * (
+                py + self.reference_xy_m[1] - r.point_xy_m[1]
+            )
+            ridges.append((r.height_m, 1.0 / r.width_m**2, u0, nx * ex + ny * ey))
 
         def f_and_df(s: float) -> tuple[float, float]:
             f = pz + s * ez - h0 - h1 * s
@@ -187,6 +235,11 @@ class Terrain:
                 w = w0 + w1 * s
                 f -= a * math.sin(w)
                 df -= a * w1 * math.cos(w)
+            for a, inv_w2, u0, u1 in ridges:
+                u = u0 + u1 * s
+                g = a * math.exp(-0.5 * u * u * inv_w2)
+                f -= g
+                df += g * u * inv_w2 * u1
             return f, df
 
         s, (f, df) = 0.0, f_and_df(0.0)

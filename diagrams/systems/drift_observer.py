@@ -16,6 +16,11 @@ class DriftObserver(LeafSystem):
     state. Every ``dt`` [s]: ``measured = (p_k - p_{k-1}) / dt``, ``drift_k = measured - v_cmd_{k-1}``
     (``v_cmd`` the origin's world velocity that ``command_map`` gives the command), low-pass filtered
     with time constant ``time_constant_s``. The first step only records ``p`` and ``v_cmd``.
+
+    With ``contact=True`` an input ``in_contact`` (1) says whether the seabed held or slid the
+    vehicle during the step (the plant's contact): then the command was not what moved it, and the
+    step's drift is what it measurably did, ``measured`` (zero for a held vehicle). A landed vehicle
+    is thus seen not to drift, and no task keeps compensating a current that no longer moves it.
     """
 
     def __init__(
@@ -27,6 +32,7 @@ class DriftObserver(LeafSystem):
         dt: float,
         time_constant_s: float = 0.5,
         plant_view: PlantView | None = None,
+        contact: bool = False,
     ):
         super().__init__()
         if not dt > 0.0 or not time_constant_s > 0.0:
@@ -40,6 +46,7 @@ class DriftObserver(LeafSystem):
         self._alpha = min(1.0, self._dt / float(time_constant_s))
         self._q = self.DeclareVectorInputPort("q", plant.num_positions())
         self._ydot = self.DeclareVectorInputPort("ydot", command_map.n)
+        self._contact = self.DeclareVectorInputPort("in_contact", 1) if contact else None
         self._memory = self.DeclareDiscreteState(BasicVector(np.zeros(7)))  # p_prev, v_cmd_prev, started
         self._drift = self.DeclareDiscreteState(BasicVector(np.zeros(3)))
         self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
@@ -49,6 +56,8 @@ class DriftObserver(LeafSystem):
         q = self._q.Eval(context)
         p = self._plant.EvalBodyPoseInWorld(self._view.at(q), self._body).translation()
         v_cmd = (self._view.velocity_matrix(self._map, q) @ self._ydot.Eval(context))[self._v_idx]
+        if self._contact is not None and self._contact.Eval(context)[0] > 0.5:
+            v_cmd = np.zeros(3)  # this step the seabed, not the command, decides the motion
         memory = context.get_discrete_state(self._memory).get_value()
         if memory[6] > 0.0:
             measured = (p - memory[:3]) / self._dt
