@@ -225,8 +225,10 @@ class LandingConfig:
 class WorkspaceConfig:
     enabled: bool = True
     """Q6: keep the nodule within the arm's reach during the landing."""
-    max_distance_m: float = 0.7
-    """Largest horizontal distance from the arm base to the nodule [m] (reach minus a margin)."""
+    max_distance_m: float = 0.6
+    """Largest horizontal distance from the arm base to the nodule [m] (reach minus a margin: with the
+    hull resting on the seabed the base is about level with the nodule's top, and beyond about
+    0.65 m joint 2 meets its limit before the tool reaches it)."""
     buffer_m: float = 0.1
     gain_1_s: float = 0.5
     max_speed_m_s: float = 0.3
@@ -260,14 +262,15 @@ class ContactConfig:
 
 @dataclass
 class BeamConfig:
-    origin_m: list[float] = field(default_factory=lambda: [1.0, 0.6, -0.42])
+    origin_m: list[float] = field(default_factory=lambda: [0.7, 0.6, -0.42])
     """Where the beam starts, on the hull's bottom face, in the vehicle frame [m]; it looks along -z_V."""
     rate_hz: float = 10.0
     """Its sampling rate [Hz]."""
 
 
 def _corner_beams() -> list[BeamConfig]:
-    corners = [BeamConfig([sx * 1.0, sy * 0.6, -0.42], 10.0) for sx in (1.0, -1.0) for sy in (1.0, -1.0)]
+    # the corners of the hull's bottom face (x_V in [-1.3, 0.7], y_V in [-0.6, 0.6], z_V = -0.42)
+    corners = [BeamConfig([x, y, -0.42], 10.0) for x in (0.7, -1.3) for y in (0.6, -0.6)]
     return [*corners, BeamConfig([0.0, 0.0, -0.42], 10.0)]
 
 

@@ -40,7 +40,7 @@ from controllers.tasks import (
     WorkspaceTask,
 )
 from controllers.tasks.hull_clearance import HullClearanceEstimate
-from controllers.tasks.vehicle_tasks import roll_pitch_rad, yaw_rad
+from controllers.tasks.vehicle_tasks import horizontal_distance_m, roll_pitch_rad, yaw_rad
 
 N_DOF = 13
 VEHICLE_COLUMNS = np.arange(7, 13)
@@ -93,11 +93,14 @@ class UvmsParams:
     landing drives the altimeter's reading instead of the predicted hull clearance."""
     beam_max_age_s: float = 0.3
     hull_size_m: tuple = (2.0, 1.2, 0.84)
-    """The hull box [m], centred on the vehicle origin (the clearance prediction's corners)."""
+    """The hull box [m] (the clearance prediction's corners), centred at ``hull_centre_V`` [m] in V."""
+    hull_centre_V: tuple = (-0.3, 0.0, 0.0)
     hold_gain_1_s: float = 0.5
     hold_max_speed_m_s: float = 0.3
     workspace: bool = True
-    workspace_max_m: float = 0.7
+    workspace_max_m: float = 0.6
+    workspace_lever_m: float = 0.0
+    """Horizontal offset of the arm base from the vehicle origin at the waypoint's attitude [m]."""
     workspace_buffer_m: float = 0.1
     workspace_gain_1_s: float = 0.5
     workspace_max_speed_m_s: float = 0.3
@@ -177,7 +180,7 @@ def build_mission(
     )
     workspace = WorkspaceTask(
         "workspace",
-        "arm_base",
+        "vehicle",
         p_WN,
         p.workspace_max_m,
         p.workspace_buffer_m,
@@ -185,7 +188,7 @@ def build_mission(
         p.workspace_max_speed_m_s,
         p.workspace_beyond_m,
         drift,
-        hull_frame="vehicle",
+        lever_m=p.workspace_lever_m,
     )
     alignment = AlignmentTask(
         "alignment",
@@ -211,7 +214,7 @@ def build_mission(
             gates.append(
                 DescentGate(
                     "in_reach",
-                    workspace.distance_m,
+                    lambda s: horizontal_distance_m(s.frame("arm_base").p_WF, p_WN),
                     p.workspace_max_m,
                     p.workspace_max_m + p.workspace_gate_band_m,
                 )
@@ -219,7 +222,7 @@ def build_mission(
     clearance = None
     if len(p.beam_origins_V):
         clearance = HullClearanceEstimate(
-            "vehicle", "beam_range_m", "beam_age_s", p.beam_origins_V, p.hull_size_m, p.beam_max_age_s
+            "vehicle", "beam_range_m", "beam_age_s", p.beam_origins_V, p.hull_size_m, p.beam_max_age_s, p.hull_centre_V
         )
     landing = LandingTask(
         "landing",

@@ -32,10 +32,11 @@ class Clearance(NamedTuple):
     beams_used: int
 
 
-def hull_bottom_corners_V(hull_size_m) -> np.ndarray:
-    """The four bottom corners of a box hull ``[lx, ly, lz]`` centred on V, (4, 3) [m]."""
+def hull_bottom_corners_V(hull_size_m, hull_centre_V=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """The four bottom corners of a box hull ``[lx, ly, lz]`` centred at ``hull_centre_V``, (4, 3) [m]."""
     lx, ly, lz = (float(c) / 2 for c in hull_size_m)
-    return np.array([[sx * lx, sy * ly, -lz] for sx in (1.0, -1.0) for sy in (1.0, -1.0)])
+    c = np.asarray(hull_centre_V, dtype=float)
+    return c + np.array([[sx * lx, sy * ly, -lz] for sx in (1.0, -1.0) for sy in (1.0, -1.0)])
 
 
 def seabed_hits_W(X_WV: np.ndarray, origins_V: np.ndarray, ranges_m: np.ndarray) -> np.ndarray:
@@ -75,12 +76,13 @@ class HullClearanceEstimate:
         origins_V,
         hull_size_m,
         max_age_s: float = math.inf,
+        hull_centre_V=(0.0, 0.0, 0.0),
     ):
         self.frame = frame
         self.range_value = range_value
         self.age_value = age_value
         self.origins_V = np.array(origins_V, dtype=float).reshape(-1, 3)
-        self.corners_V = hull_bottom_corners_V(hull_size_m)
+        self.corners_V = hull_bottom_corners_V(hull_size_m, hull_centre_V)
         if not max_age_s > 0.0:
             raise ValueError(f"max_age_s must be > 0, got {max_age_s}")
         self.max_age_s = float(max_age_s)

@@ -119,16 +119,16 @@ def _alignment_rate(theta, gain, max_rate, min_rate, floor_full):  # pragma: no 
 
 
 @jit
-def _workspace(X_WF, J_WH, p_WN, max_m, buffer, gain, max_speed, target, c0, c1):  # pragma: no cover
-    """:class:`WorkspaceTask`'s ``(J, xdot [m/s], a)``; ``J_WH``: the Jacobian of the frame it
-    moves; drift ``(c0, c1)`` [m/s] (0: none); compiled."""
+def _workspace(X_WF, J_WF, p_WN, max_m, buffer, gain, max_speed, target, c0, c1, lever):  # pragma: no cover
+    """:class:`WorkspaceTask`'s ``(J, xdot [m/s], a)``; drift ``(c0, c1)`` [m/s] (0: none); compiled."""
     r0, r1 = p_WN[0] - X_WF[0, 3], p_WN[1] - X_WF[1, 3]
-    d = math.hypot(r0, r1)
-    u0, u1 = (r0 / d, r1 / d) if d > 1e-12 else (0.0, 0.0)
-    n = J_WH.shape[1]
+    h = math.hypot(r0, r1)
+    d = h - lever
+    u0, u1 = (r0 / h, r1 / h) if h > 1e-12 else (0.0, 0.0)
+    n = J_WF.shape[1]
     J = np.empty((1, n))
     for j in range(n):
-        J[0, j] = -(u0 * J_WH[3, j] + u1 * J_WH[4, j])
+        J[0, j] = -(u0 * J_WF[3, j] + u1 * J_WF[4, j])
     a = np.full(1, increasing_bell_scalar(d, max_m - buffer, max_m))
     xdot = _saturate(gain * (target - d), max_speed) + (u0 * c0 + u1 * c1)
     return J, np.full(1, xdot), a
@@ -473,22 +473,22 @@ class VehicleFrozenTask(Task):
 
 
 class WorkspaceTask(Task):
-    """Keep the horizontal distance ``d`` from frame B's origin (the arm base) to the target
-    ``p_WN`` below ``max_m`` (inequality, 1 row): the target stays within the arm's reach.
+    """Keep the target ``p_WN`` within the arm's reach: ``d = |p_WN - p_WF|_h - lever_m`` below
+    ``max_m`` (inequality, 1 row), with ``|.|_h`` the horizontal distance from frame F's origin.
 
-    With ``u`` the horizontal unit vector from B to the target, ``d' = -u . v_WB``, so
-    ``J = -u^T J_WB[v]``. Activation: increasing bell over ``[max - buffer, max]``. Reference
-    [m/s]: ``gain ((max - buffer - beyond) - d)``, saturated at ``max_speed``, plus ``u . c`` with
-    ``c`` the drift [m/s, world] when ``drift_value`` names it (the drift alone changes ``d`` by ``-u . c``).
+    With F the arm base and ``lever_m = 0``, ``d`` is the base's horizontal distance to the target.
+    Mission 1 takes F = the vehicle frame and ``lever_m`` = the base's horizontal offset from the
+    vehicle origin: once the vehicle is aligned to the target the base lies on the line from the
+    vehicle origin to it, and ``d`` is the base's distance; the descent's reach gate checks the
+    base's own distance. The vehicle origin is on the yaw axis, so yaw does not change ``d``: a base
+    point off that axis made the task reach ``d`` by yawing as ``1 / lever`` near alignment, and the
+    hold below pinned the hull, a jump of 0.29-0.42 x the yaw-rate limit within three steps.
 
-    ``hull_frame`` (the vehicle frame H), if given, makes the task move the hull only:
-    ``J = -u^T J_WH[v]``, without the part of ``v_WB`` that the hull's rotation gives B
-    (``omega x p_HB``). Once aligned to the target the arm base lies near the line through the yaw
-    axis and the target, where yaw no longer changes ``d``: with that part, ``d`` asked of the yaw
-    and the position hold below pinned the hull, the yaw rate grew as ``1 / lever`` until iCAT
-    damped the hold and the command turned from yaw to translation within three steps (a jump of
-    0.29-0.42 x the yaw-rate limit, mission 1's largest). Rotation still changes ``d``; the
-    feedback on ``d`` absorbs it.
+    With ``u`` the horizontal unit vector from F to the target, ``d' = -u . v_WF``, so
+    ``J = -u^T J_WF[v]``: the exact derivative of ``d`` (the lever is constant). Activation:
+    increasing bell over ``[max - buffer, max]``. Reference [m/s]: ``gain ((max - buffer - beyond)
+    - d)``, saturated at ``max_speed``, plus ``u . c`` with ``c`` the drift [m/s, world] when
+    ``drift_value`` names it (the drift alone changes ``d`` by ``-u . c``).
     """
 
     kind = TaskKind.INEQUALITY
@@ -504,7 +504,7 @@ class WorkspaceTask(Task):
         max_speed_m_s: float = 0.3,
         beyond_m: float = 0.0,
         drift_value: str | None = None,
-        hull_frame: str | None = None,
+        lever_m: float = 0.0,
     ):
         super().__init__(name, 1, ("d",))
         if not 0.0 < buffer_m < max_m:
@@ -517,21 +517,21 @@ class WorkspaceTask(Task):
         self.max_speed = float(max_speed_m_s)
         self.target = self.max - self.buffer - float(beyond_m)
         self.drift_value = drift_value
-        self.hull_frame = hull_frame
+        self.lever = float(lever_m)
 
     def distance_m(self, s: Snapshot) -> float:
-        return horizontal_distance_m(s.frame(self.frame).p_WF, self.p_WN)
+        """The task variable ``d`` [m]."""
+        return horizontal_distance_m(s.frame(self.frame).p_WF, self.p_WN) - self.lever
 
     def evaluate(self, s: Snapshot) -> TaskValue:
         f = s.frame(self.frame)
-        moved = f if self.hull_frame is None else s.frame(self.hull_frame)
         c0 = c1 = 0.0
         if self.drift_value is not None:
             c0, c1 = s.value(self.drift_value)[:2].tolist()
         return TaskValue(
             *_workspace(
                 f.X_WF,
-                moved.J_WF,
+                f.J_WF,
                 self.p_WN,
                 self.max,
                 self.buffer,
@@ -540,5 +540,6 @@ class WorkspaceTask(Task):
                 self.target,
                 c0,
                 c1,
+                self.lever,
             )
         )

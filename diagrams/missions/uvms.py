@@ -20,11 +20,13 @@ from diagrams.plants.hull_sensors import ContactSwitch, MultiBeamSensor
 from diagrams.plants.range_sensor import AltitudeSensor
 from diagrams.plants.terrain import NODULE_RADIUS_M
 from diagrams.plants.uvms import (
+    HULL_CENTRE_V,
     HULL_SIZE_M,
     ROBUST_ARM_QDOT_MAX_RAD_S,
     VEHICLE_V_MAX_M_S,
     VEHICLE_W_MAX_RAD_S,
     Uvms,
+    p_VB,
     X_WV_from_eta,
     make_uvms,
 )
@@ -99,10 +101,12 @@ def uvms_params(scenario: Scenario, uvms: Uvms) -> UvmsParams:
         beam_origins_V=tuple(tuple(b.origin_m) for b in u.range_beams.beams),
         beam_max_age_s=u.range_beams.max_age_s,
         hull_size_m=tuple(float(c) for c in HULL_SIZE_M),
+        hull_centre_V=tuple(float(c) for c in HULL_CENTRE_V),
         hold_gain_1_s=u.landing.hold_gain_1_s,
         hold_max_speed_m_s=u.landing.hold_max_speed_m_s,
         workspace=u.workspace.enabled,
         workspace_max_m=u.workspace.max_distance_m,
+        workspace_lever_m=float(np.hypot(*(X_WV_from_eta(u.navigation_goal).rotation().matrix() @ p_VB)[:2])),
         workspace_buffer_m=u.workspace.buffer_m,
         workspace_gain_1_s=u.workspace.gain_1_s,
         workspace_max_speed_m_s=u.workspace.max_speed_m_s,
@@ -201,6 +205,7 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
         uvms.terrain,
         HULL_SIZE_M,
         ContactParams(c.friction_coefficient, c.submerged_weight_n, c.linear_drag_n_s_m, c.tolerance_m),
+        HULL_CENTRE_V,
     )
     switch = builder.AddNamedSystem("contact_switch", ContactSwitch(uvms, contact))
     hierarchy, plan = build_mission(
@@ -288,6 +293,7 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
                 [b.origin_m for b in u.range_beams.beams],
                 HULL_SIZE_M,
                 u.range_beams.max_age_s,
+                HULL_CENTRE_V,
             ),
             "contact": contact,
         },

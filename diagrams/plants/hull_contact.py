@@ -1,7 +1,7 @@
 """The UVMS's world in the kinematic plant: the sea current, always on, and the hull's contact with the seabed.
 
-Plain numpy on the analytic ``Terrain`` (no Drake). The hull is the box ``HULL_SIZE_M`` centred on the
-vehicle origin; its bottom face is sampled on a grid (corners and edges included). Per control step
+Plain numpy on the analytic ``Terrain`` (no Drake). The hull is the box ``HULL_SIZE_M`` centred at
+``HULL_CENTRE_V``; its bottom face is sampled on a grid (corners and edges included). Per control step
 (:meth:`SeaWorld.velocity`), given the vehicle twist the command asks for:
 
 - the current ``c`` [m/s, world] is added to the vehicle's linear velocity, whatever its altitude;
@@ -59,12 +59,13 @@ class ContactParams:
         return self.friction_coefficient * self.submerged_weight_n / self.linear_drag_n_s_m
 
 
-def hull_bottom_points_V(hull_size_m, nx: int = 9, ny: int = 5) -> np.ndarray:
+def hull_bottom_points_V(hull_size_m, hull_centre_V=(0.0, 0.0, 0.0), nx: int = 9, ny: int = 5) -> np.ndarray:
     """Grid of the hull's bottom face in V [m], shape (3, nx * ny), corners and edges included."""
     lx, ly, lz = (float(c) for c in hull_size_m)
-    xs, ys = np.linspace(-lx / 2, lx / 2, nx), np.linspace(-ly / 2, ly / 2, ny)
+    cx, cy, cz = (float(c) for c in hull_centre_V)
+    xs, ys = cx + np.linspace(-lx / 2, lx / 2, nx), cy + np.linspace(-ly / 2, ly / 2, ny)
     X, Y = np.meshgrid(xs, ys, indexing="ij")
-    return np.stack([X.ravel(), Y.ravel(), np.full(X.size, -lz / 2)])
+    return np.stack([X.ravel(), Y.ravel(), np.full(X.size, cz - lz / 2)])
 
 
 def pose_from_floating(qv) -> tuple[np.ndarray, np.ndarray]:
@@ -84,10 +85,17 @@ def pose_from_floating(qv) -> tuple[np.ndarray, np.ndarray]:
 class HullContact:
     """Clearance of the hull's bottom face over ``terrain`` and the contact rule (module docstring)."""
 
-    def __init__(self, terrain: Terrain, hull_size_m, params: ContactParams = ContactParams(), grid=(9, 5)):
+    def __init__(
+        self,
+        terrain: Terrain,
+        hull_size_m,
+        params: ContactParams = ContactParams(),
+        hull_centre_V=(0.0, 0.0, 0.0),
+        grid=(9, 5),
+    ):
         self.terrain = terrain
         self.params = params
-        self.points_V = hull_bottom_points_V(hull_size_m, *grid)
+        self.points_V = hull_bottom_points_V(hull_size_m, hull_centre_V, *grid)
         self._last: tuple = (b"", None)
 
     def clearance(self, R_WV: np.ndarray, p_WV: np.ndarray) -> tuple[float, np.ndarray]:

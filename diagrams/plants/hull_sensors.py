@@ -15,17 +15,23 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
 
 from diagrams.plants.hull_contact import HullContact, pose_from_floating
-from diagrams.plants.uvms import HULL_SIZE_M, Uvms
+from diagrams.plants.uvms import HULL_CENTRE_V, HULL_SIZE_M, Uvms
 
 
-def beam_origin_error(origin_V, hull_size_m=HULL_SIZE_M, tolerance_m: float = 1e-6) -> str | None:
+def beam_origin_error(
+    origin_V, hull_size_m=HULL_SIZE_M, hull_centre_V=HULL_CENTRE_V, tolerance_m: float = 1e-6
+) -> str | None:
     """Why ``origin_V`` [m] is not on the hull's bottom face (None when it is)."""
     lx, ly, lz = (float(c) / 2 for c in hull_size_m)
+    cx, cy, cz = (float(c) for c in hull_centre_V)
     x, y, z = (float(c) for c in origin_V)
-    if not (abs(x) <= lx + tolerance_m and abs(y) <= ly + tolerance_m):
-        return f"({x}, {y}) is outside the hull's bottom face |x| <= {lx}, |y| <= {ly} m"
-    if abs(z + lz) > tolerance_m:
-        return f"z = {z} m is not on the hull's bottom face z = {-lz} m"
+    if not (abs(x - cx) <= lx + tolerance_m and abs(y - cy) <= ly + tolerance_m):
+        return (
+            f"({x}, {y}) is outside the hull's bottom face x in [{cx - lx:g}, {cx + lx:g}],"
+            f" y in [{cy - ly:g}, {cy + ly:g}] m"
+        )
+    if abs(z - (cz - lz)) > tolerance_m:
+        return f"z = {z} m is not on the hull's bottom face z = {cz - lz:g} m"
     return None
 
 
