@@ -191,25 +191,21 @@ def test_alignment_and_workspace_references_cancel_the_rate_the_drift_alone_caus
 
 
 @pytest.mark.parametrize("seed", range(8))
-def test_workspace_with_a_hull_frame_moves_the_hull_only(seed):
-    rng, X_H, J_H, ydot = random_case(seed)
-    p_HB_W = X_H[:3, :3] @ np.array([0.6, 0.1, -0.4])  # the arm base, fixed on the hull
-    X_B = pose(X_H[:3, :3], X_H[:3, 3] + p_HB_W)
-    J_B = np.vstack([J_H[:3], J_H[3:] - np.cross(p_HB_W, J_H[:3].T).T])  # v_B = v_H + omega x p_HB
-    p_N = X_B[:3, 3] + np.concatenate([rng.uniform(-3, 3, 2), [-1.0]])
-    frames = {"arm_base": (X_B, J_B), "vehicle": (X_H, J_H)}
-    hull = WorkspaceTask("ws", "arm_base", p_N, 1.0, 0.2, hull_frame="vehicle").evaluate(snap(frames))
-    full = WorkspaceTask("ws", "arm_base", p_N, 1.0, 0.2).evaluate(snap(frames))
-    # The distance's rate under the hull's translation alone (no rotation of the hull).
-    J_translation = np.vstack([np.zeros((3, N)), J_H[3:]])
-    fd = fd_rate(lambda X: horizontal_distance_m(X[:3, 3], p_N), X_B, J_translation, ydot)
-    np.testing.assert_allclose(hull.J @ ydot, fd, atol=1e-6)
-    # What it leaves out is the rotation's part, which the full Jacobian has.
-    fd_full = fd_rate(lambda X: horizontal_distance_m(X[:3, 3], p_N), X_B, J_B, ydot)
-    np.testing.assert_allclose(full.J @ ydot, fd_full, atol=1e-6)
-    assert abs((full.J @ ydot - hull.J @ ydot)[0]) > 1e-3
-    np.testing.assert_array_equal(hull.a, full.a)
-    np.testing.assert_array_equal(hull.xdot, full.xdot)
+def test_workspace_with_a_lever_is_exact_for_its_own_variable_and_is_the_base_distance_when_aligned(seed):
+    rng, X_V, J_V, ydot = random_case(seed)
+    bearing, reach = rng.uniform(-math.pi, math.pi), rng.uniform(1.2, 3.0)
+    p_N = X_V[:3, 3] + np.array([reach * math.cos(bearing), reach * math.sin(bearing), -1.0])
+    lever = 0.87
+    task = WorkspaceTask("ws", "vehicle", p_N, 1.0, 0.2, lever_m=lever)
+    v = task.evaluate(snap({"vehicle": (X_V, J_V)}))
+    # The exact derivative of the variable itself (rotation included in the motion), not of a simpler one.
+    fd = fd_rate(lambda X: horizontal_distance_m(X[:3, 3], p_N) - lever, X_V, J_V, ydot)
+    np.testing.assert_allclose(v.J @ ydot, fd, atol=1e-6)
+    # A base at that lever on the line towards the target is at distance d from it.
+    u = (p_N - X_V[:3, 3])[:2] / np.linalg.norm((p_N - X_V[:3, 3])[:2])
+    p_B = X_V[:3, 3] + np.concatenate([lever * u, [-0.4]])
+    d = task.distance_m(snap({"vehicle": (X_V, J_V)}))
+    assert d == pytest.approx(horizontal_distance_m(p_B, p_N), abs=1e-12)
 
 
 def test_altitude_trust_ramps_before_stale_and_after_the_return():

@@ -5,7 +5,7 @@ held range ``r_i`` it hits the seabed at ``p_i = p_WV + R_WV (o_i - r_i e_z)``. 
 ``z = a + b x + c y`` is fitted to the fresh hits (least squares, at least three not in a line); the
 predicted clearance is the smallest height of a hull-bottom corner ``k_j`` above that plane,
 ``h = min_j (z_j - a - b x_j - c y_j)`` (the bottom face is flat, so over a plane its lowest point is a
-corner), or a beam origin's own measured height above its hit if smaller (a bulge under the hull, which
+corner), or a beam origin's height above its own hit (carried under it along the plane's slope) if smaller (a bulge under the hull, which
 the plane smooths out, is seen by the beam over it), and its Jacobian over the command is ``[-b, -c, 1] J_v(k*)`` at the lowest point ``k*``
 (``J_v(k) = J_WV[v] - [p_k - p_WV]x J_WV[omega]``): the plane is fixed in the world.
 """
@@ -110,7 +110,9 @@ class HullClearanceEstimate:
         # Candidates: the corners over the plane, and every beam's own origin over its measured hit
         # (a bulge of the seabed under the hull, which the plane smooths out, is seen by the beam there).
         K = np.vstack([p + self.corners_V @ R.T, p + origins @ R.T])
-        gaps = np.concatenate([K[:4, 2] - (a + b * K[:4, 0] + c * K[:4, 1]), K[4:, 2] - hits[:, 2]])
+        # a beam's own hit, carried to the point above it along the plane's slope
+        under = hits[:, 2] + b * (K[4:, 0] - hits[:, 0]) + c * (K[4:, 1] - hits[:, 1])
+        gaps = np.concatenate([K[:4, 2] - (a + b * K[:4, 0] + c * K[:4, 1]), K[4:, 2] - under])
         j = int(np.argmin(gaps))
         r = K[j] - p
         J_w, J_v = f.J_WF[:3], f.J_WF[3:]
