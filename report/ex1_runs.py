@@ -7,18 +7,65 @@ import json
 import sys
 from pathlib import Path
 
+Q4_BASE = "ex1_q4"
+"""Q4's base scenario file: the landing alone, from the lab's waypoint, ending at touchdown."""
+Q4_VARIANTS = {
+    "lab": (False, 0.0),
+    "floor": (False, 0.05),
+    "gate": (True, 0.0),
+    "gate_floor": (True, 0.05),
+}
+"""Q4's landing variants: (descent gated by the misalignment, alignment-rate floor [rad/s]): the
+lab's (neither), the reference report's trick (the floor only), the gate only, both."""
+Q4_GAINS = (("0001", 0.001), ("01", 0.1), ("10", 1.0))
+"""Q4's alignment gains [1/s], as the run names spell them."""
+Q4_HEADINGS = (("h0", 0.0), ("h1", -1.1065), ("h2", 0.4654))
+"""Q4's initial headings: offsets [rad] added to the waypoint's yaw (0.5 rad): misalignments of
+about -33 deg (the lab's), +30 deg and -60 deg to the nodule at the start of the landing."""
+
+
+def q4_name(variant: str, gain_tag: str, heading_tag: str) -> str:
+    return f"ex1_q4_{variant}_{gain_tag}_{heading_tag}"
+
+
+Q4_RUNS = {
+    (variant, gain, heading): q4_name(variant, tag, heading)
+    for variant in Q4_VARIANTS
+    for tag, gain in Q4_GAINS
+    for heading, _ in Q4_HEADINGS
+}
+"""(variant, gain [1/s], heading tag) -> run name: the 36 runs of Q4's table."""
+
 EX1_RUNS = (
     "ex1",
-    "ex1_q4_gain0001_lab",
-    "ex1_q4_gain01_lab",
-    "ex1_q4_gain10_lab",
-    "ex1_q4_gain0001_gated",
-    "ex1_q4_gain01_gated",
-    "ex1_q4_gain10_gated",
+    "ex1_q5_lab",
     "ex1_q6_no_workspace",
     "ex1_q6_workspace",
+    "ex1_relief",
+    "ex1_tilted",
+    *Q4_RUNS.values(),
 )
-"""The scenarios of ``nox -s ex1``: the nominal mission, Q4 (three gains, lab and gated), Q6."""
+"""The runs of ``nox -s ex1``: the nominal mission, Q5 (the lab's setup), the Q6 pair, the relief
+and tilted-start navigations (the safety tasks acting), and Q4's grid (generated from ``Q4_BASE``)."""
+
+
+def scenario_for(name: str, scenarios_dir: str | Path = "scenarios"):
+    """The scenario of run ``name``: its file, or, for Q4's grid, the base file with the run's
+    variant, gain and heading."""
+    from diagrams.scenario import load_scenario
+
+    for (variant, gain, heading), run in Q4_RUNS.items():
+        if run == name:
+            s = load_scenario(Path(scenarios_dir) / f"{Q4_BASE}.yaml")
+            s.name = name
+            s.uvms.landing.gated, s.uvms.alignment.min_rate_rad_s = Q4_VARIANTS[variant]
+            s.uvms.alignment.gain_1_s = gain
+            offset = dict(Q4_HEADINGS)[heading]
+            s.uvms.eta0[5] += offset
+            s.uvms.navigation_goal[5] += offset
+            s.description = f"Q4: {variant} landing, alignment gain {gain:g} 1/s, heading {heading}."
+            return s
+    return load_scenario(Path(scenarios_dir) / f"{name}.yaml")
 
 
 def _num(x, fmt: str, unit: str = "") -> str:
@@ -55,9 +102,8 @@ def run_line(summary: dict) -> str:
 def run_one(name: str, results_dir: str, scenarios_dir: str) -> str:
     """Run one scenario of ``EX1_RUNS`` into ``results_dir/<name>``; returns its line."""
     from diagrams.run import run_scenario
-    from diagrams.scenario import load_scenario
 
-    scenario = load_scenario(Path(scenarios_dir) / f"{name}.yaml")
+    scenario = scenario_for(name, scenarios_dir)
     outcome = run_scenario(scenario, Path(results_dir) / name)
     s = outcome.stats
     summary = json.loads((Path(outcome.out_dir) / "summary.json").read_text())
