@@ -677,12 +677,30 @@ def _sanity_uvms_world(u: UvmsConfig, need) -> None:
     from diagrams.plants.hull_sensors import beam_origin_error
 
     c = u.contact
-    need(c.friction_coefficient >= 0.0, "uvms.contact.friction_coefficient", f"must be >= 0, got {c.friction_coefficient}")
-    need(c.submerged_weight_n >= 0.0, "uvms.contact.submerged_weight_n", f"must be >= 0, got {c.submerged_weight_n}")
-    need(c.linear_drag_n_s_m > 0.0, "uvms.contact.linear_drag_n_s_m", f"must be > 0, got {c.linear_drag_n_s_m}")
-    need(0.0 < c.tolerance_m <= 0.01, "uvms.contact.tolerance_m", f"must be in (0, 0.01] m, got {c.tolerance_m}")
+    need(
+        c.friction_coefficient >= 0.0,
+        "uvms.contact.friction_coefficient",
+        f"must be >= 0, got {c.friction_coefficient}",
+    )
+    need(
+        c.submerged_weight_n >= 0.0,
+        "uvms.contact.submerged_weight_n",
+        f"must be >= 0, got {c.submerged_weight_n}",
+    )
+    need(
+        c.linear_drag_n_s_m > 0.0, "uvms.contact.linear_drag_n_s_m", f"must be > 0, got {c.linear_drag_n_s_m}"
+    )
+    need(
+        0.0 < c.tolerance_m <= 0.01,
+        "uvms.contact.tolerance_m",
+        f"must be in (0, 0.01] m, got {c.tolerance_m}",
+    )
     rb = u.range_beams
-    need(len(rb.beams) >= 3, "uvms.range_beams.beams", f"need at least 3 beams for a plane, got {len(rb.beams)}")
+    need(
+        len(rb.beams) >= 3,
+        "uvms.range_beams.beams",
+        f"need at least 3 beams for a plane, got {len(rb.beams)}",
+    )
     for i, b in enumerate(rb.beams):
         where = f"uvms.range_beams.beams[{i}]"
         need(len(b.origin_m) == 3, f"{where}.origin_m", f"expected [x, y, z] [m], got {b.origin_m}")

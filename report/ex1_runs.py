@@ -73,27 +73,36 @@ def _num(x, fmt: str, unit: str = "") -> str:
 
 
 def run_line(summary: dict) -> str:
-    """One line: switch times, landed misalignment, vehicle motion while manipulating, tool result."""
+    """One line: switch times, touchdown, the landed vehicle's motion, the tool, the safety tasks."""
     m = summary["metrics"]
     name = summary["scenario"]["name"]
     switches = " ".join(f"{a}@{t:.1f}s" for a, t in m.get("switch_times_s", {}).items()) or "no switch"
-    landing = m.get("landing") or {}
-    manip = m.get("manipulation") or {}
-    parts = [
-        f"{name}:",
-        switches,
-        f"| landed misalignment {_num(landing.get('landed_misalignment_deg'), '+.2f', ' deg')}",
-        f"| base-nodule {_num(landing.get('workspace_distance_at_touchdown_m'), '.2f', ' m')}",
-    ]
+    parts = [f"{name}:", switches]
+    landing = m.get("landing")
+    if landing is not None:
+        parts.append(
+            f"| touchdown {_num(landing.get('touchdown_t_s'), '.1f', ' s')}"
+            f" misaligned {_num(landing.get('landed_misalignment_deg'), '+.2f', ' deg')}"
+            f" | hull clearance min {m['min_hull_clearance_m'] * 1e3:.1f} mm"
+        )
+    landed = m.get("landed")
+    if landed:
+        parts.append(
+            f"| moved {landed['vehicle_position_change_m'] * 1e3:.3f} mm"
+            f" {landed['vehicle_rotation_change_deg']:.3f} deg after touchdown"
+            f" (misalignment within {landed['max_misalignment_deg']:.2f} deg)"
+        )
+    manip = m.get("manipulation")
     if manip:
         parts.append(
-            f"| vehicle moved {manip['vehicle_position_change_m'] * 1e3:.3f} mm"
-            f" {manip['vehicle_rotation_change_deg']:.3f} deg while manipulating"
+            f"| current on {manip['current_on_fraction']:.0%} of manipulation"
             f" | nodule {'reachable' if manip['nodule_reachable'] else 'OUT OF REACH'}"
+            f" | tool {_num(m.get('tool_final_distance_m'), '.4f', ' m')} from its goal"
         )
+    act = m.get("max_activation", {})
     parts.append(
-        f"| tool {_num(m.get('tool_final_distance_m'), '.4f', ' m')},"
-        f" axis {_num(m.get('tool_final_axis_angle_deg'), '.2f', ' deg')} from down"
+        f"| A max: min_altitude {act.get('min_altitude', 0.0):.2f},"
+        f" horizontal_attitude {act.get('horizontal_attitude', 0.0):.2f}"
         f" | min nav altitude {m['min_true_altitude_m']:.2f} m | {m['goal']['status']}"
     )
     return " ".join(parts)

@@ -87,13 +87,15 @@ FORMULAS: dict[str, str] = {
     "align_reference": r"$\dot{\bar{x}}_{\theta} ="
     r" -\mathrm{sign}(\theta)\,\min\left(\max\left(k_\theta |\theta|,\ "
     r"r_{\min} B^{\uparrow}(|\theta|; 0, \theta_f)\right),\ r_{\max}\right)$",
-    "landing_gate": r"$\dot{\bar{x}}_{land} = g\ \mathrm{clip}(\gamma\,(h_c - h)),\quad g = \prod_i "
+    "landing_gate": r"$\dot{\bar{x}}_{land} = g\ \mathrm{clip}(\gamma\,(h_c - \hat{h})),\quad g = \prod_i "
     r"B^{\downarrow}(m_i; m_i^{open}, m_i^{closed})$, $m$: |misalignment|, base-nodule distance",
-    "workspace": r"$d = \|(p_{WN} - p_{WB})_h\|,\quad J_{ws} = -u^T J_{v,WV},\quad a_{ws} = "
+    "hull_clearance": r"$\hat{h} = \min_j \left(z_j - a - b\,x_j - c\,y_j\right),\quad "
+    r"J_{land} = [-b,\ -c,\ 1]\,(J_{v,WV} - [p_{Wk^*} - p_{WV}]_\times J_{\omega,WV})$",
+    "workspace": r"$d = \|(p_{WN} - p_{WV})_h\| - \ell,\quad J_{ws} = -u^T J_{v,WV},\quad a_{ws} = "
     r"B^{\uparrow}(d; d_{\max} - \delta, d_{\max}),\quad \dot{\bar{x}}_{ws} ="
     r" \mathrm{sat}(\gamma\,(d_{\max} - \delta - \beta - d))$",
     "frozen": r"$J_{frz} = [0_{6 \times 7},\ I_6],\quad \dot{\bar{x}}_{frz} = 0$ (vehicle twist zero)",
-    "tool_nodule": r"$J_{tp} = J_{v,WT},\ \dot{\bar{x}}_{tp} = \mathrm{sat}(\gamma\,(p_{WN} - p_{WT})),\quad "
+    "tool_nodule": r"$J_{tp} = J_{v,WT},\ \dot{\bar{x}}_{tp} = \mathrm{sat}(\gamma\,(p_{WG} - p_{WT})),\quad "
     r"J_{td} = [e_x, e_y]^T_{T} J_{\omega,WT}$ (tool z to $-z_W$, spin free)",
 }
 """Every formula of the report by key (mathtext: no \\begin{cases}, no bmatrix)."""

@@ -5,22 +5,28 @@ from __future__ import annotations
 import numpy as np
 
 from report import figures as F
+from report.ex1_runs import Q4_GAINS, Q4_HEADINGS, Q4_RUNS, Q4_VARIANTS
 from report.results import Run
 from report.tables import hierarchy_table, parameter_table, switch_table, task_table
 
 NOMINAL = "ex1"
-GAINS = (("0001", 0.001), ("01", 0.1), ("10", 1.0))
-"""Q4's alignment gains [1/s] as the scenario names spell them."""
-Q4_RUNS = {
-    (variant, gain): f"ex1_q4_gain{tag}_{variant}" for tag, gain in GAINS for variant in ("lab", "gated")
-}
+Q5_RUN = "ex1_q5_lab"
+"""Q5: the lab's setup (the lab's waypoint, no workspace task)."""
 Q6_RUNS = {"without": "ex1_q6_no_workspace", "with": "ex1_q6_workspace"}
+SAFETY_RUNS = {"relief": "ex1_relief", "tilted": "ex1_tilted"}
+"""Navigations where the minimum altitude (a ridge on the route) and the horizontal attitude (a tilted
+start) act."""
 DROPOUT_RUNS = ("ex1_dropout", "ex1_dropout_nan")
 """Altimeter outages during the descent (``nox -s robustness`` runs them: optional here)."""
-EXPECTED = (NOMINAL, *Q4_RUNS.values(), *Q6_RUNS.values())
-SCREENSHOTS = [NOMINAL, Q6_RUNS["without"]]
+EXPECTED = (NOMINAL, Q5_RUN, *Q6_RUNS.values(), *SAFETY_RUNS.values(), *Q4_RUNS.values())
+SCREENSHOTS = [NOMINAL, Q6_RUNS["without"], SAFETY_RUNS["relief"]]
 """Runs whose scene is rendered at the key instants."""
-LANDING_NAMES = {"lab": "lab landing (descent independent of the alignment)", "gated": "gated landing"}
+LANDING_NAMES = {
+    "lab": "the lab's landing (no gate, no floor)",
+    "floor": "the alignment-rate floor only (the reference report's trick)",
+    "gate": "the descent gate only",
+    "gate_floor": "gate and floor",
+}
 GAIN_COLOURS = ("tab:blue", "tab:orange", "tab:green")
 
 
@@ -105,19 +111,21 @@ def _since_landing(run: Run):
     return log["t"][mask] - t0, mask
 
 
-def q4_figure(runs: dict[str, Run], variant: str) -> F.Figure:
-    """Misalignment [deg] and altitude error [m] from the start of the landing, three gains."""
+def q4_figure(runs: dict[str, Run], variant: str, heading: str = Q4_HEADINGS[0][0]) -> F.Figure:
+    """Misalignment [deg] and the hull's clearance above the landing's target [m] from the start of the
+    landing, three gains, one initial heading."""
     fig, axes = F.new_figure(2, 1, 2.1)
-    for (_, gain), colour in zip(GAINS, GAIN_COLOURS, strict=True):
-        run = runs.get(Q4_RUNS[(variant, gain)])
+    for (_, gain), colour in zip(Q4_GAINS, GAIN_COLOURS, strict=True):
+        run = runs.get(Q4_RUNS[(variant, gain, heading)])
         if run is None:
             continue
         t, mask = _since_landing(run)
         log = run.plot_log
-        contact = _tasks(run)["landing"].contact
+        target = _tasks(run)["landing"].contact
         axes[0].plot(t, np.rad2deg(log["misalignment_rad"][mask]), color=colour, label=f"gain {gain:g} 1/s")
-        axes[1].plot(t, log["altitude_m"][mask] - contact, color=colour, label=f"gain {gain:g} 1/s")
-    for ax, ylabel in ((axes[0], "misalignment theta [deg]"), (axes[1], "altitude - contact [m]")):
+        axes[1].plot(t, log["predicted_clearance_m"][mask] - target, color=colour, label=f"gain {gain:g} 1/s")
+        axes[1].plot(t, log["hull_clearance_m"][mask] - target, color=colour, linestyle=":", linewidth=0.9)
+    for ax, ylabel in ((axes[0], "misalignment theta [deg]"), (axes[1], "clearance - target [m]")):
         ax.set_ylabel(ylabel)
         ax.grid(True, linewidth=0.3)
         F.finish(ax)
@@ -126,19 +134,107 @@ def q4_figure(runs: dict[str, Run], variant: str) -> F.Figure:
     return fig
 
 
-def altitude_spread_m(runs: list[Run]) -> float:
-    """Largest difference between the runs' altimeter readings at equal times since the landing
-    started, over the time all of them were landing [m]."""
-    series = []
-    for run in runs:
-        log = run.log
-        t0 = run.metrics["switch_times_s"]["landing"]
-        landing = log["phase"] == [str(n) for n in log["phase_names"]].index("landing")
-        series.append((log["t"][landing] - t0, log["altitude_m"][landing]))
-    t_end = min(t[-1] for t, _ in series)
-    grid = np.linspace(0.0, t_end, 500)
-    values = np.array([np.interp(grid, t, h) for t, h in series])
-    return float(np.max(values.max(axis=0) - values.min(axis=0)))
+def q4_table(runs: dict[str, Run]) -> list[dict]:
+    """Q4's rows: per variant and gain, per heading: touched down, aligned at touchdown, time to land
+    [s], misalignment at touchdown [deg]."""
+    rows = []
+    for variant in Q4_VARIANTS:
+        for _, gain in Q4_GAINS:
+            cells = []
+            for heading, _ in Q4_HEADINGS:
+                run = runs.get(Q4_RUNS[(variant, gain, heading)])
+                if run is None:
+                    cells.append(None)
+                    continue
+                la = run.metrics["landing"]
+                cells.append(
+                    {
+                        "start_deg": la["misalignment_at_landing_start_deg"],
+                        "landed": la["touchdown_t_s"] is not None,
+                        "aligned": bool(la["landed_aligned"]),
+                        "time_s": la["time_to_land_s"],
+                        "misalignment_deg": la["landed_misalignment_deg"],
+                        "duration_s": run.summary["scenario"]["duration_s"],
+                    }
+                )
+            rows.append({"variant": variant, "gain": gain, "cells": cells})
+    return rows
+
+
+def q4_summary(rows: list[dict]) -> dict:
+    """Per variant: cells run, touched down, touched down aligned (within the switch's tolerance)."""
+    out = {}
+    for variant in Q4_VARIANTS:
+        cells = [c for r in rows if r["variant"] == variant for c in r["cells"] if c is not None]
+        out[variant] = {
+            "runs": len(cells),
+            "landed": sum(c["landed"] for c in cells),
+            "aligned": sum(c["landed"] and c["aligned"] for c in cells),
+            "max_abs_misalignment_deg": max(
+                (abs(c["misalignment_deg"]) for c in cells if c["landed"]), default=None
+            ),
+        }
+    return out
+
+
+def safety_figure(relief: Run | None, tilted: Run | None) -> F.Figure:
+    """The safety tasks acting: minimum altitude over the ridge (activation, true altitude and the
+    altimeter against the threshold) and horizontal attitude from the tilted start (activation, tilt)."""
+    fig, axes = F.new_figure(2, 1, 2.3)
+    if relief is not None:
+        log, ma = relief.plot_log, _tasks(relief)["min_altitude"]
+        ax = axes[0]
+        ax.plot(log["t"], log["true_altitude_m"], label=f"{relief.name}: true altitude [m]")
+        ax.plot(log["t"], log["altitude_m"], drawstyle="steps-post", linewidth=0.8, label="altimeter [m]")
+        ax.plot(log["t"], log["A/min_altitude"][:, 0], color="tab:purple", label="A min_altitude [-]")
+        ax.axhline(ma.h_min, **F.THRESHOLD_STYLE, label=f"h_min = {ma.h_min:g} m")
+        ax.axhline(
+            ma.h_min + ma.buffer, **F.BUFFER_STYLE, label=f"h_min + buffer = {ma.h_min + ma.buffer:g} m"
+        )
+        F.time_axes(ax, "altitude [m], activation [-]", relief.switches, xlabel=False)
+        F.finish(ax, ncol=3)
+    if tilted is not None:
+        log, ha = tilted.plot_log, _tasks(tilted)["horizontal_attitude"]
+        ax = axes[1]
+        ax.plot(log["t"], log["horizontal_attitude_rad"], label=f"{tilted.name}: tilt [rad]")
+        ax.plot(
+            log["t"],
+            log["A/horizontal_attitude"][:, 0],
+            color="tab:purple",
+            label="A horizontal_attitude [-]",
+        )
+        ax.axhline(ha.max, **F.THRESHOLD_STYLE, label=f"threshold {ha.max:g} rad")
+        ax.axhline(
+            ha.max - ha.buffer, **F.BUFFER_STYLE, label=f"activation starts {ha.max - ha.buffer:g} rad"
+        )
+        F.time_axes(ax, "tilt [rad], activation [-]", tilted.switches)
+        F.finish(ax, ncol=3)
+    return fig
+
+
+def landing_figure(run: Run) -> F.Figure:
+    """The descent to contact: the hull's true and predicted clearance, whether the contact holds the
+    vehicle, the current the plant applies and the drift the observer estimates."""
+    log = run.plot_log
+    t0 = run.metrics["switch_times_s"].get("landing", float(log["t"][0]))
+    mask = log["t"] >= t0
+    t = log["t"][mask]
+    switches = [sw for sw in run.switches if sw["t_s"] >= t0]
+    fig, axes = F.new_figure(2, 1, 2.1)
+    ax = axes[0]
+    ax.plot(t, log["hull_clearance_m"][mask], label="hull clearance (true: lowest bottom point)")
+    ax.plot(t, log["predicted_clearance_m"][mask], linestyle="--", label="predicted from the beams")
+    ax.plot(t, log["true_altitude_m"][mask], linestyle=":", label="bottom centre (the altimeter's point)")
+    ax.axhline(0.0, **F.THRESHOLD_STYLE, label="seabed")
+    F.time_axes(ax, "clearance [m]", switches, xlabel=False)
+    F.finish(ax, ncol=2)
+    ax = axes[1]
+    ax.plot(t, log["in_contact"][mask], drawstyle="steps-post", label="in contact (held) [-]")
+    ax.plot(t, np.linalg.norm(log["current_m_s"][mask], axis=1), label="current applied |c| [m/s]")
+    ax.plot(t, np.linalg.norm(log["drift_m_s"][mask], axis=1), linestyle="--", label="drift estimate [m/s]")
+    F.time_axes(ax, "contact [-], speed [m/s]", switches)
+    F.finish(ax, ncol=3)
+    return fig
 
 
 def manipulation_figure(run: Run) -> F.Figure:
@@ -148,7 +244,7 @@ def manipulation_figure(run: Run) -> F.Figure:
     t = log["t"][mask]
     fig, axes = F.new_figure(2, 1, 1.9)
     axes[0].semilogy(
-        t, np.maximum(log["tool_nodule_distance_m"][mask], 1e-6), label="tool-to-nodule distance"
+        t, np.maximum(log["tool_goal_distance_m"][mask], 1e-6), label="tool to its goal (the nodule's top)"
     )
     axes[0].axhline(0.01, **F.THRESHOLD_STYLE, label="1 cm")
     F.time_axes(axes[0], "distance [m]", [], xlabel=False)
@@ -169,13 +265,13 @@ def q6_figure(runs: dict[str, Run]) -> F.Figure:
             continue
         log = run.plot_log
         axes[0].plot(log["t"], log["workspace_distance_m"], color=colour, label=f"{which} workspace task")
-        axes[1].plot(log["t"], log["tool_nodule_distance_m"], color=colour, label=f"{which} workspace task")
+        axes[1].plot(log["t"], log["tool_goal_distance_m"], color=colour, label=f"{which} workspace task")
         if "workspace" in _tasks(run):
             limit = _tasks(run)["workspace"].max
     if limit is not None:
         axes[0].axhline(limit, **F.THRESHOLD_STYLE, label=f"workspace limit {limit:g} m")
     axes[0].set_ylabel("base-nodule distance [m]")
-    axes[1].set_ylabel("tool-nodule distance [m]")
+    axes[1].set_ylabel("tool-goal distance [m]")
     axes[1].set_xlabel("time t [s]")
     for ax in axes:
         ax.grid(True, linewidth=0.3)
@@ -253,6 +349,8 @@ def section(runs: dict[str, Run], book: F.FigureBook, links) -> dict:
             nominal.scenario.uvms, "uvms.", f"{NOMINAL}: the UVMS parameters as loaded.", "tab-ex1-parameters"
         )
         ctx["nominal"] = _run_numbers(nominal)
+        c = nominal.scenario.uvms.contact
+        ctx["friction_speed_m_s"] = c.friction_coefficient * c.submerged_weight_n / c.linear_drag_n_s_m
         ctx["nominal"]["recording"] = links(nominal)
         ctx["figures"] = {
             "navigation": book.add(
@@ -283,27 +381,62 @@ def section(runs: dict[str, Run], book: F.FigureBook, links) -> dict:
                 velocities_figure(nominal, "fixed_base_manipulation"),
                 f"{NOMINAL}, fixed-base manipulation: vehicle twist command and joint rates.",
             )
-        q4 = {}
-        for variant in ("lab", "gated"):
-            rows = []
-            for _, gain in GAINS:
-                run = runs.get(Q4_RUNS[(variant, gain)])
-                if run is not None:
-                    rows.append({"gain": gain, **_run_numbers(run)})
-            if rows:
-                q4[variant] = {
-                    "rows": rows,
-                    "figure": book.add(
+        if nominal.metrics.get("landed"):
+            ctx["figures"]["landing"] = book.add(
+                "fig-ex1-landing",
+                landing_figure(nominal),
+                f"{NOMINAL}, from the landing on: the hull's clearance (true: the lowest point of its bottom "
+                "face; predicted: from the five beams), the contact, the current the plant applies and the "
+                "drift the observer estimates.",
+            )
+        rows = q4_table(runs)
+        ctx["q4"] = None
+        if any(c is not None for r in rows for c in r["cells"]):
+            ctx["q4"] = {
+                "rows": rows,
+                "headings": [h for h, _ in Q4_HEADINGS],
+                "summary": q4_summary(rows),
+                "names": LANDING_NAMES,
+                "figures": [
+                    book.add(
                         f"fig-ex1-q4-{variant}",
                         q4_figure(runs, variant),
-                        f"Q4, {LANDING_NAMES[variant]}: misalignment and altitude error for the three "
-                        "alignment gains.",
-                    ),
-                }
-        lab = [runs[Q4_RUNS[("lab", g)]] for _, g in GAINS if Q4_RUNS[("lab", g)] in runs]
-        if len(lab) > 1:
-            ctx["q4_lab_altitude_spread_m"] = altitude_spread_m(lab)
-        ctx["q4"] = q4
+                        f"Q4, {LANDING_NAMES[variant]}, heading {Q4_HEADINGS[0][0]}: misalignment and the "
+                        "hull's clearance above the landing's target (solid: predicted, dotted: true) for "
+                        "the "
+                        "three gains.",
+                    )
+                    for variant in Q4_VARIANTS
+                    if any(Q4_RUNS[(variant, g, Q4_HEADINGS[0][0])] in runs for _, g in Q4_GAINS)
+                ],
+            }
+        ctx["q5"] = None
+        if Q5_RUN in runs:
+            q5 = runs[Q5_RUN]
+            ctx["q5"] = _run_numbers(q5)
+            if q5.metrics.get("manipulation"):
+                ctx["q5"]["figure"] = book.add(
+                    "fig-ex1-q5",
+                    manipulation_figure(q5),
+                    f"Q5, {Q5_RUN} (the lab's waypoint, no workspace task): the tool's distance to its goal "
+                    "and its axis' angle from down during fixed-base manipulation.",
+                )
+                ctx["q5"]["velocities"] = book.add(
+                    "fig-ex1-q5-velocities",
+                    velocities_figure(q5, "fixed_base_manipulation"),
+                    f"Q5, {Q5_RUN}: vehicle twist command and arm joint rates during fixed-base "
+                    "manipulation.",
+                )
+        safety = {k: runs.get(name) for k, name in SAFETY_RUNS.items()}
+        ctx["safety"] = {k: _run_numbers(r) for k, r in safety.items() if r is not None}
+        if ctx["safety"]:
+            ctx["safety"]["figure"] = book.add(
+                "fig-ex1-safety",
+                safety_figure(safety["relief"], safety["tilted"]),
+                "The navigation safety tasks acting: over the ridge (ex1_relief) the minimum altitude's "
+                "activation, the true altitude and the altimeter against the threshold; from the tilted "
+                "start (ex1_tilted) the horizontal attitude's activation and the tilt against its threshold.",
+            )
         q6 = {which: _run_numbers(runs[name]) for which, name in Q6_RUNS.items() if name in runs}
         if q6:
             q6["figure"] = book.add(

@@ -1,6 +1,6 @@
 # Mission 1 (exercise 1): safe navigation to the waypoint, landing aligned to the nodule (the
 # descent gated by the misalignment and by the reach), fixed-base manipulation of the nodule.
-# A 0.1 m/s sea current pushes the vehicle while it is not landed.
+# A 0.1 m/s sea current pushes the vehicle all the time; once landed, friction on the seabed holds it.
 mission: uvms
 description: Navigate, land aligned to the nodule with a 0.1 m/s current, reach the nodule with the tool.
 duration_s: 120.0

@@ -52,7 +52,12 @@ CASES = [
         "uvms.contact.friction_coefficient",
         "must be >= 0",
     ),
-    ("zero_drag", U + "uvms:\n  contact:\n    linear_drag_n_s_m: 0.0\n", "uvms.contact.linear_drag_n_s_m", "> 0"),
+    (
+        "zero_drag",
+        U + "uvms:\n  contact:\n    linear_drag_n_s_m: 0.0\n",
+        "uvms.contact.linear_drag_n_s_m",
+        "> 0",
+    ),
     (
         "beam_outside_the_hull",
         U + "uvms:\n  range_beams:\n    beams: [{origin_m: [1.0, 0.0, -0.42]}, {}, {}]\n",

@@ -19,8 +19,16 @@ from controllers.missions.uvms import UvmsParams, build_mission
 from controllers.snapshot import FrameState, Snapshot
 from controllers.tasks.vehicle_tasks import misalignment_rad
 from diagrams.missions.uvms import ROBUST_SHOULDER_TO_WRIST_MAX_M, arm_can_reach
-from diagrams.plants.terrain import Terrain
-from diagrams.plants.uvms import NODULE_P_W, ROBUST_ARM_Q_MAX_RAD, ROBUST_ARM_Q_MIN_RAD, X_WV_from_eta
+from diagrams.plants.hull_contact import ContactParams, HullContact
+from diagrams.plants.terrain import NODULE_RADIUS_M, Terrain
+from diagrams.plants.uvms import (
+    HULL_CENTRE_V,
+    HULL_SIZE_M,
+    NODULE_P_W,
+    ROBUST_ARM_Q_MAX_RAD,
+    ROBUST_ARM_Q_MIN_RAD,
+    X_WV_from_eta,
+)
 from diagrams.run import build, simulate
 from diagrams.scenario import load_scenario
 from diagrams.sweep import command_steps
@@ -64,6 +72,7 @@ def test_hierarchy_table_in_unified_order():
         "vehicle_frozen",
         "joint_limits",
         "min_altitude",
+        "landing_min_altitude",
         "stale_depth_hold",
         "horizontal_attitude",
         "landing_attitude",
@@ -80,6 +89,8 @@ def test_hierarchy_table_in_unified_order():
     ]
     assert table["vehicle_frozen"] == ("E", [None, None, 1, 1])
     assert table["min_altitude"] == ("I", [2, None, None, None])
+    # the landing keeps a minimum altitude (until its descent begins) at the same priority
+    assert table["landing_min_altitude"] == ("I", [None, 2, None, None])
     # on a stale altimeter nothing below the depth hold moves the vehicle down
     assert table["stale_depth_hold"] == ("I", [3, 2, None, None])
     assert table["horizontal_attitude"] == ("I", [4, 3, 3, None])
@@ -98,7 +109,7 @@ def test_without_workspace_task_the_landing_has_none():
     assert "workspace" not in hierarchy.action("landing").tasks
 
 
-def vehicle_snapshot(X_WV, altitude_m=1.0, n=13, tool=None) -> Snapshot:
+def vehicle_snapshot(X_WV, altitude_m=1.0, n=13, tool=None, touching=False) -> Snapshot:
     J = np.zeros((6, n))
     J[:3, 7:10] = X_WV[:3, :3]
     J[3:, 10:13] = X_WV[:3, :3]
@@ -114,7 +125,12 @@ def vehicle_snapshot(X_WV, altitude_m=1.0, n=13, tool=None) -> Snapshot:
         n,
         np.zeros(7),
         frames,
-        {"altitude_m": np.array([altitude_m]), "altitude_age_s": np.zeros(1), "drift_m_s": np.zeros(3)},
+        {
+            "altitude_m": np.array([altitude_m]),
+            "altitude_age_s": np.zeros(1),
+            "drift_m_s": np.zeros(3),
+            "hull_touching": np.array([1.0 if touching else 0.0]),
+        },
     )
 
 
@@ -140,19 +156,18 @@ def test_the_gate_holds_the_descent_while_misaligned(gated):
             assert abs(v_z) < 1e-6, (theta_deg, v_z)
 
 
-def test_landing_switch_needs_contact_and_alignment_at_the_scenario_thresholds():
-    p = params(landing_contact_m=0.02, landed_tolerance_m=0.01, aligned_tolerance_rad=math.radians(2.0))
+def test_landing_switch_needs_the_hull_on_the_seabed_and_alignment_at_the_scenario_thresholds():
+    p = params(aligned_tolerance_rad=math.radians(2.0))
     _, plan = build_mission(p, X_GOAL, NODULE_P_W)
     landing = next(sw for sw in plan.switches if sw.source == "landing")
-    for h, theta_deg, switches in [
-        (0.029, 1.9, True),
-        (0.031, 1.9, False),
-        (0.029, 2.1, False),
-        (0.029, -2.1, False),
-        (0.5, 0.0, False),
+    for touching, h, theta_deg, switches in [
+        (True, 0.3, 1.9, True),  # the skids touch: the altimeter's reading does not matter
+        (False, 0.0, 1.9, False),  # an altimeter reading of 0 is not a landing
+        (True, 0.0, 2.1, False),
+        (True, 0.0, -2.1, False),
     ]:
-        s = vehicle_snapshot(aligned_pose(math.radians(theta_deg)), altitude_m=h)
-        assert landing.condition(s, {}) is switches, (h, theta_deg)
+        s = vehicle_snapshot(aligned_pose(math.radians(theta_deg)), altitude_m=h, touching=touching)
+        assert landing.condition(s, {}) is switches, (touching, h, theta_deg)
 
 
 def test_manipulation_ends_only_with_the_tool_at_the_nodule_and_its_axis_down():
@@ -217,14 +232,18 @@ def run_until(scenario, action: str, max_s: float):
 
 
 def near_seabed(heading_offset_rad: float, bearing_rad: float, distance_m: float, gain: float, h0_m: float):
-    """A landing-only scenario: the waypoint is the start, ``h0_m`` above the seabed,
-    ``distance_m`` from the nodule on bearing ``bearing_rad``, heading misaligned by the offset."""
+    """A landing-only scenario: the waypoint is the start, the hull's lowest point ``h0_m`` above the
+    seabed, ``distance_m`` from the nodule on bearing ``bearing_rad``, heading misaligned by the offset."""
     s = _quiet(load_scenario(SCENARIOS / "ex1.yaml"))
     s.dt_s = 0.01
     s.transition_time_s = 0.5
     p = NODULE_P_W[:2] - distance_m * np.array([math.cos(bearing_rad), math.sin(bearing_rad)])
-    z = float(Terrain().height_m(p[0], p[1])) + 0.42 + h0_m
-    eta = [float(p[0]), float(p[1]), z, 0.0, 0.0, bearing_rad - heading_offset_rad]
+    eta = [float(p[0]), float(p[1]), -39.0, 0.0, 0.0, bearing_rad - heading_offset_rad]
+    X = X_WV_from_eta(eta)
+    h, _ = HullContact(Terrain(), HULL_SIZE_M, ContactParams(), HULL_CENTRE_V).clearance(
+        X.rotation().matrix(), X.translation()
+    )
+    eta[2] += h0_m - h
     u = s.uvms
     u.eta0 = eta
     u.navigation_goal = eta
@@ -250,8 +269,9 @@ def test_every_gated_landing_ends_aligned_whatever_the_gain(offset, bearing, dis
     log = run_until(s, "fixed_base_manipulation", max_s=12.0)
     phase = log["phase"]
     assert phase[-1] == ACTIONS.index("fixed_base_manipulation"), "the gated landing must end"
-    landed = (phase == 1) & (log["true_altitude_m"] <= s.uvms.landed_altitude_m)
+    landed = (phase == 1) & (log["hull_clearance_m"] <= s.uvms.contact.tolerance_m)
     assert landed.any()
+    assert np.min(log["hull_clearance_m"]) >= -0.005
     assert np.max(np.abs(np.rad2deg(log["misalignment_rad"][landed]))) <= 2.0
     assert abs(np.rad2deg(log["misalignment_rad"][-1])) <= 2.0
 
@@ -261,7 +281,7 @@ def test_the_lab_landing_touches_down_misaligned_at_a_small_gain():
     s.uvms.landing.gated = False
     s.uvms.alignment.min_rate_rad_s = 0.0
     log = run_until(s, "fixed_base_manipulation", max_s=4.0)
-    landed = log["true_altitude_m"] <= s.uvms.landed_altitude_m
+    landed = log["hull_clearance_m"] <= s.uvms.contact.tolerance_m
     assert landed.any(), "the lab's descent does not wait for the alignment"
     assert abs(np.rad2deg(log["misalignment_rad"][np.flatnonzero(landed)[0]])) > 15.0
 
@@ -280,6 +300,9 @@ def test_manipulation_freezes_the_vehicle_and_the_tool_reaches_the_nodule(manipu
     m, log = outcome.metrics, outcome.log
     assert m["final_action"] == "end"
     manip = m["manipulation"]
+    # measured with the current on: it pushes at 0.1 m/s all along, and friction holds the hull
+    assert manip["current_on_fraction"] == 1.0 and manip["min_current_m_s"] == pytest.approx(0.1)
+    assert np.all(log["in_contact"][log["phase"] >= 2] == 1.0)
     assert manip["vehicle_position_change_m"] <= 1e-3
     assert manip["vehicle_rotation_change_deg"] <= 0.1
     assert m["tool_final_distance_m"] <= 0.01
@@ -290,8 +313,9 @@ def test_manipulation_freezes_the_vehicle_and_the_tool_reaches_the_nodule(manipu
     assert manip["vehicle_position_change_m"] == pytest.approx(
         np.max(np.linalg.norm(X[:, :3, 3] - X[0, :3, 3], axis=1)), abs=1e-15
     )
+    top = NODULE_P_W + [0.0, 0.0, NODULE_RADIUS_M]  # the tool tip touches the top of the sphere
     assert m["tool_final_distance_m"] == pytest.approx(
-        np.linalg.norm(log["X_WT"][-1, :3, 3] - NODULE_P_W), abs=1e-12
+        np.linalg.norm(log["X_WT"][-1, :3, 3] - top), abs=1e-12
     )
     q = log["q"]
     assert np.all(q >= ROBUST_ARM_Q_MIN_RAD) and np.all(q <= ROBUST_ARM_Q_MAX_RAD)
@@ -331,8 +355,14 @@ def test_ex1_must_hold(ex1):
     assert m["min_true_altitude_m"] >= s.uvms.min_altitude.h_min_m - s.uvms.min_altitude.buffer_m
     assert m["max_horizontal_attitude_rad"] <= s.uvms.horizontal_attitude.max_rad
     assert abs(m["landing"]["landed_misalignment_deg"]) <= 2.0
-    assert m["manipulation"]["vehicle_position_change_m"] <= 1e-3
-    assert m["manipulation"]["vehicle_rotation_change_deg"] <= 0.1
+    # issue 18's "done when": on the seabed, not in it; held by friction with the current on
+    assert m["min_hull_clearance_m"] >= -0.005
+    assert m["landing"]["hull_clearance_at_landing_end_m"] <= 0.02
+    assert m["manipulation"]["current_on_fraction"] >= 0.9
+    assert m["landed"]["vehicle_position_change_m"] <= 1e-3
+    assert m["landed"]["vehicle_rotation_change_deg"] <= 0.1
+    assert m["landed"]["max_misalignment_deg"] <= 2.0
+    assert m["vehicle_final_error_m"] <= s.uvms.navigation_tolerance.position_m
     assert m["tool_final_distance_m"] <= 0.01 and m["tool_final_axis_angle_deg"] <= 5.0
     assert m["joint_limits_respected"]
     assert np.any(np.abs(log["drift_m_s"][:, 1] - 0.1) < 0.01), "the observer sees the current"
@@ -340,15 +370,22 @@ def test_ex1_must_hold(ex1):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("gain", ["0001", "01", "10"])
-def test_q4_gated_lands_aligned(gain):
-    m = simulate(_quiet(load_scenario(SCENARIOS / f"ex1_q4_gain{gain}_gated.yaml"))).metrics
-    assert abs(m["landing"]["landed_misalignment_deg"]) <= 2.0
+def test_q4_gate_and_floor_lands_aligned_from_every_heading(gain):
+    from report.ex1_runs import Q4_HEADINGS, q4_name, scenario_for
+
+    for heading, _ in Q4_HEADINGS:
+        m = simulate(scenario_for(q4_name("gate_floor", gain, heading), SCENARIOS)).metrics
+        assert m["landing"]["landed_aligned"], (gain, heading)
 
 
-@pytest.mark.slow
 def test_q4_lab_small_gain_lands_misaligned():
-    m = simulate(_quiet(load_scenario(SCENARIOS / "ex1_q4_gain0001_lab.yaml"))).metrics
+    from report.ex1_runs import scenario_for
+
+    s = scenario_for("ex1_q4_lab_0001_h0", SCENARIOS)
+    s.duration_s = 12.0
+    m = simulate(s).metrics
     assert abs(m["landing"]["landed_misalignment_deg"]) > 20.0
+    assert m["min_hull_clearance_m"] >= -0.005
 
 
 def test_landing_command_changes_per_step_within_the_transition_bound():

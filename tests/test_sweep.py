@@ -301,7 +301,7 @@ def test_uvms_arm_stretched_to_its_reach_stays_bounded_and_smooth():
     assert counts["max_command_step_ratio"] <= counts["bell_bound_ratio"]
     # Still reaching for it at the end, as far as the arm goes: the tool has stopped short,
     # the arm (nearly) singular.
-    assert log["tool_nodule_distance_m"][-1] > 1.0
+    assert log["tool_goal_distance_m"][-1] > 1.0
     kin = out.sim.diagram.GetSubsystemByName("kinematics")
     snapshot = kin.snapshot(uvms.positions(log["eta"][-1], log["q"][-1]), log["t"][-1], "uvms", {})
     assert np.linalg.svd(snapshot.frame("tool").J_WF[:, :7], compute_uv=False)[-1] < 0.1

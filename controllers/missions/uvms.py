@@ -222,7 +222,13 @@ def build_mission(
     clearance = None
     if len(p.beam_origins_V):
         clearance = HullClearanceEstimate(
-            "vehicle", "beam_range_m", "beam_age_s", p.beam_origins_V, p.hull_size_m, p.beam_max_age_s, p.hull_centre_V
+            "vehicle",
+            "beam_range_m",
+            "beam_age_s",
+            p.beam_origins_V,
+            p.hull_size_m,
+            p.beam_max_age_s,
+            p.hull_centre_V,
         )
     landing = LandingTask(
         "landing",

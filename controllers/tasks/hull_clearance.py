@@ -5,8 +5,9 @@ held range ``r_i`` it hits the seabed at ``p_i = p_WV + R_WV (o_i - r_i e_z)``. 
 ``z = a + b x + c y`` is fitted to the fresh hits (least squares, at least three not in a line); the
 predicted clearance is the smallest height of a hull-bottom corner ``k_j`` above that plane,
 ``h = min_j (z_j - a - b x_j - c y_j)`` (the bottom face is flat, so over a plane its lowest point is a
-corner), or a beam origin's height above its own hit (carried under it along the plane's slope) if smaller (a bulge under the hull, which
-the plane smooths out, is seen by the beam over it), and its Jacobian over the command is ``[-b, -c, 1] J_v(k*)`` at the lowest point ``k*``
+corner), or a beam origin's height above its own hit (carried under it along the plane's slope) if
+smaller (a bulge under the hull, which the plane smooths out, is seen by the beam over it), and its
+Jacobian over the command is ``[-b, -c, 1] J_v(k*)`` at the lowest point ``k*``
 (``J_v(k) = J_WV[v] - [p_k - p_WV]x J_WV[omega]``): the plane is fixed in the world.
 """
 

@@ -11,10 +11,10 @@ from pydrake.systems.primitives import Demultiplexer
 
 from controllers.missions.uvms import TOOL_DOWN_W, UvmsParams, build_mission
 from controllers.se3 import rotation_log
-from controllers.tasks.point_tasks import axis_angle_rad
-from controllers.tasks.vehicle_tasks import misalignment_rad, tilt_rad
 from controllers.snapshot import FrameState, Snapshot
 from controllers.tasks.hull_clearance import HullClearanceEstimate
+from controllers.tasks.point_tasks import axis_angle_rad
+from controllers.tasks.vehicle_tasks import misalignment_rad, tilt_rad
 from diagrams.plants.hull_contact import ContactParams, HullContact, SeaWorld
 from diagrams.plants.hull_sensors import ContactSwitch, MultiBeamSensor
 from diagrams.plants.range_sensor import AltitudeSensor
@@ -26,9 +26,9 @@ from diagrams.plants.uvms import (
     VEHICLE_V_MAX_M_S,
     VEHICLE_W_MAX_RAD_S,
     Uvms,
-    p_VB,
     X_WV_from_eta,
     make_uvms,
+    p_VB,
 )
 from diagrams.results import goal_report, loop_log
 from diagrams.scenario import Scenario, ScenarioError, uvms_terrain
@@ -351,7 +351,13 @@ def predicted_clearances(estimate: HullClearanceEstimate, X_WV, ranges, ages) ->
     J0 = np.zeros((6, 1))
     out = np.empty(len(X_WV))
     for k, X in enumerate(X_WV):
-        s = Snapshot(0.0, 1, np.zeros(0), {"vehicle": FrameState(X, J0)}, {"beam_range_m": ranges[k], "beam_age_s": ages[k]})
+        s = Snapshot(
+            0.0,
+            1,
+            np.zeros(0),
+            {"vehicle": FrameState(X, J0)},
+            {"beam_range_m": ranges[k], "beam_age_s": ages[k]},
+        )
         out[k] = estimate.clearance_m(s)
     return out
 
@@ -483,9 +489,7 @@ def uvms_metrics(sim: Simulation, log: dict[str, np.ndarray]) -> dict:
         else bool(abs(log["misalignment_rad"][k_touch]) <= u.landing.aligned_tolerance_rad),
         "misalignment_at_landing_start_deg": None if not landing.any() else float(mis_deg[_first(landing)]),
         "misalignment_at_landing_end_deg": None if k_land_end is None else float(mis_deg[k_land_end]),
-        "max_landed_misalignment_deg": None
-        if k_touch is None
-        else float(np.max(np.abs(mis_deg[k_touch:]))),
+        "max_landed_misalignment_deg": None if k_touch is None else float(np.max(np.abs(mis_deg[k_touch:]))),
         "hull_clearance_at_landing_end_m": None
         if k_land_switch is None
         else float(log["hull_clearance_m"][k_land_switch]),
@@ -528,7 +532,9 @@ def uvms_metrics(sim: Simulation, log: dict[str, np.ndarray]) -> dict:
     else:
         metrics["manipulation"] = None
     if "fixed_base_manipulation" not in names:  # the landing plan: its goal is the touchdown
-        metrics["goal"] = goal_report(log, float(log["hull_clearance_m"][-1]), float(abs(log["misalignment_rad"][-1])))
+        metrics["goal"] = goal_report(
+            log, float(log["hull_clearance_m"][-1]), float(abs(log["misalignment_rad"][-1]))
+        )
         return metrics
     metrics["tool_final_distance_m"] = float(log["tool_goal_distance_m"][-1])
     metrics["tool_final_axis_angle_deg"] = float(np.rad2deg(log["tool_axis_angle_rad"][-1]))

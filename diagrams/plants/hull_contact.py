@@ -1,4 +1,4 @@
-"""The UVMS's world in the kinematic plant: the sea current, always on, and the hull's contact with the seabed.
+"""The UVMS's world in the kinematic plant: the sea current, always on, and the hull's seabed contact.
 
 Plain numpy on the analytic ``Terrain`` (no Drake). The hull is the box ``HULL_SIZE_M`` centred at
 ``HULL_CENTRE_V``; its bottom face is sampled on a grid (corners and edges included). Per control step
@@ -69,7 +69,7 @@ def hull_bottom_points_V(hull_size_m, hull_centre_V=(0.0, 0.0, 0.0), nx: int = 9
 
 
 def pose_from_floating(qv) -> tuple[np.ndarray, np.ndarray]:
-    """``(R_WV, p_WV)`` of a quaternion floating joint's positions ``[qw qx qy qz x y z]`` (normalised here)."""
+    """``(R_WV, p_WV)`` of a quaternion floating joint's positions ``[qw qx qy qz x y z]`` (normalised)."""
     w, x, y, z, px, py, pz = (float(c) for c in qv)
     s = 2.0 / (w * w + x * x + y * y + z * z)
     R = np.array(
@@ -142,7 +142,7 @@ class HullContact:
 
 
 class SeaWorld:
-    """The current and the contact acting on the UVMS in :class:`~diagrams.systems.integrator.KinematicIntegrator`.
+    """The current and the contact acting on the UVMS in the kinematic integrator (a ``World``).
 
     ``current_W`` [m/s, world]; ``vehicle_position_indices`` (7: quaternion, position) and
     ``vehicle_velocity_indices`` (6: ``[w_WV; v_WV]``) locate the floating vehicle in plant q and v.

@@ -172,9 +172,11 @@ class Terrain:
     @property
     def gradient_bound(self) -> float:
         """An upper bound of ``|grad h|`` over the whole plane (dimensionless)."""
-        return math.hypot(self.slope_x, self.slope_y) + sum(
-            abs(u.amplitude_m) * 2.0 * math.pi / u.wavelength_m for u in self.undulations
-        ) + sum(abs(r.height_m) / r.width_m * math.exp(-0.5) for r in self.ridges)
+        return (
+            math.hypot(self.slope_x, self.slope_y)
+            + sum(abs(u.amplitude_m) * 2.0 * math.pi / u.wavelength_m for u in self.undulations)
+            + sum(abs(r.height_m) / r.width_m * math.exp(-0.5) for r in self.ridges)
+        )
 
     @property
     def curvature_bound_1_m(self) -> float:

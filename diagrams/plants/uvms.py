@@ -70,7 +70,7 @@ X_VB = RigidTransform(RotationMatrix(np.array(R_VB)), np.array(p_VB))
 HULL_BOTTOM_P_V = _frozen([0.0, 0.0, -0.42])
 """Altitude sensor origin at the bottom of the 2.0 x 1.2 x 0.84 m hull, in V [m]; it looks along -z_V."""
 HULL_SIZE_M = _frozen([2.0, 1.2, 0.84])
-"""Hull box size [m] (its visual, its contact with the seabed, the range beams' face), centred at ``HULL_CENTRE_V``."""
+"""Hull box size [m] (its visual, its seabed contact, the range beams' face), centred at ``HULL_CENTRE_V``."""
 HULL_CENTRE_V = _frozen([-0.3, 0.0, 0.0])
 """Centre of the hull box in V [m]: its bow at x_V = 0.7 m, so the arm (base at x_V = 0.85 m, the lab's
 mounting) stands in front of the hull, none of its links inside it at q0 (``tests/test_uvms_model.py``)."""
