@@ -201,9 +201,10 @@ class LandingConfig:
     gated: bool = True
     """Descent gated by the misalignment (and by the reach, with the workspace task); false:
     the lab's landing, independent of the alignment."""
-    target_clearance_m: float = -0.02
+    target_clearance_m: float = -0.04
     """The landing task drives the hull's predicted clearance (from the range beams) towards this [m]:
-    below 0, so that the descent ends pressed on the seabed, which stops it."""
+    below 0, so that the descent ends pressed on the seabed, which stops it, even where the prediction
+    (a plane through the beams' hits) misses the seabed's curvature under the hull by a few cm."""
     gain_1_s: float = 0.5
     max_speed_m_s: float = 0.3
     gate_open_rad: float = 0.00873

@@ -4,7 +4,7 @@
 # (uvms.alignment.gain_1_s, min_rate_rad_s, uvms.landing.gated, the yaw of eta0 and navigation_goal).
 mission: uvms
 description: "Q4 base: landing from the waypoint, 0.1 m/s current, ends at touchdown."
-duration_s: 30.0
+duration_s: 40.0
 dt_s: 0.01
 hold_s: 0.5
 recording: {meshcat_recording: false}

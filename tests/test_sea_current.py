@@ -231,3 +231,20 @@ def test_the_drift_observer_sees_a_held_vehicle_not_drifting():
         results[contact] = obs.GetOutputPort("drift").Eval(ctx)
     assert np.linalg.norm(results[True]) < 0.005  # the contact: the vehicle does not drift (e^-4 left)
     np.testing.assert_allclose(results[False], CURRENT_W, atol=1e-9)  # blind to it: -c + c = 0 motion
+
+
+def test_the_logged_prediction_is_the_landing_task_s_own():
+    rng = np.random.default_rng(7)
+    terrain = Terrain()
+    estimate = HullClearanceEstimate("vehicle", "r", "age", BEAMS_V, HULL_SIZE_M, 0.3, HULL_CENTRE_V)
+    X = np.tile(np.eye(4), (6, 1, 1))
+    ranges, ages = np.empty((6, 5)), rng.uniform(0.0, 0.5, (6, 5))
+    for k in range(6):
+        X[k, :3, :3] = rpy_to_rotation(*rng.uniform(-0.1, 0.1, 2), rng.uniform(-3, 3))
+        X[k, :3, 3] = [rng.uniform(9, 11), rng.uniform(37, 38), -39.0]
+        R, p = X[k, :3, :3], X[k, :3, 3]
+        ranges[k] = [terrain.ray_intersection(p + R @ o, -R[:, 2]) for o in BEAMS_V]
+    rows = estimate.clearance_rows_m(X, ranges, ages)
+    for k in range(6):
+        expected = estimate.predict(_beam_snapshot(X[k], ranges[k], ages[k]))
+        assert rows[k] == (expected.clearance_m if expected is not None else pytest.approx(np.nan, nan_ok=True))

@@ -79,7 +79,7 @@ class UvmsParams:
     align_max_rate_rad_s: float = 0.3
     align_min_rate_rad_s: float = 0.05
     align_floor_full_rad: float = 0.0175
-    landing_target_m: float = -0.02
+    landing_target_m: float = -0.04
     """The clearance the landing drives the hull's lowest point to [m] (below 0: pressed on the seabed)."""
     landing_gain_1_s: float = 0.5
     landing_max_speed_m_s: float = 0.3

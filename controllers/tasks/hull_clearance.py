@@ -18,7 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from controllers.se3 import skew
+from controllers.jit import jit
 from controllers.snapshot import Snapshot
 
 
@@ -40,28 +40,87 @@ def hull_bottom_corners_V(hull_size_m, hull_centre_V=(0.0, 0.0, 0.0)) -> np.ndar
     return c + np.array([[sx * lx, sy * ly, -lz] for sx in (1.0, -1.0) for sy in (1.0, -1.0)])
 
 
-def seabed_hits_W(X_WV: np.ndarray, origins_V: np.ndarray, ranges_m: np.ndarray) -> np.ndarray:
-    """Where each beam hits the seabed, (n, 3) [m] (rows of ``inf`` ranges are not finite)."""
-    R, p = X_WV[:3, :3], X_WV[:3, 3]
-    return p + (origins_V - np.outer(ranges_m, [0.0, 0.0, 1.0])) @ R.T
-
-
-def fit_plane(points_W: np.ndarray) -> tuple[float, float, float] | None:
-    """``(a, b, c)`` of the least-squares plane ``z = a + b x + c y`` through ``points_W`` (n, 3), or
-    None with fewer than three points or points (nearly) in a line (spread below 1 mm^2)."""
-    if len(points_W) < 3:
-        return None
-    # Centred normal equations (3 x 3 becomes 2 x 2): a control step's worth, not an SVD's.
-    m = points_W.mean(axis=0)
-    d = points_W - m
-    sxx, sxy, syy = float(d[:, 0] @ d[:, 0]), float(d[:, 0] @ d[:, 1]), float(d[:, 1] @ d[:, 1])
-    sxz, syz = float(d[:, 0] @ d[:, 2]), float(d[:, 1] @ d[:, 2])
+@jit
+def _predict(X_WV, J_WV, origins_V, ranges_m, usable, corners_V, J_out):  # pragma: no cover - compiled
+    """:meth:`HullClearanceEstimate.predict`'s numbers, compiled: ``(clearance_m, b, c, beams used,
+    lowest point index, p_WK)`` with ``J_out`` (1 x n) filled; ``beams used < 3`` or a degenerate
+    plane give a NaN clearance. Points: the corners first, then the usable beams' origins."""
+    n_beams = origins_V.shape[0]
+    hits = np.empty((n_beams, 3))
+    origins_W = np.empty((n_beams, 3))
+    m = 0
+    mx = my = mz = 0.0
+    for i in range(n_beams):
+        if not usable[i]:
+            continue
+        for r in range(3):
+            o = X_WV[r, 3]
+            for k in range(3):
+                o += X_WV[r, k] * origins_V[i, k]
+            origins_W[m, r] = o
+            hits[m, r] = o - ranges_m[i] * X_WV[r, 2]
+        mx += hits[m, 0]
+        my += hits[m, 1]
+        mz += hits[m, 2]
+        m += 1
+    nan3 = np.full(3, np.nan)
+    if m < 3:
+        return np.nan, 0.0, 0.0, m, -1, nan3
+    mx, my, mz = mx / m, my / m, mz / m
+    sxx = sxy = syy = sxz = syz = 0.0
+    for i in range(m):
+        dx, dy, dz = hits[i, 0] - mx, hits[i, 1] - my, hits[i, 2] - mz
+        sxx += dx * dx
+        sxy += dx * dy
+        syy += dy * dy
+        sxz += dx * dz
+        syz += dy * dz
     det = sxx * syy - sxy * sxy
     if not det > 1e-12 * max(1.0, (sxx + syy) ** 2) or sxx + syy < 1e-6:
-        return None
+        return np.nan, 0.0, 0.0, m, -1, nan3
     b = (syy * sxz - sxy * syz) / det
     c = (sxx * syz - sxy * sxz) / det
-    return float(m[2] - b * m[0] - c * m[1]), float(b), float(c)
+    a = mz - b * mx - c * my
+    best, best_j = np.inf, -1
+    p_best = np.zeros(3)
+    for j in range(corners_V.shape[0] + m):
+        p = np.empty(3)
+        if j < corners_V.shape[0]:
+            for r in range(3):
+                v = X_WV[r, 3]
+                for k in range(3):
+                    v += X_WV[r, k] * corners_V[j, k]
+                p[r] = v
+            gap = p[2] - (a + b * p[0] + c * p[1])
+        else:  # a beam's origin over its own hit, carried under it along the plane's slope
+            i = j - corners_V.shape[0]
+            for r in range(3):
+                p[r] = origins_W[i, r]
+            under = hits[i, 2] + b * (p[0] - hits[i, 0]) + c * (p[1] - hits[i, 1])
+            gap = p[2] - under
+        if gap < best:
+            best, best_j = gap, j
+            p_best[:] = p
+    # J = [-b, -c, 1] (J_v - [r]x J_w), r = p_WK - p_WV: v_K = v_V + w x r
+    rx, ry, rz = p_best[0] - X_WV[0, 3], p_best[1] - X_WV[1, 3], p_best[2] - X_WV[2, 3]
+    for col in range(J_WV.shape[1]):
+        wx, wy, wz = J_WV[0, col], J_WV[1, col], J_WV[2, col]
+        vx = J_WV[3, col] + wy * rz - wz * ry
+        vy = J_WV[4, col] + wz * rx - wx * rz
+        vz = J_WV[5, col] + wx * ry - wy * rx
+        J_out[0, col] = -b * vx - c * vy + vz
+    return best, b, c, m, best_j, p_best
+
+
+@jit
+def _predict_rows(X_WV, origins_V, ranges_m, usable, corners_V):  # pragma: no cover - compiled
+    """:func:`_predict`'s clearance for every row of a log (``X_WV`` N x 4 x 4, ranges and usable N x n)."""
+    out = np.empty(X_WV.shape[0])
+    J0 = np.zeros((6, 1))
+    J = np.zeros((1, 1))
+    for k in range(X_WV.shape[0]):
+        out[k] = _predict(X_WV[k], J0, origins_V, ranges_m[k], usable[k], corners_V, J)[0]
+    return out
 
 
 class HullClearanceEstimate:
@@ -99,27 +158,26 @@ class HullClearanceEstimate:
     def predict(self, s: Snapshot) -> Clearance | None:
         """The prediction, or None when fewer than three usable beams span a plane."""
         f = s.frame(self.frame)
-        ok = self.fresh(s)
-        ranges = s.value(self.range_value)[ok]
-        origins = self.origins_V[ok]
-        hits = seabed_hits_W(f.X_WF, origins, ranges)
-        plane = fit_plane(hits)
-        if plane is None:
+        J = np.empty((1, f.J_WF.shape[1]))
+        h, b, c, used, _, p_WK = _predict(
+            f.X_WF, f.J_WF, self.origins_V, s.value(self.range_value), self.fresh(s), self.corners_V, J
+        )
+        if not math.isfinite(h):
             return None
-        a, b, c = plane
-        R, p = f.X_WF[:3, :3], f.X_WF[:3, 3]
-        # Candidates: the corners over the plane, and every beam's own origin over its measured hit
-        # (a bulge of the seabed under the hull, which the plane smooths out, is seen by the beam there).
-        K = np.vstack([p + self.corners_V @ R.T, p + origins @ R.T])
-        # a beam's own hit, carried to the point above it along the plane's slope
-        under = hits[:, 2] + b * (K[4:, 0] - hits[:, 0]) + c * (K[4:, 1] - hits[:, 1])
-        gaps = np.concatenate([K[:4, 2] - (a + b * K[:4, 0] + c * K[:4, 1]), K[4:, 2] - under])
-        j = int(np.argmin(gaps))
-        r = K[j] - p
-        J_w, J_v = f.J_WF[:3], f.J_WF[3:]
-        J_k = J_v - skew(r) @ J_w  # v_K = v_V + w x r = v_V - r x w
-        J = (np.array([-b, -c, 1.0]) @ J_k)[None, :]
-        return Clearance(float(gaps[j]), J, K[j], (b, c), int(np.count_nonzero(ok)))
+        return Clearance(float(h), J, p_WK, (float(b), float(c)), int(used))
+
+    def clearance_rows_m(self, X_WV: np.ndarray, ranges_m: np.ndarray, ages_s: np.ndarray) -> np.ndarray:
+        """The predicted clearance [m] of every row of a log (NaN where no plane can be fitted)."""
+        usable = np.isfinite(ranges_m)
+        if self.age_value is not None:
+            usable &= ages_s <= self.max_age_s
+        return _predict_rows(
+            np.ascontiguousarray(X_WV, dtype=float),
+            self.origins_V,
+            np.ascontiguousarray(ranges_m, dtype=float),
+            usable,
+            self.corners_V,
+        )
 
     def clearance_m(self, s: Snapshot) -> float:
         """The predicted clearance [m] (NaN when no plane can be fitted)."""

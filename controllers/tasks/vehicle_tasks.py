@@ -371,7 +371,8 @@ class LandingTask(Task):
     Reference [m/s]:
     ``g(s) clip(gain (contact - h), -max_speed, max_speed)`` with ``g`` the product of the
     gates' factors (1 without gates: the lab's landing, independent of the alignment), minus
-    the vertical drift when ``drift_value`` names one [m/s]. With ``age_value`` (the reading's age
+    the rate the drift alone gives ``h`` when ``drift_value`` names one [m/s] (its vertical part
+    for the altimeter, ``[-b, -c, 1] . c`` over the fitted seabed plane for the clearance). With ``age_value`` (the reading's age
     [s]) the descent is gated off while the reading is stale (older than ``max_age_s`` or NaN): the
     reference is then the drift cancellation alone, the depth held. The descent is multiplied by
     :func:`altitude_trust` (bells over ``ramp_in_s`` and ``ramp_out_s``, as the depth hold's), so it
@@ -434,18 +435,22 @@ class LandingTask(Task):
         )
         J = f.J_WF[_VZ : _VZ + 1]
         h = float(s.value(self.altitude_value)[0])
+        normal = (0.0, 0.0, 1.0)  # the direction along which the drift changes h
         if self.clearance is not None:
             predicted = self.clearance.predict(s)
             if predicted is None:
                 trust, h = 0.0, math.nan
             else:
                 J, h = predicted.J, predicted.clearance_m
+                normal = (-predicted.slope[0], -predicted.slope[1], 1.0)
         if trust > 0.0:
             v = trust * self.gate(s) * _saturate(self.gain * (self.contact - h), self.max_speed)
         else:
             v = 0.0
         if self.drift_value is not None:
-            v -= float(s.value(self.drift_value)[2])
+            # over a sloped seabed a horizontal drift changes the clearance too
+            c = s.value(self.drift_value)
+            v -= normal[0] * float(c[0]) + normal[1] * float(c[1]) + float(c[2])
         return TaskValue(J, np.array([v]), _ONE)
 
     def height_m(self, s: Snapshot) -> float:

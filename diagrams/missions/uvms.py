@@ -11,7 +11,6 @@ from pydrake.systems.primitives import Demultiplexer
 
 from controllers.missions.uvms import TOOL_DOWN_W, UvmsParams, build_mission
 from controllers.se3 import rotation_log
-from controllers.snapshot import FrameState, Snapshot
 from controllers.tasks.hull_clearance import HullClearanceEstimate
 from controllers.tasks.point_tasks import axis_angle_rad
 from controllers.tasks.vehicle_tasks import misalignment_rad, tilt_rad
@@ -329,8 +328,8 @@ def assemble_uvms_log(
     log["hull_clearance_m"] = world[:, 4]
     log["beam_range_m"] = logs["beam_range"][1]
     log["beam_age_s"] = logs["beam_age"][1]
-    log["predicted_clearance_m"] = predicted_clearances(
-        sim.extra["clearance"], log["X_WV"], log["beam_range_m"], log["beam_age_s"]
+    log["predicted_clearance_m"] = sim.extra["clearance"].clearance_rows_m(
+        log["X_WV"], log["beam_range_m"], log["beam_age_s"]
     )
     bottom = np.einsum("nij,j->ni", log["X_WV"][:, :3, :3], uvms.hull_bottom_p_V) + log["X_WV"][:, :3, 3]
     log["true_altitude_m"] = bottom[:, 2] - uvms.terrain.height_m(bottom[:, 0], bottom[:, 1])
@@ -344,22 +343,6 @@ def assemble_uvms_log(
     log["horizontal_attitude_rad"] = np.array([tilt_rad(X[:3, :3]) for X in log["X_WV"]])
     log["workspace_distance_m"] = np.hypot(*(p_N[:2] - log["X_WB"][:, :2, 3]).T)
     return log
-
-
-def predicted_clearances(estimate: HullClearanceEstimate, X_WV, ranges, ages) -> np.ndarray:
-    """The landing's predicted hull clearance [m] at each logged row (NaN without a plane)."""
-    J0 = np.zeros((6, 1))
-    out = np.empty(len(X_WV))
-    for k, X in enumerate(X_WV):
-        s = Snapshot(
-            0.0,
-            1,
-            np.zeros(0),
-            {"vehicle": FrameState(X, J0)},
-            {"beam_range_m": ranges[k], "beam_age_s": ages[k]},
-        )
-        out[k] = estimate.clearance_m(s)
-    return out
 
 
 def _first(mask: np.ndarray) -> int | None:

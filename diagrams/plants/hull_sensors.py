@@ -53,6 +53,7 @@ class MultiBeamSensor(LeafSystem):
         super().__init__()
         self.origins_V = np.array(origins_V, dtype=float).reshape(-1, 3)
         self.rates_hz = np.array(rates_hz, dtype=float).reshape(-1)
+        self._rates = self.rates_hz.tolist()
         n = len(self.origins_V)
         if len(self.rates_hz) != n or n == 0:
             raise ValueError(f"need one rate per beam, got {n} origins and {len(self.rates_hz)} rates")
@@ -96,10 +97,11 @@ class MultiBeamSensor(LeafSystem):
 
     def _update(self, context: Context, state: DiscreteValues) -> None:
         t = context.get_time()
-        k = np.floor(t * self.rates_hz + 1e-6)
-        last = context.get_discrete_state(self._index).get_value()
-        due = np.flatnonzero(k != last)
-        if due.size == 0:
+        # plain floats: most control ticks sample no beam, and numpy's overhead would dominate them
+        k = [math.floor(t * r + 1e-6) for r in self._rates]
+        last = context.get_discrete_state(self._index).get_value().tolist()
+        due = [i for i in range(len(k)) if k[i] != last[i]]
+        if not due:
             return
         R, p = pose_from_floating(self._q.Eval(context)[self._q_idx])
         ranges = context.get_discrete_state(self._range).get_value().copy()
@@ -109,12 +111,12 @@ class MultiBeamSensor(LeafSystem):
             if R[2, 2] > 0.0:
                 r = self._terrain.ray_intersection(p + R @ self.origins_V[i], -R[:, 2], self.max_range_m)
             if math.isfinite(r) and self.noise_std_m > 0.0:
-                noise = np.random.default_rng([self.seed, int(i), int(k[i])]).standard_normal()
+                noise = np.random.default_rng([self.seed, i, k[i]]).standard_normal()
                 r = max(0.0, r + self.noise_std_m * float(noise))
             ranges[i] = r
             sampled[i] = t
         state.get_mutable_vector(self._range).SetFromVector(ranges)
-        state.get_mutable_vector(self._index).SetFromVector(k)
+        state.get_mutable_vector(self._index).SetFromVector(np.array(k, dtype=float))
         state.get_mutable_vector(self._sampled_at).SetFromVector(sampled)
 
     def _calc_age(self, context: Context, output: BasicVector) -> None:
