@@ -92,9 +92,9 @@ def test_hierarchy_table_in_unified_order():
     # the landing keeps a minimum altitude (until its descent begins) at the same priority
     assert table["landing_min_altitude"] == ("I", [None, 2, None, None])
     # on a stale altimeter nothing below the depth hold moves the vehicle down
-    assert table["stale_depth_hold"] == ("I", [3, 2, None, None])
-    assert table["horizontal_attitude"] == ("I", [4, 3, 3, None])
-    assert table["workspace"] == ("I", [None, 5, None, None])
+    assert table["stale_depth_hold"] == ("I", [3, 3, None, None])
+    assert table["horizontal_attitude"] == ("I", [4, 4, 3, None])
+    assert table["workspace"] == ("I", [None, 6, None, None])
     # heading above position above attitude while navigating (the reference report's order)
     assert table["vehicle_heading"][1][0] < table["vehicle_position"][1][0] < table["vehicle_attitude"][1][0]
     # the position hold above the alignment, the alignment above the descent
