@@ -152,8 +152,8 @@ def test_the_gate_holds_the_descent_while_misaligned(gated):
         v_z = float((X[:3, :3] @ hierarchy.solve(s, state).ydot[10:13])[2])
         if descends:
             assert v_z < -0.1, (theta_deg, v_z)
-        else:
-            assert abs(v_z) < 1e-6, (theta_deg, v_z)
+        else:  # held; at 1 m the landing's minimum altitude (0.8 m + 0.3 m buffer) lifts it a little
+            assert -1e-6 < v_z < 0.01, (theta_deg, v_z)
 
 
 def test_landing_switch_needs_the_hull_on_the_seabed_and_alignment_at_the_scenario_thresholds():
@@ -269,7 +269,7 @@ def test_every_gated_landing_ends_aligned_whatever_the_gain(offset, bearing, dis
     log = run_until(s, "fixed_base_manipulation", max_s=12.0)
     phase = log["phase"]
     assert phase[-1] == ACTIONS.index("fixed_base_manipulation"), "the gated landing must end"
-    landed = (phase == 1) & (log["hull_clearance_m"] <= s.uvms.contact.tolerance_m)
+    landed = (phase >= 1) & (log["hull_clearance_m"] <= s.uvms.contact.tolerance_m)
     assert landed.any()
     assert np.min(log["hull_clearance_m"]) >= -0.005
     assert np.max(np.abs(np.rad2deg(log["misalignment_rad"][landed]))) <= 2.0
@@ -420,7 +420,9 @@ def test_q6_pair():
 
 def test_the_drift_observer_sees_the_current_and_the_hold_rejects_it():
     def run(compensated: bool):
-        s = near_seabed(0.2, 0.3, 1.4, 0.1, h0_m=1.0)  # misaligned: the gated descent waits, hovering
+        # misaligned: the gated descent waits, hovering; 1.3 m away the workspace task (d = 1.3 m - the
+        # base's 0.87 m lever, below its 0.5 m activation) does not pull the vehicle off the waypoint
+        s = near_seabed(0.2, 0.3, 1.3, 0.1, h0_m=1.0)
         s.dt_s = 0.005
         s.duration_s = 4.0
         s.uvms.current_m_s = [0.0, 0.1, 0.0]

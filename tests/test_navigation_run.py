@@ -82,6 +82,8 @@ def test_metrics_are_the_logs(nav):
     uvms = nav.sim.extra["uvms"]
     q = log["q"]
     assert m["joint_limit_margin_rad"] == np.min(np.minimum(q - uvms.q_min_rad, uvms.q_max_rad - q))
-    assert m["vehicle_final_error_m"] == pytest.approx(e_m[k_last], abs=1e-12)
-    assert m["vehicle_final_error_rad"] == pytest.approx(e_rad[k_last], abs=1e-9)
+    k_switch = min(k_last + 1, len(log["t"]) - 1)  # the row whose pose met the switch condition
+    assert m["vehicle_final_error_m"] == pytest.approx(e_m[k_switch], abs=1e-12)
+    assert m["vehicle_final_error_rad"] == pytest.approx(e_rad[k_switch], abs=1e-9)
+    assert m["vehicle_final_error_m"] <= nav.sim.scenario.uvms.navigation_tolerance.position_m
     assert m["min_velocity_scale"] == np.min(log["velocity_scale"])
