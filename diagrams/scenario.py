@@ -214,6 +214,8 @@ class LandingConfig:
     aligned_tolerance_rad: float = 0.0349
     """landing -> fixed_base_manipulation once the hull touches the seabed (the skids' switch) and
     the misalignment is below this [rad] (2 deg)."""
+    settled_drift_m_s: float = 0.005
+    """... and the drift observer's estimate is below this [m/s] (the seabed holds the vehicle)."""
     min_altitude_until_descent: bool = True
     """Keep the minimum altitude in the landing until the descent begins (its activation times one
     minus the descent gates' factor); false: the landing drops it at once."""
@@ -648,6 +650,7 @@ def _sanity_uvms(u: UvmsConfig, need) -> None:
         "need gate_closed_rad > gate_open_rad >= 0",
     )
     need(la.aligned_tolerance_rad > 0.0, "uvms.landing.aligned_tolerance_rad", "must be > 0")
+    need(la.settled_drift_m_s > 0.0, "uvms.landing.settled_drift_m_s", "must be > 0")
     need(la.hold_gain_1_s > 0.0, "uvms.landing.hold_gain_1_s", "must be > 0")
     ws = u.workspace
     need(

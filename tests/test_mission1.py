@@ -109,7 +109,9 @@ def test_without_workspace_task_the_landing_has_none():
     assert "workspace" not in hierarchy.action("landing").tasks
 
 
-def vehicle_snapshot(X_WV, altitude_m=1.0, n=13, tool=None, touching=False) -> Snapshot:
+def vehicle_snapshot(
+    X_WV, altitude_m=1.0, n=13, tool=None, touching=False, drift=(0.0, 0.0, 0.0)
+) -> Snapshot:
     J = np.zeros((6, n))
     J[:3, 7:10] = X_WV[:3, :3]
     J[3:, 10:13] = X_WV[:3, :3]
@@ -128,7 +130,7 @@ def vehicle_snapshot(X_WV, altitude_m=1.0, n=13, tool=None, touching=False) -> S
         {
             "altitude_m": np.array([altitude_m]),
             "altitude_age_s": np.zeros(1),
-            "drift_m_s": np.zeros(3),
+            "drift_m_s": np.array(drift, dtype=float),
             "hull_touching": np.array([1.0 if touching else 0.0]),
         },
     )
@@ -160,14 +162,17 @@ def test_landing_switch_needs_the_hull_on_the_seabed_and_alignment_at_the_scenar
     p = params(aligned_tolerance_rad=math.radians(2.0))
     _, plan = build_mission(p, X_GOAL, NODULE_P_W)
     landing = next(sw for sw in plan.switches if sw.source == "landing")
-    for touching, h, theta_deg, switches in [
-        (True, 0.3, 1.9, True),  # the skids touch: the altimeter's reading does not matter
-        (False, 0.0, 1.9, False),  # an altimeter reading of 0 is not a landing
-        (True, 0.0, 2.1, False),
-        (True, 0.0, -2.1, False),
+    for touching, h, theta_deg, drift, switches in [
+        (True, 0.3, 1.9, 0.004, True),  # the skids touch: the altimeter's reading does not matter
+        (False, 0.0, 1.9, 0.0, False),  # an altimeter reading of 0 is not a landing
+        (True, 0.0, 2.1, 0.0, False),
+        (True, 0.0, -2.1, 0.0, False),
+        (True, 0.0, 0.0, 0.006, False),  # not settled: the observer still sees the vehicle drift
     ]:
-        s = vehicle_snapshot(aligned_pose(math.radians(theta_deg)), altitude_m=h, touching=touching)
-        assert landing.condition(s, {}) is switches, (touching, h, theta_deg)
+        s = vehicle_snapshot(
+            aligned_pose(math.radians(theta_deg)), altitude_m=h, touching=touching, drift=(0.0, drift, 0.0)
+        )
+        assert landing.condition(s, {}) is switches, (touching, h, theta_deg, drift)
 
 
 def test_manipulation_ends_only_with_the_tool_at_the_nodule_and_its_axis_down():

@@ -87,6 +87,8 @@ class UvmsParams:
     gate_open_rad: float = 0.00873
     gate_closed_rad: float = 0.0262
     aligned_tolerance_rad: float = 0.0349
+    settled_drift_m_s: float = 0.005
+    """The landing ends once the drift observer's estimate is below this [m/s] (the vehicle held)."""
     min_altitude_until_descent: bool = True
     beam_origins_V: tuple = ()
     """Origins of the range beams in V [m] (n x 3), in the order of ``beam_range_m``; empty: the
@@ -245,6 +247,8 @@ def build_mission(
         "altitude_resumed_s",
         p.altitude_hold_ramp_out_s,
         clearance,
+        "hull_touching" if clearance is not None else None,
+        "hull_touching_s" if clearance is not None else None,
     )
     # The landing keeps the minimum altitude while its descent is gated off (the workspace task
     # moves the vehicle first); it lets go as the gates open. Ungated (the lab's), it never acts.
@@ -363,7 +367,10 @@ def build_mission(
     ]
 
     def landed_and_aligned(s: Snapshot, memory) -> bool:
-        return touching(s) and abs(alignment.misalignment_rad(s)) <= p.aligned_tolerance_rad
+        # settled: the observer no longer sees a drift, so the frozen vehicle's zero twist (a binary
+        # constraint) replaces a command that is already about zero
+        settled = drift is None or float(np.linalg.norm(s.value(drift))) <= p.settled_drift_m_s
+        return touching(s) and settled and abs(alignment.misalignment_rad(s)) <= p.aligned_tolerance_rad
 
     def tool_at_nodule(s: Snapshot, memory) -> bool:
         return bool(
@@ -375,7 +382,12 @@ def build_mission(
         ACTIONS,
         [
             Switch("safe_navigation", "landing", at_waypoint, "vehicle at the waypoint"),
-            Switch("landing", "fixed_base_manipulation", landed_and_aligned, "hull on the seabed, aligned"),
+            Switch(
+                "landing",
+                "fixed_base_manipulation",
+                landed_and_aligned,
+                "hull on the seabed, settled, aligned",
+            ),
             Switch("fixed_base_manipulation", "end", tool_at_nodule, "tool at the nodule, axis down"),
         ],
     )

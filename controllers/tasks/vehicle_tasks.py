@@ -367,7 +367,9 @@ class LandingTask(Task):
     ``[-b, -c, 1]``), or, for the altimeter, the linear z row of ``J_WV``. A ``contact_m`` below 0
     aims into the seabed, so the descent ends pressed on it (the seabed stops the hull) rather
     than creeping towards it. The trust, the staleness and the ramps stay the altimeter's (an
-    altimeter outage holds the depth). Without enough fresh beams for a plane the descent holds.
+    altimeter outage holds the depth). Without enough fresh beams for a plane the descent holds;
+    once ``touching_value`` (a contact switch) says the hull rests on the seabed it stops pressing,
+    over ``press_ramp_s`` of ``touching_time_value`` (how long the switch has been closed [s]).
     Reference [m/s]:
     ``g(s) clip(gain (contact - h), -max_speed, max_speed)`` with ``g`` the product of the
     gates' factors (1 without gates: the lab's landing, independent of the alignment), minus
@@ -397,6 +399,9 @@ class LandingTask(Task):
         resumed_value: str | None = None,
         ramp_out_s: float = 0.0,
         clearance=None,
+        touching_value: str | None = None,
+        touching_time_value: str | None = None,
+        press_ramp_s: float = 0.5,
     ):
         super().__init__(name, 1, ("h",))
         for g in gates:
@@ -415,6 +420,20 @@ class LandingTask(Task):
         self.resumed_value = resumed_value
         self.ramp_out_s = float(ramp_out_s)
         self.clearance = clearance
+        self.touching_value = touching_value
+        self.touching_time_value = touching_time_value
+        if not press_ramp_s > 0.0:
+            raise ValueError(f"task {name!r}: press_ramp_s must be > 0, got {press_ramp_s}")
+        self.press_ramp_s = float(press_ramp_s)
+
+    def press(self, s: Snapshot) -> float:
+        """1 until the contact switch closes, then a decreasing bell over ``press_ramp_s`` of the time
+        it has been closed (the descent stops pressing on the seabed without a step), 0 after."""
+        if self.touching_value is None or not s.value(self.touching_value)[0] > 0.5:
+            return 1.0
+        if self.touching_time_value is None:
+            return 0.0
+        return decreasing_bell_scalar(float(s.value(self.touching_time_value)[0]), 0.0, self.press_ramp_s)
 
     def gate(self, s: Snapshot) -> float:
         g = 1.0
@@ -443,8 +462,9 @@ class LandingTask(Task):
             else:
                 J, h = predicted.J, predicted.clearance_m
                 normal = (-predicted.slope[0], -predicted.slope[1], 1.0)
-        if trust > 0.0:
-            v = trust * self.gate(s) * _saturate(self.gain * (self.contact - h), self.max_speed)
+        press = self.press(s) if trust > 0.0 else 0.0
+        if press > 0.0:
+            v = press * trust * self.gate(s) * _saturate(self.gain * (self.contact - h), self.max_speed)
         else:
             v = 0.0
         if self.drift_value is not None:

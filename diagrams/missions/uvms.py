@@ -96,6 +96,7 @@ def uvms_params(scenario: Scenario, uvms: Uvms) -> UvmsParams:
         gate_open_rad=u.landing.gate_open_rad,
         gate_closed_rad=u.landing.gate_closed_rad,
         aligned_tolerance_rad=u.landing.aligned_tolerance_rad,
+        settled_drift_m_s=u.landing.settled_drift_m_s,
         min_altitude_until_descent=u.landing.min_altitude_until_descent,
         beam_origins_V=tuple(tuple(b.origin_m) for b in u.range_beams.beams),
         beam_max_age_s=u.range_beams.max_age_s,
@@ -152,6 +153,7 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
             "beam_range_m": "beam_range",
             "beam_age_s": "beam_age",
             "hull_touching": "hull_touching",
+            "hull_touching_s": "hull_touching_s",
         },
     )
     n_beams = len(u.range_beams.beams)
@@ -169,6 +171,7 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
                 "beam_range": n_beams,
                 "beam_age": n_beams,
                 "hull_touching": 1,
+                "hull_touching_s": 1,
             },
             logged_frames=[("uvms", "vehicle"), ("uvms", "tool"), ("uvms", "arm_base")],
             plant_view=view,
@@ -206,7 +209,7 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
         ContactParams(c.friction_coefficient, c.submerged_weight_n, c.linear_drag_n_s_m, c.tolerance_m),
         HULL_CENTRE_V,
     )
-    switch = builder.AddNamedSystem("contact_switch", ContactSwitch(uvms, contact))
+    switch = builder.AddNamedSystem("contact_switch", ContactSwitch(uvms, contact, scenario.dt_s))
     hierarchy, plan = build_mission(
         uvms_params(scenario, uvms),
         X_WV_from_eta(u.navigation_goal).GetAsMatrix4(),
@@ -228,6 +231,7 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
     builder.Connect(beams.GetOutputPort("range_m"), kinematics.GetInputPort("beam_range"))
     builder.Connect(beams.GetOutputPort("age_s"), kinematics.GetInputPort("beam_age"))
     builder.Connect(switch.GetOutputPort("touching"), kinematics.GetInputPort("hull_touching"))
+    builder.Connect(switch.GetOutputPort("closed_s"), kinematics.GetInputPort("hull_touching_s"))
     builder.Connect(sensor.GetOutputPort("altitude"), kinematics.GetInputPort("altitude"))
     builder.Connect(sensor.GetOutputPort("age_s"), kinematics.GetInputPort("altitude_age"))
     watch = builder.AddNamedSystem("altimeter_watch", ReadingWatch(alt.max_age_s, scenario.dt_s))

@@ -125,15 +125,23 @@ class MultiBeamSensor(LeafSystem):
 
 
 class ContactSwitch(LeafSystem):
-    """The skids' contact switch: input ``q``; output ``touching`` (1): 1.0 while the hull's clearance is
-    at most the contact tolerance (``HullContact``), else 0.0."""
+    """The skids' contact switch: input ``q``; outputs ``touching`` (1): 1.0 while the hull's clearance
+    is at most the contact tolerance (``HullContact``), else 0.0; and ``closed_s`` (1) [s]: how long the
+    switch has been closed (0 while open; ticked every ``tick_period_s``, so one step behind)."""
 
-    def __init__(self, uvms: Uvms, contact: HullContact) -> None:
+    def __init__(self, uvms: Uvms, contact: HullContact, tick_period_s: float) -> None:
         super().__init__()
+        if not tick_period_s > 0.0:
+            raise ValueError(f"tick_period_s must be > 0, got {tick_period_s}")
         self._contact = contact
         self._q_idx = np.asarray(uvms.vehicle_position_indices, dtype=int)
         self._q = self.DeclareVectorInputPort("q", uvms.plant.num_positions())
         self.DeclareVectorOutputPort("touching", 1, self._calc)
+        self._closed_at = self.DeclareDiscreteState(BasicVector([-1.0]))  # time it closed, -1: open
+        self.DeclareVectorOutputPort(
+            "closed_s", 1, self._calc_closed, {self.time_ticket(), self.discrete_state_ticket(self._closed_at)}
+        )
+        self.DeclarePeriodicDiscreteUpdateEvent(float(tick_period_s), 0.0, self._update)
 
     def touching(self, plant_q) -> bool:
         R, p = pose_from_floating(np.asarray(plant_q, dtype=float)[self._q_idx])
@@ -141,3 +149,14 @@ class ContactSwitch(LeafSystem):
 
     def _calc(self, context: Context, output: BasicVector) -> None:
         output.SetAtIndex(0, 1.0 if self.touching(self._q.Eval(context)) else 0.0)
+
+    def _update(self, context: Context, state: DiscreteValues) -> None:
+        closed_at = context.get_discrete_state(self._closed_at).GetAtIndex(0)
+        if not self.touching(self._q.Eval(context)):
+            state.get_mutable_vector(self._closed_at).SetAtIndex(0, -1.0)
+        elif closed_at < 0.0:
+            state.get_mutable_vector(self._closed_at).SetAtIndex(0, context.get_time())
+
+    def _calc_closed(self, context: Context, output: BasicVector) -> None:
+        closed_at = context.get_discrete_state(self._closed_at).GetAtIndex(0)
+        output.SetAtIndex(0, 0.0 if closed_at < 0.0 else max(0.0, context.get_time() - closed_at))
