@@ -5,7 +5,7 @@
 mission: uvms
 description: "Q4 base: landing from the waypoint, 0.1 m/s current, ends at touchdown."
 duration_s: 40.0
-dt_s: 0.01
+dt_s: 0.02  # 4x the lab's 5 ms so that the 36 runs fit nox -s ex1's time; the landing moves <= 6 mm a step
 hold_s: 0.5
 recording: {meshcat_recording: false}
 uvms:
