@@ -364,3 +364,25 @@ def test_scalar_height_equals_the_vectorised_height():
         got = np.array([terrain.height_at_m(float(a), float(b)) for a, b in zip(x, y, strict=True)])
         np.testing.assert_allclose(got, expected, rtol=0.0, atol=1e-12)
         assert np.ptp(expected) > 0.0 or terrain.undulations == ()
+
+
+def test_no_arm_link_is_inside_the_hull_box_at_q0(uvms):
+    """The lab's mounting (base 0.85 m forward, at the hull bottom's height) with the hull's bow at
+    x_V = 0.7 m: every joint origin of the arm, and the segments between them, lie outside the hull box
+    by more than a link's radius (0.05 m) at the lab's initial configuration."""
+    plant = uvms.plant
+    ctx = plant.CreateDefaultContext()
+    plant.SetPositions(ctx, uvms.positions(np.zeros(6), uv.ROBUST_ARM_Q0_RAD))
+    points = [plant.CalcRelativeTransform(ctx, plant.world_frame(), uvms.arm_base_frame).translation()]
+    for i in range(1, 8):
+        points.append(plant.EvalBodyPoseInWorld(ctx, plant.GetBodyByName(f"arm_link{i}")).translation())
+    points.append(plant.CalcRelativeTransform(ctx, plant.world_frame(), uvms.tool_frame).translation())
+    lo = uv.HULL_CENTRE_V - uv.HULL_SIZE_M / 2
+    hi = uv.HULL_CENTRE_V + uv.HULL_SIZE_M / 2
+    for a, b in zip(points[:-1], points[1:], strict=True):
+        for s in np.linspace(0.0, 1.0, 11):
+            p = a + s * (b - a)  # the vehicle frame is the world frame here (eta = 0)
+            outside = np.max(np.maximum(lo - p, p - hi))
+            assert outside > 0.05, (p, outside)
+    # the hull's bottom face keeps the altimeter and is at the base's height (robust-arm.md)
+    assert lo[0] <= uvms.hull_bottom_p_V[0] <= hi[0] and lo[2] == pytest.approx(uv.p_VB[2])
