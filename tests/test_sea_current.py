@@ -247,4 +247,5 @@ def test_the_logged_prediction_is_the_landing_task_s_own():
     rows = estimate.clearance_rows_m(X, ranges, ages)
     for k in range(6):
         expected = estimate.predict(_beam_snapshot(X[k], ranges[k], ages[k]))
-        assert rows[k] == (expected.clearance_m if expected is not None else pytest.approx(np.nan, nan_ok=True))
+        want = math.nan if expected is None else expected.clearance_m
+        assert rows[k] == pytest.approx(want, abs=0.0, nan_ok=True)

@@ -139,7 +139,10 @@ class ContactSwitch(LeafSystem):
         self.DeclareVectorOutputPort("touching", 1, self._calc)
         self._closed_at = self.DeclareDiscreteState(BasicVector([-1.0]))  # time it closed, -1: open
         self.DeclareVectorOutputPort(
-            "closed_s", 1, self._calc_closed, {self.time_ticket(), self.discrete_state_ticket(self._closed_at)}
+            "closed_s",
+            1,
+            self._calc_closed,
+            {self.time_ticket(), self.discrete_state_ticket(self._closed_at)},
         )
         self.DeclarePeriodicDiscreteUpdateEvent(float(tick_period_s), 0.0, self._update)
 
