@@ -376,9 +376,10 @@ class LandingTask(Task):
     the rate the drift alone gives ``h`` when ``drift_value`` names one [m/s] (its vertical part
     for the altimeter, ``[-b, -c, 1] . c`` over the fitted seabed plane for the clearance).
     With ``age_value`` (the reading's age [s]) the descent is gated off while the reading is stale
-    (older than ``max_age_s`` or NaN): the reference is then the drift cancellation alone, the depth held. The descent is multiplied by
-    :func:`altitude_trust` (bells over ``ramp_in_s`` and ``ramp_out_s``, as the depth hold's), so it
-    fades out before the reading goes stale and back in after it returns.
+    (older than ``max_age_s`` or NaN): the reference is then the drift cancellation alone, the depth
+    held. The descent is multiplied by :func:`altitude_trust` (bells over ``ramp_in_s`` and
+    ``ramp_out_s``, as the depth hold's), so it fades out before the reading goes stale and back in
+    after it returns.
     """
 
     kind = TaskKind.EQUALITY
