@@ -9,6 +9,7 @@ per session).
 """
 
 import os
+from pathlib import Path
 
 import nox
 
@@ -70,23 +71,27 @@ def robustness(session: nox.Session) -> None:
     _run_scenarios(session, "ex1_dropout", "ex1_dropout_nan")
 
 
+def _q4_grid() -> list[str]:
+    """Q4's generated landing variants (``scenarios/q4/``, ``python -m report.ex1_runs --write-q4``)."""
+    return sorted(f"q4/{p.stem}" for p in Path("scenarios/q4").glob("*.yaml"))
+
+
 @nox.session
 def ex1(session: nox.Session) -> None:
-    """Mission 1 (UVMS): the nominal mission, Q4 (alignment gains 0.001, 0.1, 1.0 with the lab's
-    and the gated landing) and Q6 (workspace task off/on); writes results/ex1*/ (the list is
+    """Mission 1 (UVMS): the nominal mission, Q5 (the lab's setup), the Q6 pair (workspace task
+    off/on), the safety tasks acting (a ridge on the route, a tilted start) and Q4's grid (four
+    landing variants x three alignment gains x three headings); writes results/ex1*/ (the list is
     report.ex1_runs.EX1_RUNS; ``python -m report.ex1_runs`` prints their landings again)."""
     session.install("-e", ".")
     _run_scenarios(
         session,
         "ex1",
-        "ex1_q4_gain0001_lab",
-        "ex1_q4_gain01_lab",
-        "ex1_q4_gain10_lab",
-        "ex1_q4_gain0001_gated",
-        "ex1_q4_gain01_gated",
-        "ex1_q4_gain10_gated",
+        "ex1_q5_lab",
         "ex1_q6_no_workspace",
         "ex1_q6_workspace",
+        "ex1_relief",
+        "ex1_tilted",
+        *_q4_grid(),
         options=tuple(session.posargs),
     )
 

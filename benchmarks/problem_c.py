@@ -23,7 +23,9 @@ ROOT = SCENARIOS.parent
 
 def _cli_runs(*names: str) -> tuple[tuple[str, ...], ...]:
     """One ``tpik-lab run`` of every named scenario, as the nox session runs it."""
-    files = tuple(f"scenarios/{n}.yaml" for n in names)
+    from report.ex1_runs import scenario_path
+
+    files = tuple(scenario_path(n).as_posix() for n in names)
     return (("-m", "diagrams.cli", "run", *files, "--results", "{results}"),)
 
 

@@ -8,7 +8,7 @@ import math
 from pathlib import Path
 
 from benchmarks import problem_b, problem_c
-from report.ex1_runs import EX1_RUNS
+from report.ex1_runs import EX1_RUNS, scenario_path
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -52,7 +52,13 @@ def _nox_runs() -> dict[str, list[str]]:
                 for n in ast.walk(node)
                 if isinstance(n, ast.Call) and getattr(n.func, "id", "") == "_run_scenarios"
             )
-            runs[node.name] = [a.value for a in call.args[1:]]
+            names = []
+            for a in call.args[1:]:
+                if isinstance(a, ast.Starred):  # ex1's generated Q4 grid
+                    names += sorted(f"q4/{p.stem}" for p in (ROOT / "scenarios" / "q4").glob("*.yaml"))
+                else:
+                    names.append(a.value)
+            runs[node.name] = names
     return runs
 
 
@@ -65,5 +71,8 @@ def test_problem_c_runs_what_the_main_command_runs():
     assert set(runs) == {"ex1", "ex2", "ex3"}
     for session, names in runs.items():
         (argv,) = steps[session]
-        assert [a for a in argv if a.startswith("scenarios/")] == [f"scenarios/{n}.yaml" for n in names]
-    assert runs["ex1"] == list(EX1_RUNS) and len(EX1_RUNS) == 9
+        got = [a for a in argv if a.startswith("scenarios/")]
+        assert sorted(got) == sorted(f"scenarios/{n}.yaml" for n in names), session
+    assert len(EX1_RUNS) == 42 and sorted(scenario_path(n).as_posix() for n in EX1_RUNS) == sorted(
+        f"scenarios/{n}.yaml" for n in runs["ex1"]
+    )

@@ -11,7 +11,7 @@ from pydrake.geometry import Mesh, Role, SceneGraph
 
 from diagrams.plants.iauv_visual import COLOURS, iauv_gltf, iauv_scene, with_iauv_visual
 from diagrams.plants.meshes import Z_UP_TO_Y_UP
-from diagrams.plants.uvms import HULL_BOTTOM_P_V, HULL_SIZE_M, UVMS_SDF, make_uvms
+from diagrams.plants.uvms import HULL_BOTTOM_P_V, HULL_CENTRE_V, HULL_SIZE_M, UVMS_SDF, make_uvms
 
 
 @pytest.fixture
@@ -48,12 +48,14 @@ def test_the_plant_shows_the_iauv_instead_of_the_box(cache):
     uvms = make_uvms(scene_graph)
     inspector = scene_graph.model_inspector()
     frame = uvms.plant.GetBodyFrameIdOrThrow(uvms.vehicle_body.index())
-    shapes = {
-        inspector.GetName(g): inspector.GetShape(g)
-        for g in inspector.GetGeometries(frame, Role.kIllustration)
-    }
+    geometries = {inspector.GetName(g): g for g in inspector.GetGeometries(frame, Role.kIllustration)}
+    shapes = {n: inspector.GetShape(g) for n, g in geometries.items()}
     hull = [s for n, s in shapes.items() if n.endswith("hull")]
     assert len(hull) == 1 and isinstance(hull[0], Mesh) and hull[0].extension() == ".gltf"
+    # where the hull's contact and range beams are (the box moved aft of the arm in issue 18)
+    (name,) = [n for n in geometries if n.endswith("hull")]
+    p_V = inspector.GetPoseInFrame(geometries[name]).translation()
+    np.testing.assert_allclose(p_V, HULL_CENTRE_V, atol=1e-12)
     assert not any(n.endswith("bow_marker") for n in shapes)
 
 

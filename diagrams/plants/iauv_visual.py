@@ -124,6 +124,7 @@ def iauv_gltf(hull_size_m, bottom_z_m: float) -> Path:
     return path
 
 
+_POSE = re.compile(r"<pose>[^<]*</pose>")
 _HULL_VISUAL = re.compile(r'<visual name="(hull|bow_marker)">.*?</visual>', re.S)
 
 
@@ -133,5 +134,9 @@ def with_iauv_visual(sdf_text: str, hull_size_m, bottom_z_m: float) -> str:
     if "hull" not in found:
         raise ValueError('uvms.sdf: no <visual name="hull"> to replace with the I-AUV model')
     uri = iauv_gltf(hull_size_m, bottom_z_m).as_uri()
-    visual = f'<visual name="hull"><geometry><mesh><uri>{uri}</uri></mesh></geometry></visual>'
+    # The mesh is built about the hull box's centre: it takes the box visual's pose in V.
+    box = next(m[0] for m in _HULL_VISUAL.finditer(sdf_text) if m[1] == "hull")
+    pose = _POSE.search(box)
+    pose_xml = pose[0] if pose else ""
+    visual = f'<visual name="hull">{pose_xml}<geometry><mesh><uri>{uri}</uri></mesh></geometry></visual>'
     return _HULL_VISUAL.sub(lambda m: visual if m[1] == "hull" else "", sdf_text)
