@@ -3,6 +3,7 @@
 # there (the answer to Q5, and the reason for Q6). ex1 is the same mission with the workspace task.
 mission: uvms
 description: "Q5: the lab's waypoint, no workspace task: how far the tool gets."
+expect: {goal: not_reached, because: "the lab's setup: the base lands out of the arm's reach, no workspace task (Q5)"}
 duration_s: 45.0
 uvms:
   eta0: [8.5, 38.5, -36.0, 0.0, -0.06, 0.5]

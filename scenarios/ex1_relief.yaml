@@ -4,6 +4,7 @@
 # above it while the waypoint task pulls it along. The lab's own route (ex1) never comes near the minimum.
 mission: uvms
 description: "Safe navigation over a 0.65 m ridge across a low route to the waypoint: the minimum altitude acts."
+expect: {goal: reached}
 duration_s: 30.0
 uvms:
   plan: navigation

@@ -2,6 +2,7 @@
 # beyond the horizontal attitude's 0.2 rad threshold, so that task activates and brings the tilt back.
 mission: uvms
 description: "Safe navigation from a start tilted 0.32 rad: the horizontal attitude acts."
+expect: {goal: reached}
 duration_s: 30.0
 uvms:
   plan: navigation

@@ -160,17 +160,12 @@ def test_scenarios_that_fail_on_purpose_say_why():
     expect = {p.stem: load_scenario(p).expect for p in sorted((REPO / "scenarios").glob("*.yaml"))}
     on_purpose = {n for n, e in expect.items() if e.goal == "not_reached"}
     assert on_purpose == {
-        "ex1_q4_gain0001_lab",
-        "ex1_q4_gain01_lab",
-        "ex1_q4_gain10_lab",
-        "ex1_q4_gain0001_gated",
-        "ex1_q4_gain01_gated",
-        "ex1_q4_gain10_gated",
+        "ex1_q5_lab",
         "ex1_q6_no_workspace",
         "ex2_stress",
         "ex3_stress",
     }
     assert all(expect[n].because for n in on_purpose)
-    assert {"ex1", "ex1_q6_workspace", "ex2", "ex3", "ex3_lossy"} <= {
+    assert {"ex1", "ex1_q6_workspace", "ex1_relief", "ex1_tilted", "ex2", "ex3", "ex3_lossy"} <= {
         n for n, e in expect.items() if e.goal == "reached"
     }
