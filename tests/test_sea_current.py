@@ -249,3 +249,42 @@ def test_the_logged_prediction_is_the_landing_task_s_own():
         expected = estimate.predict(_beam_snapshot(X[k], ranges[k], ages[k]))
         want = math.nan if expected is None else expected.clearance_m
         assert rows[k] == pytest.approx(want, abs=0.0, nan_ok=True)
+
+
+def test_the_drift_observer_subtracts_the_command_that_moved_the_vehicle():
+    """A drift of known history: the vehicle moves each step by the command of the step before plus
+    a current that steps from 0.1 to -0.05 m/s (world y) at step 40, under a command that changes
+    every step. The estimate must follow the hand-made filter of the current exactly; an observer
+    that subtracts the command one step late (the one just received) is off by the command's change
+    (issue 24: which step's command is subtracted changes the run's numbers)."""
+    from diagrams.systems.command_map import VehicleArmCommandMap
+    from diagrams.systems.drift_observer import DriftObserver
+
+    uvms = make_uvms()
+    plant = uvms.plant
+    cmap = VehicleArmCommandMap(
+        plant, uvms.vehicle_body, uvms.arm_velocity_indices, uvms.vehicle_velocity_indices
+    )
+    dt, tau = 0.005, 0.1
+    obs = DriftObserver(plant, cmap, uvms.vehicle_body, uvms.vehicle_velocity_indices[3:], dt, tau)
+    ctx = obs.CreateDefaultContext()
+    q = _resting(uvms, 1.0)
+    pos = uvms.vehicle_position_indices[4:]
+    R = pose_from_floating(q[uvms.vehicle_position_indices])[0]
+    alpha = dt / tau
+    expected = np.zeros(3)
+    v_cmd_prev = np.zeros(3)
+    for k in range(240):
+        current = np.array([0.0, 0.1 if k < 40 else -0.05, 0.0])
+        if k > 0:
+            q[pos] = q[pos] + (v_cmd_prev + current) * dt
+            expected = expected + alpha * (current - expected)
+        v_cmd = np.array([0.2 * np.sin(0.3 * k), 0.1 * np.cos(0.2 * k), -0.05 + 0.01 * k])  # world [m/s]
+        ydot = np.zeros(13)
+        ydot[10:13] = R.T @ v_cmd
+        obs.GetInputPort("q").FixValue(ctx, q)
+        obs.GetInputPort("ydot").FixValue(ctx, ydot)
+        ctx.SetDiscreteState(obs.EvalUniquePeriodicDiscreteUpdate(ctx))
+        np.testing.assert_allclose(obs.GetOutputPort("drift").Eval(ctx), expected, rtol=0.0, atol=1e-9)
+        v_cmd_prev = v_cmd
+    np.testing.assert_allclose(expected, [0.0, -0.05, 0.0], atol=1e-4)  # settled on the new current
