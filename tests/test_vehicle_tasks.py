@@ -387,3 +387,47 @@ def test_alignment_law_closed_loop_converges_with_the_floor_whatever_the_gain(se
     for _ in range(int((abs(theta) / 0.05 + 10.0) / dt)):
         theta += dt * task.rate_rad_s(theta)
     assert abs(theta) < math.radians(0.5)
+
+
+def test_the_descent_fades_with_the_altitude_reading_s_trust():
+    """The landing's descent is the saturated law times the reading's trust, by the spec's bells
+    written out here: over the last ``ramp_in`` seconds before the reading goes stale
+    (``(1 + cos(pi s)) / 2``, s the fraction of the ramp elapsed), 0 once stale, and back in over
+    ``ramp_out`` seconds after it returns (``(1 - cos(pi s)) / 2``). The drift's cancellation is
+    not faded (issue 24: the fade's timing changes the run's numbers)."""
+    J = np.zeros((6, N))
+    J[5, 12] = 1.0
+    max_age, ramp_in, ramp_out = 0.3, 0.2, 0.5
+    task = LandingTask(
+        "landing",
+        "vehicle",
+        "altitude_m",
+        contact_m=0.02,
+        gain_1_s=0.5,
+        max_speed_m_s=0.3,
+        drift_value="drift",
+        age_value="age_s",
+        max_age_s=max_age,
+        ramp_in_s=ramp_in,
+        resumed_value="since_s",
+        ramp_out_s=ramp_out,
+    )
+    law = -0.2  # 0.5 1/s x (0.02 - 0.42) m, under the 0.3 m/s saturation
+    drift_z = 0.01
+
+    def xdot(age, since):
+        values = {
+            "altitude_m": np.array([0.42]),
+            "age_s": np.array([age]),
+            "since_s": np.array([since]),
+            "drift": np.array([0.0, 0.0, drift_z]),
+        }
+        return task.evaluate(snap({"vehicle": (np.eye(4), J)}, values)).xdot[0]
+
+    for age in (0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.29, 0.3, 0.35):
+        frac = min(max((age - (max_age - ramp_in)) / ramp_in, 0.0), 1.0)
+        fade = 0.0 if age >= max_age else (1.0 + math.cos(math.pi * frac)) / 2.0
+        assert xdot(age, 10.0) == pytest.approx(fade * law - drift_z, abs=1e-12), age
+    for since in (0.0, 0.1, 0.25, 0.4, 0.5, 1.0):
+        back = (1.0 - math.cos(math.pi * min(since / ramp_out, 1.0))) / 2.0
+        assert xdot(0.0, since) == pytest.approx(back * law - drift_z, abs=1e-12), since
