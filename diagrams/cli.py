@@ -16,11 +16,10 @@ EXIT_OK, EXIT_FAILED, EXIT_INVALID = 0, 1, 2
 def _goal_words(scenario) -> str:
     """How far from what the run's goal report measures (see each mission's ``goal_report``)."""
     if scenario.mission == "uvms":
-        return (
-            "vehicle {d} from the waypoint"
-            if scenario.uvms.plan == "navigation"
-            else "tool {d} from the nodule"
-        )
+        return {
+            "navigation": "vehicle {d} from the waypoint",
+            "landing": "hull {d} above the seabed",  # the landing plan's goal is the touchdown
+        }.get(scenario.uvms.plan, "tool {d} from the nodule")
     return "object {d} from its goal"
 
 

@@ -169,3 +169,21 @@ def test_scenarios_that_fail_on_purpose_say_why():
     assert {"ex1", "ex1_q6_workspace", "ex1_relief", "ex1_tilted", "ex2", "ex3", "ex3_lossy"} <= {
         n for n, e in expect.items() if e.goal == "reached"
     }
+
+
+def test_a_run_line_names_what_its_goal_measures():
+    """Mission 1's goal report measures the vehicle from the waypoint (navigation), the hull above the
+    seabed (the landing plan: Q4's runs) or the tool from the nodule (the whole mission)."""
+    from diagrams.cli import _goal_words
+    from diagrams.scenario import load_scenario
+
+    words = {
+        name: _goal_words(load_scenario(REPO / "scenarios" / f"{name}.yaml"))
+        for name in ("ex1_navigation", "q4/ex1_q4_gate_floor_01_h0", "ex1", "ex2")
+    }
+    assert words == {
+        "ex1_navigation": "vehicle {d} from the waypoint",
+        "q4/ex1_q4_gate_floor_01_h0": "hull {d} above the seabed",
+        "ex1": "tool {d} from the nodule",
+        "ex2": "object {d} from its goal",
+    }
