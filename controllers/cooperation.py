@@ -138,15 +138,22 @@ def pair_scale(
 
 
 def rigid_correction(
-    X_WO_a: np.ndarray, X_WO_b: np.ndarray, gain_1_s: float
+    X_WO_a: np.ndarray,
+    X_WO_b: np.ndarray,
+    gain_1_s: float,
+    max_angular_rad_s: float = math.inf,
+    max_linear_m_s: float = math.inf,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Twists [rad/s; m/s] that pull the two estimates of the object frame toward each other.
 
     Each moves half way: ``dV_a = (k/2) e``, ``dV_b = -(k/2) e`` with ``e = pose_error(X_WO_a,
     X_WO_b)``, so ``dV_a - dV_b = k e`` as in mission 2's rigid grasp (forward Euler lets the
-    velocity-level cooperation drift otherwise).
+    velocity-level cooperation drift otherwise). Saturated: ``dV_a - dV_b`` is at most
+    ``max_angular_rad_s`` and ``max_linear_m_s`` (each half at half of them), so a large error
+    (a long outage) never asks more than a bounded pull.
     """
-    e = pose_twist(X_WO_a, X_WO_b, 0.5 * gain_1_s, math.inf, math.inf)  # (k/2) pose_error, compiled
+    # (k/2) pose_error, its halves saturated, compiled
+    e = pose_twist(X_WO_a, X_WO_b, 0.5 * gain_1_s, 0.5 * max_angular_rad_s, 0.5 * max_linear_m_s)
     return e, -e
 
 
@@ -158,7 +165,8 @@ class AgentMessage(NamedTuple):
     estimate of the object pose; ``rate_map`` (n x 6) and ``rate_offset`` (n): the joint rates
     of its cooperative solve per unit twist and at zero twist, divided by the rate limits;
     ``achieved_map`` (6 x 6) and ``achieved_offset`` (6): the object twist of that solve per
-    unit twist and at zero twist (``J_WO T``, ``J_WO ydot_0``; None: exactly ``I`` and ``0``).
+    unit twist and at zero twist (``J_WO T``, ``J_WO ydot_0``; None: exactly ``I`` and ``0``);
+    ``held_k``: which reply it holds (the broker learns what reached the agent).
     A named tuple (immutable; built every control step, at a third of a frozen dataclass's cost).
     """
 
@@ -175,6 +183,8 @@ class AgentMessage(NamedTuple):
     rate_offset: np.ndarray
     achieved_map: np.ndarray | None = None
     achieved_offset: np.ndarray | None = None
+    held_k: int = -1
+    """The agent's acknowledgement: the broker step of the reply it holds (-1: none yet)."""
 
 
 class CooperativeReply(NamedTuple):
@@ -192,14 +202,24 @@ class CooperativeReply(NamedTuple):
     mu: float
     V_WO_desired: np.ndarray
     scale: float
+    V_WO_pair: np.ndarray | None = None
+    """The pair part ``s r_i`` of ``V_WO_coop`` (what the link's speed plan scales)."""
+    V_WO_correction: np.ndarray | None = None
+    """The correction part ``s_c q_i`` (applied once, by the reply that carries it); the rest of
+    ``V_WO_coop`` is the fixed offset compensation ``o_i``."""
+    correction_scale: float = 1.0
+    """The scale the joint-rate limits left the correction (1: untouched)."""
 
 
 @dataclass(frozen=True)
 class PolicyParams:
-    """``mu0`` [rad/s; m/s mixed, as the twist norm] and the rigid correction gain [1/s]."""
+    """``mu0`` [rad/s; m/s mixed, as the twist norm], the rigid correction gain [1/s] and the
+    correction's saturation (of ``dV_a - dV_b``) [rad/s], [m/s]."""
 
     mu0: float = 0.01
     rigid_gain_1_s: float = 20.0
+    correction_max_angular_rad_s: float = 0.1
+    correction_max_linear_m_s: float = 0.05
 
 
 def cooperate(
@@ -249,16 +269,29 @@ def cooperate(
         b.rate_map,
         b.rate_offset,
     )
-    finite, y, xbar, mu_a, mu_b, s = out
+    finite, y, xbar, mu_a, mu_b, s, s_c, pair, corr = out
     if not finite:  # the numpy path says what numpy says of it
         return cooperate_numpy(a, b, params)
     t = min(a.t_s, b.t_s)
-    return CooperativeReply(t, y[:6], mu_a, xbar, s), CooperativeReply(t, y[6:], mu_b, xbar, s)
+    return (
+        CooperativeReply(t, y[:6], mu_a, xbar, s, pair[:6], corr[:6], s_c),
+        CooperativeReply(t, y[6:], mu_b, xbar, s, pair[6:], corr[6:], s_c),
+    )
 
 
 def _correction(a: AgentMessage, b: AgentMessage, params: PolicyParams) -> tuple[np.ndarray, np.ndarray]:
+    """Each agent's share of the correction, saturated and made feasible: ``H_i dV_i``, what the
+    arm achieves of it with its safety tasks above (the correction passes through the same
+    feasibility map as the pair's twist, so it never asks a joint past its limit's task)."""
     if a.t_s == b.t_s:
-        return rigid_correction(a.X_WO, b.X_WO, params.rigid_gain_1_s)
+        dV_a, dV_b = rigid_correction(
+            a.X_WO,
+            b.X_WO,
+            params.rigid_gain_1_s,
+            params.correction_max_angular_rad_s,
+            params.correction_max_linear_m_s,
+        )
+        return a.H @ dV_a, b.H @ dV_b
     # Estimates of different instants differ by the motion in between (1 mm per step at
     # 0.2 m/s): correcting on them would pull the grasp apart. Wait for a matching pair.
     return _ZERO6, _ZERO6
@@ -275,27 +308,30 @@ def cooperate_numpy(
     pair = feasible_pair(a.H, b.H, weighted_twist(a.V_WO_noncoop, b.V_WO_noncoop, mu_a, mu_b))
     dV_a, dV_b = _correction(a, b, params)
     if a.achieved_map is None and b.achieved_map is None:
-        ref = References(pair.x_a, pair.x_b, dV_a, dV_b)  # both achieve their twist exactly
+        # Both achieve their reference exactly: the twist, the correction, no offset.
+        r_a, r_b, q_a, q_b, o_a, o_b = pair.x_a, pair.x_b, dV_a, dV_b, _ZERO6, _ZERO6
     else:
-        ref = achieving_references(
-            _or(a.achieved_map, _EYE6),
-            _or(b.achieved_map, _EYE6),
-            _or(a.achieved_offset, _ZERO6),
-            _or(b.achieved_offset, _ZERO6),
-            pair.x_a,
-            pair.x_b,
-            dV_a - dV_b,
-        )
-    # The fixed part is not scaled (the grasp needs it whatever the speed): it joins the offset.
+        M_a, M_b = _or(a.achieved_map, _EYE6), _or(b.achieved_map, _EYE6)
+        c_a, c_b = _or(a.achieved_offset, _ZERO6), _or(b.achieved_offset, _ZERO6)
+        # achieving_references is linear in (dV, c_b - c_a): its fixed part splits into the
+        # correction's references q and the offsets' compensation o.
+        ref = achieving_references(M_a, M_b, _ZERO6, _ZERO6, pair.x_a, pair.x_b, dV_a - dV_b)
+        off = achieving_references(M_a, M_b, c_a, c_b, _ZERO6, _ZERO6, _ZERO6)
+        r_a, r_b, q_a, q_b, o_a, o_b = ref.r_a, ref.r_b, ref.p_a, ref.p_b, off.p_a, off.p_b
+    # The joint-rate limits scale the correction first (it keeps the grasp), then the pair: the
+    # offsets (the agents' safety tasks and the compensation) are never scaled.
+    e_a = a.rate_offset + a.rate_map @ o_a
+    e_b = b.rate_offset + b.rate_map @ o_b
+    s_c = pair_scale([a.rate_map, b.rate_map], [e_a, e_b], [q_a, q_b])
     s = pair_scale(
         [a.rate_map, b.rate_map],
-        [a.rate_offset + a.rate_map @ ref.p_a, b.rate_offset + b.rate_map @ ref.p_b],
-        [ref.r_a, ref.r_b],
+        [e_a + s_c * (a.rate_map @ q_a), e_b + s_c * (b.rate_map @ q_b)],
+        [r_a, r_b],
     )
     t = min(a.t_s, b.t_s)
     return (
-        CooperativeReply(t, s * ref.r_a + ref.p_a, mu_a, xbar, s),
-        CooperativeReply(t, s * ref.r_b + ref.p_b, mu_b, xbar, s),
+        CooperativeReply(t, s * r_a + s_c * q_a + o_a, mu_a, xbar, s, s * r_a, s_c * q_a, s_c),
+        CooperativeReply(t, s * r_b + s_c * q_b + o_b, mu_b, xbar, s, s * r_b, s_c * q_b, s_c),
     )
 
 
@@ -344,28 +380,41 @@ if COMPILED:
         return out
 
     @jit
-    def _scale_nb(D, e0, v, v0, scale):  # pragma: no cover - compiled
-        """pair_scale's bound of one agent (twist ``v[v0:v0+6]`` of the pair part, fixed part
-        ``v[12+v0:...]``) on ``scale``; -1 where a joint is over its limit at zero twist."""
+    def _bound_nb(D, e, x, x0, scale):  # pragma: no cover - compiled
+        """pair_scale's bound of one agent on ``scale``: rates ``e`` (n) at zero, twist part
+        ``x[x0:x0+6]``; -1 where a joint is over its limit at zero twist."""
         n = D.shape[0]
-        e = np.empty(n)
-        d = np.empty(n)
         for i in range(n):
-            acc_e = e0[i]
-            acc_d = 0.0
-            for j in range(6):
-                acc_e += D[i, j] * v[12 + v0 + j]
-                acc_d += D[i, j] * v[v0 + j]
-            if abs(acc_e) > 1.0:
+            if abs(e[i]) > 1.0:
                 return -1.0
-            e[i] = acc_e
-            d[i] = acc_d
         for i in range(n):
-            if d[i] > 0.0:
-                scale = min(scale, (1.0 - e[i]) / d[i])
-            elif d[i] < 0.0:
-                scale = min(scale, (-1.0 - e[i]) / d[i])
+            d = 0.0
+            for j in range(6):
+                d += D[i, j] * x[x0 + j]
+            if d > 0.0:
+                scale = min(scale, (1.0 - e[i]) / d)
+            elif d < 0.0:
+                scale = min(scale, (-1.0 - e[i]) / d)
         return scale
+
+    @jit
+    def _rates_nb(D, e0, x, x0, factor):  # pragma: no cover - compiled
+        """``e0 + factor D x[x0:x0+6]``."""
+        out = e0.copy()
+        for i in range(D.shape[0]):
+            acc = 0.0
+            for j in range(6):
+                acc += D[i, j] * x[x0 + j]
+            out[i] += factor * acc
+        return out
+
+    @jit
+    def _pair_bound_nb(D_a, e_a, D_b, e_b, x):  # pragma: no cover - compiled
+        """pair_scale of the twist parts ``x = [x_a; x_b]`` over both agents."""
+        scale = _bound_nb(D_a, e_a, x, 0, 1.0)
+        if scale >= 0.0:
+            scale = _bound_nb(D_b, e_b, x, 6, scale)
+        return max(scale, 0.0)
 
     @jit
     def _policy_nb(
@@ -392,7 +441,8 @@ if COMPILED:
         e_b,
     ):  # pragma: no cover - compiled
         """cooperate_numpy's numbers from the thin SVDs of ``[H_a, -H_b]`` and ``[M_a, -M_b]``:
-        ``(finite inputs, y (12: y_a, y_b), xbar, mu_a, mu_b, scale)``."""
+        ``(finite inputs, y (12: y_a, y_b), xbar, mu_a, mu_b, scale, correction scale, pair
+        part, correction part)``."""
         xbar = np.empty(6)
         y = np.zeros(12)
         finite = (
@@ -410,7 +460,7 @@ if COMPILED:
             and _finite_nb(D_b)
         )
         if not finite:
-            return False, y, xbar, 0.0, 0.0, 0.0
+            return False, y, xbar, 0.0, 0.0, 0.0, 0.0, y, y
         # Weights and the weighted twist; w = [xhat; xhat].
         ss_a = 0.0
         ss_b = 0.0
@@ -425,37 +475,52 @@ if COMPILED:
             w[i] = w[6 + i] = (mu_a * x_a[i] + mu_b * x_b[i]) / (mu_a + mu_b)
         # The feasible pair: z = (I - C^# C) w, C = [H_a, -H_b]; r = [H_a z_a; H_b z_b].
         z = _null_projection_nb(s_H, Vt_H, w)
-        v = np.empty(24)  # [r_a; r_b; p_a; p_b]
-        _matvec_nb(H_a, z[:6], v, 0)
-        _matvec_nb(H_b, z[6:], v, 6)
+        r = np.empty(12)  # the pair part
+        q = np.empty(12)  # the correction's references
+        o = np.zeros(12)  # the offsets' compensation
+        _matvec_nb(H_a, z[:6], r, 0)
+        _matvec_nb(H_b, z[6:], r, 6)
         # The references whose achieved twists agree (achieving_references).
         if ideal:
             for i in range(6):
-                v[12 + i] = dV_a[i]
-                v[18 + i] = dV_b[i]
+                q[i] = dV_a[i]
+                q[6 + i] = dV_b[i]
         else:  # C = [M_a, -M_b]
-            v[:12] = _null_projection_nb(s_M, Vt_M, v[:12])
-            # RegPinv of C (icat.reg_pinv_of_svd, course defaults) applied to dV + c_b - c_a.
+            r = _null_projection_nb(s_M, Vt_M, r)
+            # RegPinv of C (icat.reg_pinv_of_svd, course defaults) applied to dV_a - dV_b and
+            # to c_b - c_a.
             u = np.empty(6)
+            uo = np.empty(6)
             for i in range(6):
-                u[i] = (dV_a[i] - dV_b[i]) + c_b[i] - c_a[i]
-            v[12:] = 0.0
+                u[i] = dV_a[i] - dV_b[i]
+                uo[i] = c_b[i] - c_a[i]
+            q[:] = 0.0
             for k in range(s_M.size):
                 sk = s_M[k]
                 bell = DEFAULT_LAMBDA * 0.5 * (1.0 + np.cos(np.pi * sk / DEFAULT_THRESHOLD))
                 denom = sk * sk + (bell if sk < DEFAULT_THRESHOLD else 0.0)
                 if denom > 0.0:
                     c = 0.0
+                    co = 0.0
                     for i in range(6):
                         c += U_M[i, k] * u[i]
+                        co += U_M[i, k] * uo[i]
                     c *= sk / denom
+                    co *= sk / denom
                     for j in range(12):
-                        v[12 + j] += c * Vt_M[k, j]
-        # One scale for the pair (pair_scale), the fixed part joining the offsets.
-        scale = _scale_nb(D_a, e_a, v, 0, 1.0)
-        if scale >= 0.0:
-            scale = _scale_nb(D_b, e_b, v, 6, scale)
-        scale = max(scale, 0.0)
+                        q[j] += c * Vt_M[k, j]
+                        o[j] += co * Vt_M[k, j]
+        # The correction scaled first, then the pair (pair_scale), the offsets never.
+        e_a1 = _rates_nb(D_a, e_a, o, 0, 1.0)
+        e_b1 = _rates_nb(D_b, e_b, o, 6, 1.0)
+        s_c = _pair_bound_nb(D_a, e_a1, D_b, e_b1, q)
+        scale = _pair_bound_nb(
+            D_a, _rates_nb(D_a, e_a1, q, 0, s_c), D_b, _rates_nb(D_b, e_b1, q, 6, s_c), r
+        )
+        pair = np.empty(12)
+        corr = np.empty(12)
         for i in range(12):
-            y[i] = scale * v[i] + v[12 + i]
-        return True, y, xbar, mu_a, mu_b, scale
+            pair[i] = scale * r[i]
+            corr[i] = s_c * q[i]
+            y[i] = pair[i] + corr[i] + o[i]
+        return True, y, xbar, mu_a, mu_b, scale, s_c, pair, corr
