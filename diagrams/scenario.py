@@ -289,6 +289,12 @@ class BrokerConfig:
     """An agent whose newest reply is older than this stops (joints still, safety on) [s]."""
     outages_s: list[list[float]] = field(default_factory=list)
     """``[t_start, t_end]`` windows [s] in which every message is lost."""
+    left_outages_s: list[list[float]] = field(default_factory=list)
+    """``[t_start, t_end]`` windows [s] in which the left agent's messages (up and down) are lost."""
+    right_outages_s: list[list[float]] = field(default_factory=list)
+    """The same for the right agent."""
+    stop_time_s: float = 0.1
+    """A silent link stops the pair by decelerating it over this time [s] (and resumes it the same way)."""
 
 
 @dataclass
@@ -299,6 +305,14 @@ class CooperativeConfig:
     """Base of the weights ``mu_i = mu0 + ||xbar - x_i||`` [rad/s; m/s, as the twist norm]."""
     rigid_gain_1_s: float = 20.0
     """Gain pulling the two agents' object-frame estimates toward each other [1/s]."""
+    correction_max_linear_m_s: float = 0.05
+    """Saturation of that pull's linear part (between the two estimates) [m/s]."""
+    correction_max_angular_rad_s: float = 0.1
+    """Saturation of its angular part [rad/s]."""
+    stall_distance_m: float = 0.001
+    stall_time_s: float = 2.0
+    """An agent ends cooperation (stalled) when its estimate of the object moved less than
+    ``stall_distance_m`` [m] over ``stall_time_s`` [s] at full link speed, short of the goal."""
     broker: BrokerConfig = field(default_factory=BrokerConfig)
 
 
@@ -474,6 +488,10 @@ def _sanity_cooperative(c: CooperativeConfig, dt_s: float, need) -> None:
         "cooperative.rigid_gain_1_s",
         f"gain x dt_s must be < 1 for a stable correction, got {c.rigid_gain_1_s * dt_s}",
     )
+    need(c.correction_max_linear_m_s > 0.0, "cooperative.correction_max_linear_m_s", "must be > 0")
+    need(c.correction_max_angular_rad_s > 0.0, "cooperative.correction_max_angular_rad_s", "must be > 0")
+    need(c.stall_distance_m > 0.0, "cooperative.stall_distance_m", "must be > 0")
+    need(c.stall_time_s > 0.0, "cooperative.stall_time_s", "must be > 0")
     b = c.broker
     need(b.delay_periods >= 0, "cooperative.broker.delay_periods", f"must be >= 0, got {b.delay_periods}")
     need(
@@ -481,6 +499,20 @@ def _sanity_cooperative(c: CooperativeConfig, dt_s: float, need) -> None:
         "cooperative.broker.delay_periods",
         f"expected at most 1000 control periods, got {b.delay_periods}",
     )
+    # The correction closes a loop through the link: e(k+1) = e(k) - k dt e(k - d) is stable
+    # only for k dt < 2 sin(pi / (2 (2 d + 1))).
+    d = b.delay_periods
+    bound = 2.0 * math.sin(math.pi / (2.0 * (2 * d + 1)))
+    kdt = c.rigid_gain_1_s * dt_s
+    if not kdt < bound:
+        largest = max((n for n in range(0, 1001) if kdt < 2.0 * math.sin(math.pi / (2.0 * (2 * n + 1)))), default=None)
+        need(
+            False,
+            "cooperative.broker.delay_periods",
+            f"{d} periods makes the correction unstable: cooperative.rigid_gain_1_s x dt_s = "
+            f"{c.rigid_gain_1_s:g} x {dt_s:g} = {kdt:.4g} must be < 2 sin(pi / (2 (2 d + 1))) = {bound:.4g}"
+            + (f" (at this gain at most {largest} periods)" if largest is not None else ""),
+        )
     need(
         0.0 <= b.loss_probability < 1.0,
         "cooperative.broker.loss_probability",
@@ -488,16 +520,19 @@ def _sanity_cooperative(c: CooperativeConfig, dt_s: float, need) -> None:
     )
     need(b.timeout_s > 0.0, "cooperative.broker.timeout_s", f"must be > 0, got {b.timeout_s}")
     need(
-        b.timeout_s > b.delay_periods * dt_s,
+        math.floor(b.timeout_s / dt_s + 1e-9) >= 2 * d + 3,
         "cooperative.broker.timeout_s",
-        f"must exceed the delay ({b.delay_periods} x {dt_s} s), else the agents never move",
+        f"must cover the round trip of the delay and a step ({2 * d + 3} x {dt_s} s = "
+        f"{(2 * d + 3) * dt_s:.4g} s), else the agents never move, got {b.timeout_s}",
     )
-    for i, window in enumerate(b.outages_s):
-        need(
-            len(window) == 2 and window[0] < window[1],
-            f"cooperative.broker.outages_s[{i}]",
-            f"expected [t_start, t_end] with t_start < t_end [s], got {window}",
-        )
+    need(b.stop_time_s > 0.0, "cooperative.broker.stop_time_s", f"must be > 0, got {b.stop_time_s}")
+    for name in ("outages_s", "left_outages_s", "right_outages_s"):
+        for i, window in enumerate(getattr(b, name)):
+            need(
+                len(window) == 2 and window[0] < window[1],
+                f"cooperative.broker.{name}[{i}]",
+                f"expected [t_start, t_end] with t_start < t_end [s], got {window}",
+            )
 
 
 def _sanity_uvms(u: UvmsConfig, need) -> None:

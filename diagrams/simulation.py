@@ -200,8 +200,9 @@ def run_simulation(
     simulator = Simulator(sim.diagram)
     simulator.set_target_realtime_rate(realtime_rate)
     context = simulator.get_mutable_context()
-    supervisor = sim.diagram.GetSubsystemByName("supervisor")
-    sup_context = supervisor.GetMyContextFromRoot(context)
+    # Every supervisor of the mission (one per agent in mission 3) must hold the final action.
+    supervisors = [sim.diagram.GetSubsystemByName(name) for name in sim.extra.get("supervisors", ["supervisor"])]
+    sup_contexts = [sup.GetMyContextFromRoot(context) for sup in supervisors]
     if sim.visualizer is not None and scenario.recording.meshcat_recording:
         sim.visualizer.StartRecording(False)
     simulator.Initialize()
@@ -215,10 +216,12 @@ def run_simulation(
         simulator.AdvanceTo(t)
         if progress is not None:
             progress(t, time.perf_counter() - start)
-        action = supervisor.GetOutputPort("mission_state").Eval(sup_context).action
-        if (
-            action.current == final_action
-            and t - action.t_switch_s >= scenario.hold_s + scenario.transition_time_s
+        actions = [
+            sup.GetOutputPort("mission_state").Eval(c).action for sup, c in zip(supervisors, sup_contexts, strict=True)
+        ]
+        if all(
+            action.current == final_action and t - action.t_switch_s >= scenario.hold_s + scenario.transition_time_s
+            for action in actions
         ):
             ended_by = f"{final_action} held"
             break

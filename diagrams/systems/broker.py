@@ -1,4 +1,16 @@
-"""The cooperation broker system: the link between mission 3's two agents (delay, loss, timeout)."""
+"""The cooperation broker system: the link between mission 3's two agents (delay, loss, timeout).
+
+Everything the agents share crosses it, with the same delay and losses: the cooperation
+messages (uplink) and replies (downlink), and each agent's mission status (at its grasp pose,
+at the goal, stalled) relayed to the other. The pair's speed is a committed plan: each reply
+carries the speed factor of the next ``lead`` steps, values the broker never changes once
+sent, so two agents that hold different replies still move at the same speed; an agent that
+hears nothing beyond its plan continues its trend for ``grace`` steps, then decelerates to a
+stop over the stop time. The broker knows which reply each agent holds (the agents'
+acknowledgements) and commits, for the partner, the same deceleration the silent agent will
+follow: a silent agent stops the pair, smoothly and together. Both heard again: the plan ramps
+back in.
+"""
 
 from __future__ import annotations
 
@@ -19,13 +31,17 @@ class LinkParams:
     messages to the replies they receive; each message (every uplink and downlink of every
     step) lost with ``loss_probability``, drawn from ``seed`` and the step index only (a run is
     a pure function of its scenario); ``outages_s``: ``(t_start, t_end)`` windows [s] in which
-    every message is lost; an agent whose newest reply is older than ``timeout_s`` [s] stops."""
+    every message is lost, ``agent_outages_s``: per agent (in the broker's order), windows in
+    which that agent's uplinks and downlinks are lost; an agent that hears nothing for
+    ``timeout_s`` [s] (its reply that old) decelerates to a stop over ``stop_time_s`` [s]."""
 
     delay_periods: int = 0
     loss_probability: float = 0.0
     timeout_s: float = 0.1
     seed: int = 0
     outages_s: tuple[tuple[float, float], ...] = ()
+    agent_outages_s: tuple[tuple[tuple[float, float], ...], ...] = ((), ())
+    stop_time_s: float = 0.1
 
     def __post_init__(self):
         if self.delay_periods < 0:
@@ -34,12 +50,105 @@ class LinkParams:
             raise ValueError(f"loss_probability must be in [0, 1), got {self.loss_probability}")
         if not self.timeout_s > 0.0:
             raise ValueError(f"timeout_s must be > 0, got {self.timeout_s}")
+        if not self.stop_time_s > 0.0:
+            raise ValueError(f"stop_time_s must be > 0, got {self.stop_time_s}")
+
+
+class SpeedPlan(NamedTuple):
+    """The protocol's step counts, from the link and the period: ``timeout`` (steps of silence
+    before an agent decelerates), ``stop`` (steps of the deceleration; ``1 / stop`` per step),
+    ``lead`` (steps of plan each reply commits beyond its arrival) and ``grace`` (steps an agent
+    continues the plan's trend beyond it: the acknowledgement's round trip and some losses)."""
+
+    delay: int
+    timeout: int
+    stop: int
+    lead: int
+    grace: int
+
+    @property
+    def step(self) -> float:
+        """The speed factor's largest change per control period (the stop's slope)."""
+        return 1.0 / self.stop
+
+
+def speed_plan(link: LinkParams, dt: float) -> SpeedPlan:
+    """``delay + lead + grace = timeout``: an agent decelerates once its newest reply is as old
+    as the timeout; ``grace`` holds the round trip ``2 delay + 1`` and half the rest."""
+    d = link.delay_periods
+    timeout = int(np.floor(link.timeout_s / dt + 1e-9))
+    stop = max(1, int(round(link.stop_time_s / dt)))
+    spare = timeout - 2 * d - 2
+    if spare < 1:
+        raise ValueError(
+            f"timeout_s = {link.timeout_s} s is {timeout} periods: the round trip of a "
+            f"{d}-period delay needs at least {2 * d + 3}"
+        )
+    grace = d + 1 + (spare + 1) // 2
+    return SpeedPlan(d, timeout, stop, timeout - d - grace, grace)
+
+
+class Delivery(NamedTuple):
+    """A reply as it travels: computed at broker step ``k``, meant to arrive at step ``j0 = k +
+    delay``, with the committed speed factors ``plan`` of steps ``j0 .. j0 + lead``."""
+
+    def __deepcopy__(self, memo):
+        return self
+
+    reply: CooperativeReply
+    k: int
+    j0: int
+    plan: tuple[float, ...]
+
+
+def speed_at(delivery: Delivery | None, j: int, p: SpeedPlan) -> float:
+    """The speed factor an agent holding ``delivery`` applies at step ``j``: the committed plan,
+    then its trend for ``grace`` steps, then down at ``1 / stop`` per step to 0 (no reply: 0)."""
+    if delivery is None:
+        return 0.0
+    plan = delivery.plan
+    n = j - delivery.j0
+    if n < len(plan):
+        return plan[max(n, 0)]
+    last = plan[-1]
+    trend = min(max(plan[-1] - plan[-2], -p.step), p.step) if len(plan) > 1 else 0.0
+    beyond = n - (len(plan) - 1)
+    value = min(max(last + trend * min(beyond, p.grace), 0.0), 1.0)
+    if beyond > p.grace:
+        value = max(value - p.step * (beyond - p.grace), 0.0)
+    return value
+
+
+class AgentStatus(NamedTuple):
+    """What an agent's supervisor tells its partner every step (stamped ``t_s`` [s]): its
+    action, whether its tool is at its grasp pose, its object estimate at the goal, and whether
+    it found the object stalled short of the goal."""
+
+    def __deepcopy__(self, memo):
+        return self
+
+    t_s: float
+    action: str
+    at_grasp: bool
+    at_goal: bool
+    stalled: bool
+
+
+class PartnerNews(NamedTuple):
+    """The newest status of the partner an agent received (None: none yet) and when [s]."""
+
+    def __deepcopy__(self, memo):
+        return self
+
+    status: AgentStatus | None
+    received_s: float
 
 
 class Reception(NamedTuple):
     """What an agent holds at one step: the newest reply it received (None if none since it
-    started cooperating), how old that information is [s], and whether that exceeds the timeout.
-    A named tuple, as :class:`AgentMessage`."""
+    started cooperating), how old that information is [s], whether that exceeds the timeout,
+    the delivery it came in (its speed plan), whether it arrived at this step, and the speed
+    factor it applies at this step. A named tuple, as :class:`AgentMessage`."""
 
     def __deepcopy__(self, memo):
         return self
@@ -47,39 +156,56 @@ class Reception(NamedTuple):
     reply: CooperativeReply | None
     age_s: float
     timed_out: bool
+    delivery: Delivery | None = None
+    fresh: bool = False
+    speed: float = 0.0
 
 
 class LinkState(NamedTuple):
     """The broker's state after a step: the newest message received from each agent, the
-    replies computed in the last ``delay_periods`` steps (oldest first, None where no pair could
-    be computed), when each agent started cooperating [s], and what each agent holds. A named
-    tuple, as :class:`AgentMessage`."""
+    deliveries computed in the last ``delay_periods`` steps (oldest first, None where no pair
+    could be computed), when each agent started cooperating [s], what each agent holds, the
+    speed plan committed for the arrival steps ``k + delay .. k + delay + lead``, the step each
+    agent was last heard, the reply each acknowledged, the recent deliveries by step, and the
+    statuses in transit and held."""
 
     def __deepcopy__(self, memo):
         return self
 
     received: tuple[AgentMessage | None, ...]
-    in_transit: tuple[tuple[CooperativeReply, ...] | None, ...]
+    in_transit: tuple[Delivery | None, ...]
     since_s: tuple[float | None, ...]
     holding: tuple[Reception, ...]
+    plan: tuple[float, ...] = ()
+    heard_k: tuple[int, ...] = (-1, -1)
+    acked_k: tuple[int, ...] = (-1, -1)
+    history: tuple[Delivery, ...] = ()
+    status_in_transit: tuple[tuple[AgentStatus | None, AgentStatus | None], ...] = ()
+    news: tuple[PartnerNews, ...] = ()
 
 
 _UP, _DOWN = 0, 1
 _NOTHING = Reception(None, 0.0, False)
+_NO_NEWS = PartnerNews(None, -1.0)
 
 
 class CooperationBroker(LeafSystem):
     """Inputs ``message_<agent>`` (abstract: an :class:`AgentMessage`, or None while the agent is
-    not cooperating); outputs ``reception_<agent>`` (abstract :class:`Reception`).
+    not cooperating) and ``status_<agent>`` (abstract :class:`AgentStatus`); outputs
+    ``reception_<agent>`` (abstract :class:`Reception`) and ``partner_<agent>`` (abstract
+    :class:`PartnerNews`: the other agent's status, through the link).
 
     At every tick (period ``dt`` [s]) its update reads the agents' messages of that step (their
     first solve, on the positions of the step), runs the policy on the newest messages it has
-    (:func:`cooperate`), and delivers each agent the reply computed ``delay_periods`` ticks
-    earlier (the same tick without delay). Drake applies this (unrestricted) update before the
-    integrator's (discrete) one at the same tick, so the agents' second solve, evaluated by the
-    integrator, reads the reply of that very step: solve, broker, solve, in one control step.
-    The outputs depend on the state only (declared), so the loop through the broker is never
-    algebraic, whatever the delay.
+    (:func:`cooperate`), commits the speed plan one more step ahead, and delivers each agent
+    the reply computed ``delay_periods`` ticks earlier (the same tick without delay). Drake
+    applies this (unrestricted) update before the integrator's (discrete) one at the same tick,
+    so the agents' second solve, evaluated by the integrator, reads the reply of that very
+    step: solve, broker, solve, in one control step. The receptions depend on the state only
+    (declared), so the loop through the broker is never algebraic, whatever the delay. The
+    partner's status is read by the supervisors' update at the same tick as the broker's, so it
+    is computed from the state and the statuses of the step (sent ``delay_periods`` earlier, or
+    now without delay): a status crosses in exactly the delay.
     """
 
     def __init__(
@@ -96,10 +222,19 @@ class CooperationBroker(LeafSystem):
         self.link = link = link or LinkParams()
         self.policy = policy or PolicyParams()
         self._dt = float(dt)
+        self.plan_params = speed_plan(link, self._dt)
         self._outages = [(float(a), float(b)) for a, b in link.outages_s]
+        self._agent_outages = [
+            [(float(a), float(b)) for a, b in windows] for windows in (link.agent_outages_s or ((), ()))
+        ]
+        if len(self._agent_outages) != 2:
+            raise ValueError(f"agent_outages_s needs one list of windows per agent, got {len(self._agent_outages)}")
         self._messages = [
             self.DeclareAbstractInputPort(f"message_{agent}", AbstractValue.Make(None))
             for agent in self.agents
+        ]
+        self._statuses = [
+            self.DeclareAbstractInputPort(f"status_{agent}", AbstractValue.Make(None)) for agent in self.agents
         ]
         self._state = self.DeclareAbstractState(AbstractValue.Make(self.initial_state()))
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._dt, 0.0, self.Update)
@@ -114,16 +249,35 @@ class CooperationBroker(LeafSystem):
             )
             for i, agent in enumerate(self.agents)
         ]
+        for i, agent in enumerate(self.agents):
+            self.DeclareAbstractOutputPort(
+                f"partner_{agent}",
+                lambda: AbstractValue.Make(_NO_NEWS),
+                lambda context, output, i=i: output.set_value(self._news_of(context)[i]),
+                prerequisites_of_calc={self.all_state_ticket(), *(p.ticket() for p in self._statuses)},
+            )
 
     def initial_state(self) -> LinkState:
-        return LinkState((None, None), (), (None, None), (_NOTHING, _NOTHING))
+        p = self.plan_params
+        return LinkState(
+            (None, None),
+            (),
+            (None, None),
+            (_NOTHING, _NOTHING),
+            (0.0,) * (p.lead + 1),
+            (-1, -1),
+            (-1, -1),
+            (),
+            (),
+            (_NO_NEWS, _NO_NEWS),
+        )
 
     def lost(self, k: int, direction: int, agent: int) -> bool:
         """Whether the message of step ``k`` in ``direction`` (0 up, 1 down) of agent ``agent``
         is lost: a pure function of the seed and the step."""
-        if self._outages:
+        if self._outages or self._agent_outages[agent]:
             t = k * self._dt
-            if any(a <= t < b for a, b in self._outages):
+            if any(a <= t < b for a, b in self._outages) or any(a <= t < b for a, b in self._agent_outages[agent]):
                 return True
         p = self.link.loss_probability
         if p <= 0.0:
@@ -131,35 +285,131 @@ class CooperationBroker(LeafSystem):
         draw = np.random.SeedSequence([self.link.seed, k, direction, agent]).generate_state(1)[0]
         return draw / 2.0**32 < p
 
-    def step(self, state: LinkState, messages: Sequence[AgentMessage | None], k: int) -> LinkState:
-        """The link over step ``k`` (time ``k dt``): a pure function of the state before it, the
-        agents' messages of the step and the step index."""
-        t = k * self._dt
-        received = tuple(
-            None if m is None else (state.received[i] if self.lost(k, _UP, i) else m)
-            for i, m in enumerate(messages)
-        )
-        fresh = None if any(m is None for m in received) else cooperate(received[0], received[1], self.policy)
+    # --- statuses --------------------------------------------------------------------------
+    def news(self, state: LinkState, statuses: Sequence[AgentStatus | None], k: int) -> tuple[PartnerNews, ...]:
+        """What each agent holds of its partner's status at step ``k``: the status its partner
+        sent at step ``k - delay``, if that uplink and this downlink arrived, else the older one."""
         d = self.link.delay_periods
+        if d == 0:
+            sent = tuple(None if s is None or self.lost(k, _UP, i) else s for i, s in enumerate(statuses))
+        else:
+            sent = state.status_in_transit[0] if len(state.status_in_transit) == d else (None, None)
+        out = []
+        for i in range(2):
+            partner = 1 - i
+            arriving = sent[partner]
+            held = state.news[i] if state.news else _NO_NEWS
+            if arriving is not None and not self.lost(k, _DOWN, i):
+                held = PartnerNews(arriving, k * self._dt)
+            out.append(held)
+        return tuple(out)
+
+    def _news_of(self, context: Context) -> tuple[PartnerNews, ...]:
+        state = context.get_abstract_state(self._state).get_value()
+        k = int(round(context.get_time() / self._dt))
+        return self.news(state, self._status_inputs(context), k)
+
+    def _status_inputs(self, context: Context) -> list[AgentStatus | None]:
+        return [port.Eval(context) if port.HasValue(context) else None for port in self._statuses]
+
+    # --- the speed plan ----------------------------------------------------------------------
+    def _next_plan_value(self, state: LinkState, messages, heard_k, acked_k, since_k, k: int) -> float:
+        """The speed factor committed for step ``k + delay + lead`` (never changed once sent)."""
+        p = self.plan_params
+        prev = state.plan
+        last = prev[-1]
+        cooperating = all(m is not None for m in messages) and all(r is not None for r in state.received)
+        heard = all(k - h <= p.grace for h in heard_k)
+        value = min(last + p.step, 1.0) if cooperating and heard else max(last - p.step, 0.0)
+        j_new = k + p.delay + p.lead
+        by_k = {dv.k: dv for dv in state.history}
+        for i in range(2):
+            if messages[i] is None:
+                continue
+            # Beyond its grace an agent that heard nothing decelerates on its own: commit the same
+            # deceleration for both (or, holding nothing, it stays at rest).
+            lag = k - (acked_k[i] if acked_k[i] >= 0 else since_k[i])
+            if lag > p.grace:
+                value = min(value, speed_at(by_k.get(acked_k[i]), j_new, p))
+        return value
+
+    def step(
+        self,
+        state: LinkState,
+        messages: Sequence[AgentMessage | None],
+        k: int,
+        statuses: Sequence[AgentStatus | None] = (None, None),
+    ) -> LinkState:
+        """The link over step ``k`` (time ``k dt``): a pure function of the state before it, the
+        agents' messages and statuses of the step and the step index."""
+        t = k * self._dt
+        p = self.plan_params
+        d = self.link.delay_periods
+        up_lost = [self.lost(k, _UP, i) for i in range(2)]
+        received = tuple(
+            None if m is None else (state.received[i] if up_lost[i] else m) for i, m in enumerate(messages)
+        )
+        heard_k = tuple(
+            state.heard_k[i] if up_lost[i] or (messages[i] is None and statuses[i] is None) else k
+            for i in range(2)
+        )
+        acked_k = tuple(
+            -1
+            if messages[i] is None
+            else (state.acked_k[i] if up_lost[i] else max(messages[i].held_k, state.acked_k[i]))
+            for i in range(2)
+        )
+        since = [
+            None if m is None else (state.since_s[i] if state.since_s[i] is not None else t)
+            for i, m in enumerate(messages)
+        ]
+        since_k = [int(round(s / self._dt)) if s is not None else k for s in since]
+        plan = state.plan[1:] + (self._next_plan_value(state, messages, heard_k, acked_k, since_k, k),)
+        if any(m is None for m in received):
+            fresh = None
+            plan = (0.0,) * len(plan)  # not both cooperating: the pair starts again from rest
+        else:
+            replies = cooperate(received[0], received[1], self.policy)
+            fresh = tuple(Delivery(r, k, k + d, plan) for r in replies)
+        history = state.history
+        if fresh is not None:
+            keep = p.lead + p.grace + p.stop + 2 * d + 4
+            history = tuple(dv for dv in history if dv.k > k - keep) + (fresh[0],)
         in_transit = (state.in_transit + (fresh,))[-(d + 1) :] if d > 0 else ()
         arriving = fresh if d == 0 else (in_transit[0] if len(in_transit) == d + 1 else None)
-        since, holding = [], []
+        holding = []
         for i, m in enumerate(messages):
             if m is None:  # not cooperating: it holds nothing and counts no silence
-                since.append(None)
                 holding.append(_NOTHING)
                 continue
-            start = state.since_s[i] if state.since_s[i] is not None else t
-            reply = state.holding[i].reply
-            if arriving is not None and not self.lost(k, _DOWN, i):
-                reply = arriving[i]
-            age = t - (reply.t_s if reply is not None else start)
-            since.append(start)
-            holding.append(Reception(reply, age, age > self.link.timeout_s + 1e-9))
-        return LinkState(received, in_transit, tuple(since), tuple(holding))
+            delivery = state.holding[i].delivery
+            new = arriving is not None and not self.lost(k, _DOWN, i)
+            if new:
+                delivery = arriving[i]
+            reply = delivery.reply if delivery is not None else None
+            age = t - (reply.t_s if reply is not None else since[i])
+            holding.append(
+                Reception(reply, age, age > self.link.timeout_s + 1e-9, delivery, new, speed_at(delivery, k, p))
+            )
+        news = self.news(state, statuses, k)
+        sent = tuple(None if s is None or up_lost[i] else s for i, s in enumerate(statuses))
+        status_in_transit = (state.status_in_transit + (sent,))[-d:] if d > 0 else ()
+        return LinkState(
+            received,
+            in_transit,
+            tuple(since),
+            tuple(holding),
+            plan,
+            heard_k,
+            acked_k,
+            history,
+            status_in_transit,
+            news,
+        )
 
     def Update(self, context: Context, new_state: State) -> None:
         state = context.get_abstract_state(self._state).get_value()
         messages = [port.Eval(context) for port in self._messages]
+        statuses = self._status_inputs(context)
         k = int(round(context.get_time() / self._dt))
-        new_state.get_mutable_abstract_state(self._state).set_value(self.step(state, messages, k))
+        new_state.get_mutable_abstract_state(self._state).set_value(self.step(state, messages, k, statuses))

@@ -13,7 +13,7 @@ from controllers.cooperation import AgentMessage
 from controllers.hierarchy import ActionState, Solution, SolverParams, TaskRecord, UnifiedHierarchy, Variant
 from controllers.limits import scale_to_limits
 from controllers.mission import MissionState
-from controllers.missions.cooperative import COOP_ACTIVE, COOP_TASK, COOP_TWIST, HOLD, OBJECT_TASK
+from controllers.missions.cooperative import COOP_ACTIVE, COOP_TASK, COOP_TWIST, OBJECT_TASK
 from controllers.snapshot import Snapshot
 from diagrams.systems.broker import Reception
 from diagrams.systems.controller import (
@@ -21,7 +21,6 @@ from diagrams.systems.controller import (
     ControllerOutput,
     NonFiniteCommandError,
     TpikController,
-    compute_command,
 )
 
 _ZERO6 = np.zeros(6)
@@ -39,13 +38,33 @@ _RAMPING = (_ALONE_MAP, _READY_MAP, Variant(None, {}, {COOP_TASK: _OFF6}))
 COOPERATION_SIGNALS = (
     ("V_WO_noncoop", 6),
     ("V_WO_desired", 6),
-    ("V_WO_coop", 6),
+    ("V_WO_sent", 6),
     ("mu", 1),
     ("broker_age_s", 1),
     ("timed_out", 1),
     ("pair_scale", 1),
+    ("speed", 1),
+    ("fresh", 1),
+    ("correction_scale", 1),
 )
-"""Blocks of the ``cooperation`` output, in order (units: [rad/s; m/s], -, [s], 0/1, -)."""
+"""Blocks of the ``cooperation`` output, in order: the non-cooperative, desired and sent
+(acted-on) object twists [rad/s; m/s], the reply's weight, the reply's age [s], 0/1 beyond the
+timeout, the pair scale, the link's speed factor, 0/1 a reply arrived at this step, the scale
+the joint-rate limits left the correction (NaN without a reply)."""
+
+
+def sent_twist(reception: Reception) -> np.ndarray:
+    """The reference an agent acts on [rad/s; m/s]: the reply's pair part times the link's speed
+    factor, its offsets' compensation, and its correction on the step the reply arrives (a
+    correction held over several steps would be applied several times)."""
+    reply = reception.reply
+    if reply is None:
+        return _ZERO6
+    if reply.V_WO_pair is None:  # a reply without parts: all of it at the speed factor
+        return reception.speed * reply.V_WO_coop
+    fixed = reply.V_WO_coop - reply.V_WO_pair - reply.V_WO_correction
+    twist = reception.speed * reply.V_WO_pair + fixed
+    return twist + reply.V_WO_correction if reception.fresh else twist
 
 
 class FirstSolve(NamedTuple):
@@ -80,7 +99,9 @@ class CooperativeTpikController(TpikController):
     twist, so it is the offset plus ``T`` times the twist from step (1), not a third solve
     (:meth:`cooperative_command`). ``message`` reads only ``snapshot`` and
     ``mission_state`` (its declared prerequisites), so the loop through the broker is not
-    algebraic. Broker silent beyond its timeout: solve ``hold`` (joints still, safety on).
+    algebraic. The twist it acts on is the reply's pair part times the link's speed factor (the
+    committed plan: 0 until replies flow, down to 0 when the link goes silent, back up when it
+    returns), its offsets' compensation, and its correction on the step it arrives (:func:`sent_twist`).
     """
 
     def __init__(
@@ -107,8 +128,8 @@ class CooperativeTpikController(TpikController):
         self.DeclareAbstractOutputPort(
             "message",
             lambda: AbstractValue.Make(None),
-            lambda context, output: output.set_value(self._first_port.Eval(context).message),
-            prerequisites_of_calc=own_inputs,
+            self.CalcMessage,
+            prerequisites_of_calc=own_inputs | {self._reception.ticket()},
         )
         self.DeclareVectorOutputPort(
             "cooperation", sum(d for _, d in COOPERATION_SIGNALS), self.CalcCooperation
@@ -187,6 +208,16 @@ class CooperativeTpikController(TpikController):
             first = self._first = self.first_solve(s, mission.action, mission.version)
         return first
 
+    def CalcMessage(self, context: Context, output) -> None:
+        """The first solve's message, with the acknowledgement of the reply held (the broker's
+        receptions depend on its state only: no algebraic loop)."""
+        message = self._first_port.Eval(context).message
+        if message is not None:
+            delivery = self._reception.Eval(context).delivery
+            if delivery is not None:
+                message = message._replace(held_k=delivery.k)
+        output.set_value(message)
+
     def CalcFirstSolve(self, context: Context, output) -> None:
         output.set_value(self._first_of(self._snapshot.Eval(context), self._mission.Eval(context)))
 
@@ -200,12 +231,7 @@ class CooperativeTpikController(TpikController):
         reception = self._reception.Eval(context)
         key = (s, mission.version, reception)
         if not _same(self._last_inputs, key):
-            if reception.timed_out:
-                hold = ActionState(HOLD, None, action.t_switch_s)
-                self._last = compute_command(self.hierarchy, s, hold, self._ydot_max, self._params)
-            else:
-                twist = reception.reply.V_WO_coop if reception.reply is not None else _ZERO6
-                self._last = self.cooperative_command(self._first_of(s, mission), twist, action)
+            self._last = self.cooperative_command(self._first_of(s, mission), sent_twist(reception), action)
             self._last_inputs = key
         output.set_value(self._last)
 
@@ -215,17 +241,16 @@ class CooperativeTpikController(TpikController):
         if first.message is not None:
             reception: Reception = self._reception.Eval(context)
             reply = reception.reply
-            result: ControllerOutput = self._result.Eval(context)
             out[0:6] = first.message.V_WO_noncoop
             out[6:12] = first.V_WO_desired
-            if reception.timed_out:
-                out[12:18] = self._snapshot.Eval(context).frame("object").J_WF @ result.ydot
-            else:
-                out[12:18] = reply.V_WO_coop if reply is not None else _ZERO6
+            out[12:18] = sent_twist(reception)
             out[18] = reply.mu if reply is not None else np.nan
             out[19] = reception.age_s
             out[20] = float(reception.timed_out)
             out[21] = reply.scale if reply is not None else np.nan
+            out[22] = reception.speed
+            out[23] = float(reception.fresh)
+            out[24] = reply.correction_scale if reply is not None else np.nan
         output.SetFromVector(out)
 
 
