@@ -249,7 +249,7 @@ def assemble_cooperative_log(
         log[f"V_WO_achieved_{arm}"] = twists[:, 1]
         for name in ("V_WO_noncoop", "V_WO_sent", "V_WO_desired", "mu", "broker_age_s", "timed_out"):
             log[f"{name}_{arm}"] = blocks[name]
-        for name in ("pair_scale", "speed", "fresh", "correction_scale"):
+        for name in ("pair_scale", "speed", "committed", "correction_scale"):
             log[f"{name}_{arm}"] = blocks[name]
     log["V_WO_desired"] = 0.5 * (log["V_WO_desired_left"] + log["V_WO_desired_right"])
     # What the two arms did to the object, apart: J_WO_left qdot_left - J_WO_right qdot_right.

@@ -72,9 +72,21 @@ class SpeedPlan(NamedTuple):
         return 1.0 / self.stop
 
 
-def speed_plan(link: LinkParams, dt: float) -> SpeedPlan:
+def largest_stable_delay(gain_dt: float) -> int:
+    """The largest delay ``D`` [periods] with ``e(k+1) = e(k) - gain_dt e(k - D)`` stable:
+    ``gain_dt < 2 sin(pi / (2 (2 D + 1)))`` (-1: none)."""
+    D = -1
+    while D < 10_000 and gain_dt < 2.0 * np.sin(np.pi / (2.0 * (2 * (D + 1) + 1))):
+        D += 1
+    return D
+
+
+def speed_plan(link: LinkParams, dt: float, gain_dt: float = 0.0) -> SpeedPlan:
     """``delay + lead + grace = timeout``: an agent decelerates once its newest reply is as old
-    as the timeout; ``grace`` holds the round trip ``2 delay + 1`` and half the rest."""
+    as the timeout; ``grace`` holds the acknowledgement's round trip ``delay + 1`` and half the
+    rest. The correction acts ``delay + lead`` periods after the estimates it pulls together:
+    the lead is capped so that this loop stays within its stability bound (``gain_dt``: the
+    correction gain times the period). A lossless link needs no lead (nothing is missed)."""
     d = link.delay_periods
     timeout = int(np.floor(link.timeout_s / dt + 1e-9))
     stop = max(1, int(round(link.stop_time_s / dt)))
@@ -84,21 +96,38 @@ def speed_plan(link: LinkParams, dt: float) -> SpeedPlan:
             f"timeout_s = {link.timeout_s} s is {timeout} periods: the round trip of a "
             f"{d}-period delay needs at least {2 * d + 3}"
         )
-    grace = d + 1 + (spare + 1) // 2
-    return SpeedPlan(d, timeout, stop, timeout - d - grace, grace)
+    lossless = link.loss_probability == 0.0 and not any(link.agent_outages_s)
+    lead = 0 if lossless else timeout - d - (d + 1 + (spare + 1) // 2)
+    if gain_dt > 0.0:
+        lead = max(0, min(lead, largest_stable_delay(gain_dt) - d))
+    return SpeedPlan(d, timeout, stop, lead, timeout - d - lead)
 
 
 class Delivery(NamedTuple):
-    """A reply as it travels: computed at broker step ``k``, meant to arrive at step ``j0 = k +
-    delay``, with the committed speed factors ``plan`` of steps ``j0 .. j0 + lead``."""
+    """A reply as it travels: sent at broker step ``k``, meant to arrive at step ``j0 = k +
+    delay``, with what the broker committed for steps ``j0 .. j0 + lead``: the speed factors
+    ``plan`` and the replies ``replies`` (the last one computed at ``k``, from that step's
+    messages; the others at the steps before). Both agents apply the same entry at a step."""
 
     def __deepcopy__(self, memo):
         return self
 
-    reply: CooperativeReply
     k: int
     j0: int
     plan: tuple[float, ...]
+    replies: tuple[CooperativeReply, ...]
+
+    @property
+    def reply(self) -> CooperativeReply:
+        return self.replies[-1]
+
+    def entry(self, j: int) -> tuple[CooperativeReply, bool]:
+        """The reply for step ``j`` and whether it was committed for it (beyond the plan: the
+        last one, held)."""
+        n = j - self.j0
+        if 0 <= n < len(self.replies):
+            return self.replies[n], True
+        return self.replies[-1 if n >= 0 else 0], False
 
 
 def speed_at(delivery: Delivery | None, j: int, p: SpeedPlan) -> float:
@@ -147,8 +176,8 @@ class PartnerNews(NamedTuple):
 class Reception(NamedTuple):
     """What an agent holds at one step: the newest reply it received (None if none since it
     started cooperating), how old that information is [s], whether that exceeds the timeout,
-    the delivery it came in (its speed plan), whether it arrived at this step, and the speed
-    factor it applies at this step. A named tuple, as :class:`AgentMessage`."""
+    the delivery it came in (its committed plan), whether the reply is the one committed for this
+    step (else the last one, held beyond the plan), and the speed factor it applies at this step. A named tuple, as :class:`AgentMessage`."""
 
     def __deepcopy__(self, memo):
         return self
@@ -157,7 +186,7 @@ class Reception(NamedTuple):
     age_s: float
     timed_out: bool
     delivery: Delivery | None = None
-    fresh: bool = False
+    committed: bool = False
     speed: float = 0.0
 
 
@@ -177,6 +206,9 @@ class LinkState(NamedTuple):
     since_s: tuple[float | None, ...]
     holding: tuple[Reception, ...]
     plan: tuple[float, ...] = ()
+    committed: tuple[tuple[CooperativeReply, ...], ...] = ((), ())
+    quiet_k: int = -(10**9)
+    """The last step at which some agent's acknowledgement was older than the grace."""
     heard_k: tuple[int, ...] = (-1, -1)
     acked_k: tuple[int, ...] = (-1, -1)
     history: tuple[Delivery, ...] = ()
@@ -222,7 +254,7 @@ class CooperationBroker(LeafSystem):
         self.link = link = link or LinkParams()
         self.policy = policy or PolicyParams()
         self._dt = float(dt)
-        self.plan_params = speed_plan(link, self._dt)
+        self.plan_params = speed_plan(link, self._dt, self.policy.rigid_gain_1_s * self._dt)
         self._outages = [(float(a), float(b)) for a, b in link.outages_s]
         self._agent_outages = [
             [(float(a), float(b)) for a, b in windows] for windows in (link.agent_outages_s or ((), ()))
@@ -265,6 +297,8 @@ class CooperationBroker(LeafSystem):
             (None, None),
             (_NOTHING, _NOTHING),
             (0.0,) * (p.lead + 1),
+            ((), ()),
+            -(10**9),
             (-1, -1),
             (-1, -1),
             (),
@@ -313,25 +347,28 @@ class CooperationBroker(LeafSystem):
         return [port.Eval(context) if port.HasValue(context) else None for port in self._statuses]
 
     # --- the speed plan ----------------------------------------------------------------------
-    def _next_plan_value(self, state: LinkState, messages, heard_k, acked_k, since_k, k: int) -> float:
-        """The speed factor committed for step ``k + delay + lead`` (never changed once sent)."""
+    def _next_plan_value(self, state: LinkState, messages, acked_k, since_k, k: int) -> float:
+        """The speed factor committed for step ``k + delay + lead`` (never changed once sent):
+        up by ``1 / stop`` per step to 1 while both cooperate, but never above what an agent that
+        has not acknowledged a reply for longer than its grace will do without news (its trend,
+        then the stop): the partner is told to stop as the silent agent will."""
         p = self.plan_params
-        prev = state.plan
-        last = prev[-1]
-        cooperating = all(m is not None for m in messages) and all(r is not None for r in state.received)
-        heard = all(k - h <= p.grace for h in heard_k)
-        value = min(last + p.step, 1.0) if cooperating and heard else max(last - p.step, 0.0)
+        last = state.plan[-1]
+        if any(m is None for m in messages) or any(r is None for r in state.received):
+            return 0.0
         j_new = k + p.delay + p.lead
         by_k = {dv.k: dv for dv in state.history}
+        bound = 1.0
         for i in range(2):
-            if messages[i] is None:
-                continue
-            # Beyond its grace an agent that heard nothing decelerates on its own: commit the same
-            # deceleration for both (or, holding nothing, it stays at rest).
             lag = k - (acked_k[i] if acked_k[i] >= 0 else since_k[i])
             if lag > p.grace:
-                value = min(value, speed_at(by_k.get(acked_k[i]), j_new, p))
-        return value
+                bound = min(bound, speed_at(by_k.get(acked_k[i]), j_new, p))
+        # Smooth first (at most one stop slope per step), then as low as the silent agent will go;
+        # back up only once no agent has been silent for a lead (a missed turn from down to up
+        # would leave one agent going down while its partner goes up).
+        if bound < last or state.quiet_k > k - p.lead - 1:
+            return max(min(bound, last), last - p.step)
+        return min(last + p.step, bound, 1.0)
 
     def step(
         self,
@@ -364,13 +401,25 @@ class CooperationBroker(LeafSystem):
             for i, m in enumerate(messages)
         ]
         since_k = [int(round(s / self._dt)) if s is not None else k for s in since]
-        plan = state.plan[1:] + (self._next_plan_value(state, messages, heard_k, acked_k, since_k, k),)
+        value = self._next_plan_value(state, messages, acked_k, since_k, k)
+        silent = any(
+            m is not None and k - (acked_k[i] if acked_k[i] >= 0 else since_k[i]) > p.grace
+            for i, m in enumerate(messages)
+        )
         if any(m is None for m in received):
             fresh = None
-            plan = (0.0,) * len(plan)  # not both cooperating: the pair starts again from rest
+            plan = (0.0,) * len(state.plan)  # not both cooperating: the pair starts again from rest
+            committed = ((), ())
         else:
             replies = cooperate(received[0], received[1], self.policy)
-            fresh = tuple(Delivery(r, k, k + d, plan) for r in replies)
+            plan = state.plan[1:] + (value,)
+            # The reply of this step is the one for step k + delay + lead: until the queue is
+            # full (the start), the earlier steps get it too (their speed is 0 then).
+            committed = tuple(
+                (c[1:] if len(c) == p.lead + 1 else c) + (r,) for c, r in zip(state.committed, replies, strict=True)
+            )
+            committed = tuple((c[0],) * (p.lead + 1 - len(c)) + c for c in committed)
+            fresh = tuple(Delivery(k, k + d, plan, c) for c in committed)
         history = state.history
         if fresh is not None:
             keep = p.lead + p.grace + p.stop + 2 * d + 4
@@ -383,14 +432,18 @@ class CooperationBroker(LeafSystem):
                 holding.append(_NOTHING)
                 continue
             delivery = state.holding[i].delivery
-            new = arriving is not None and not self.lost(k, _DOWN, i)
-            if new:
+            if arriving is not None and not self.lost(k, _DOWN, i):
                 delivery = arriving[i]
-            reply = delivery.reply if delivery is not None else None
-            age = t - (reply.t_s if reply is not None else since[i])
-            holding.append(
-                Reception(reply, age, age > self.link.timeout_s + 1e-9, delivery, new, speed_at(delivery, k, p))
-            )
+            if delivery is None:
+                holding.append(Reception(None, t - since[i], t - since[i] > self.link.timeout_s + 1e-9))
+                continue
+            reply, committed_now = delivery.entry(k)
+            age = t - reply.t_s
+            # The agent's receiver: the plan's speed, but never faster than twice the stop's slope
+            # (a plan that differs from what the agent extrapolated is joined, not jumped to).
+            before = state.holding[i].speed
+            speed = min(max(speed_at(delivery, k, p), before - 2.0 * p.step), before + 2.0 * p.step)
+            holding.append(Reception(reply, age, age > self.link.timeout_s + 1e-9, delivery, committed_now, speed))
         news = self.news(state, statuses, k)
         sent = tuple(None if s is None or up_lost[i] else s for i, s in enumerate(statuses))
         status_in_transit = (state.status_in_transit + (sent,))[-d:] if d > 0 else ()
@@ -400,6 +453,8 @@ class CooperationBroker(LeafSystem):
             tuple(since),
             tuple(holding),
             plan,
+            committed,
+            k if silent else state.quiet_k,
             heard_k,
             acked_k,
             history,

@@ -44,19 +44,19 @@ COOPERATION_SIGNALS = (
     ("timed_out", 1),
     ("pair_scale", 1),
     ("speed", 1),
-    ("fresh", 1),
+    ("committed", 1),
     ("correction_scale", 1),
 )
 """Blocks of the ``cooperation`` output, in order: the non-cooperative, desired and sent
 (acted-on) object twists [rad/s; m/s], the reply's weight, the reply's age [s], 0/1 beyond the
-timeout, the pair scale, the link's speed factor, 0/1 a reply arrived at this step, the scale
+timeout, the pair scale, the link's speed factor, 0/1 the reply is the one committed for this step, the scale
 the joint-rate limits left the correction (NaN without a reply)."""
 
 
 def sent_twist(reception: Reception) -> np.ndarray:
     """The reference an agent acts on [rad/s; m/s]: the reply's pair part times the link's speed
-    factor, its offsets' compensation, and its correction on the step the reply arrives (a
-    correction held over several steps would be applied several times)."""
+    factor, its offsets' compensation, and its correction on the step it was committed for (a
+    correction held beyond the plan would be applied several times)."""
     reply = reception.reply
     if reply is None:
         return _ZERO6
@@ -64,7 +64,7 @@ def sent_twist(reception: Reception) -> np.ndarray:
         return reception.speed * reply.V_WO_coop
     fixed = reply.V_WO_coop - reply.V_WO_pair - reply.V_WO_correction
     twist = reception.speed * reply.V_WO_pair + fixed
-    return twist + reply.V_WO_correction if reception.fresh else twist
+    return twist + reply.V_WO_correction if reception.committed else twist
 
 
 class FirstSolve(NamedTuple):
@@ -249,7 +249,7 @@ class CooperativeTpikController(TpikController):
             out[20] = float(reception.timed_out)
             out[21] = reply.scale if reply is not None else np.nan
             out[22] = reception.speed
-            out[23] = float(reception.fresh)
+            out[23] = float(reception.committed)
             out[24] = reply.correction_scale if reply is not None else np.nan
         output.SetFromVector(out)
 
