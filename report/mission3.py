@@ -19,10 +19,16 @@ SOURCES = (
     ("V_WO_desired", "desired", "black", "-", 2.0),
     ("V_WO_noncoop_left", "non-coop. left", "tab:blue", "--", 1.0),
     ("V_WO_noncoop_right", "non-coop. right", "tab:orange", "--", 1.0),
-    ("V_WO_coop_left", "coop. left", "tab:green", "-", 1.4),
-    ("V_WO_coop_right", "coop. right", "tab:red", ":", 1.6),
+    ("V_WO_sent_left", "sent left", "tab:green", "-", 1.4),
+    ("V_WO_sent_right", "sent right", "tab:red", ":", 1.6),
+    ("V_WO_achieved_left", "achieved left", "tab:olive", "-.", 1.0),
+    ("V_WO_achieved_right", "achieved right", "tab:purple", (0, (1, 3)), 1.4),
 )
-"""The object twists of the policy: log key, legend, colour, style, width."""
+"""The object twists of the policy: log key, legend, colour, style, width (sent: the reference each
+agent acted on; achieved: ``J_WO_i qdot_i``, what its arm did to the object)."""
+ONE_TWIST_RELATIVE = 0.01
+"""The text says the pair carried one twist only when the two achieved twists never differed by
+more than this fraction of the largest twist."""
 
 
 def policy_twists_figure(run: Run) -> F.Figure:
@@ -39,7 +45,25 @@ def policy_twists_figure(run: Run) -> F.Figure:
             ax.plot(t, y, color=colour, linestyle=style, linewidth=width, label=label)
         ylabel = f"object v_{'xyz'[row]} [m/s]" if row < 3 else "object |omega| [rad/s]"
         F.time_axes(ax, ylabel, [], xlabel=row == 3)
-        F.finish(ax, ncol=5, loc="upper right")
+        F.finish(ax, ncol=4, loc="upper right")
+    return fig
+
+
+def achieved_figure(run: Run) -> F.Figure:
+    """The two arms' achieved object twists apart: ``|J_WO_l qdot_l - J_WO_r qdot_r|`` [m/s] and
+    [rad/s], and the link's speed factor of each agent."""
+    log = run.plot_log
+    fig, axes = F.new_figure(2, 1, 2.0)
+    diff = log["V_WO_achieved_difference"]
+    axes[0].plot(log["t"], np.linalg.norm(diff[:, 3:], axis=1), label="linear [m/s]")
+    axes[0].plot(log["t"], np.linalg.norm(diff[:, :3], axis=1), label="angular [rad/s]", linestyle="--")
+    F.time_axes(axes[0], "achieved left - right [m/s, rad/s]", run.switches, xlabel=False)
+    F.finish(axes[0])
+    for arm in AGENTS:
+        axes[1].plot(log["t"], log[f"speed_{arm}"], label=f"{arm} agent")
+    F.time_axes(axes[1], "link speed factor [-]", run.switches)
+    axes[1].set_ylim(-0.05, 1.1)
+    F.finish(axes[1])
     return fig
 
 
@@ -56,14 +80,14 @@ def weights_figure(run: Run) -> F.Figure:
     norm = np.linalg.norm(desired, axis=1)
     ok = norm > metrics["desired_floor"]
     for arm in AGENTS:
-        gap = np.linalg.norm(log[f"V_WO_coop_{arm}"] - desired, axis=1)
+        gap = np.linalg.norm(log[f"V_WO_sent_{arm}"] - desired, axis=1)
         rel = np.full_like(gap, np.nan)
         rel[ok] = gap[ok] / norm[ok]
-        axes[1].plot(log["t"], rel, label=f"coop. {arm}")
+        axes[1].plot(log["t"], rel, label=f"sent {arm}")
     axes[1].axhline(
         metrics["fraction"], **F.THRESHOLD_STYLE, label=f"{100 * metrics['fraction']:g} % threshold"
     )
-    F.time_axes(axes[1], "||coop - desired|| / ||desired|| [-]", run.switches)
+    F.time_axes(axes[1], "||sent - desired|| / ||desired|| [-]", run.switches)
     F.finish(axes[1])
     F.annotate_actions(axes[0], log["t"], run.switches, str(log["phase_names"][0]))
     return fig
@@ -117,9 +141,17 @@ def run_context(run: Run, book: F.FigureBook, links) -> dict:
     if coop.any():
         desired = log["V_WO_desired"][coop]
         ctx["peak_desired_m_s"] = float(np.nanmax(np.linalg.norm(desired[:, 3:], axis=1)))
-        ctx["coop_pair_gap_max"] = float(
-            np.nanmax(np.linalg.norm(log["V_WO_coop_left"][coop] - log["V_WO_coop_right"][coop], axis=1))
+        achieved = run.metrics.get("achieved_twists", {})
+        ctx["achieved"] = achieved
+        ctx["one_twist"] = (
+            achieved.get("max_difference") is not None
+            and achieved["max_difference"] <= ONE_TWIST_RELATIVE * max(achieved["max_twist"], 1e-9)
         )
+        ctx["one_twist_fraction"] = ONE_TWIST_RELATIVE
+        ctx["safety_high"] = {
+            arm: [r for r in run.metrics.get("safety_during_cooperate", {}).get(arm, []) if r["max_activation"] >= 0.5]
+            for arm in AGENTS
+        }
         ctx["noncoop_gap_max"] = {
             arm: float(np.nanmax(np.linalg.norm(log[f"V_WO_noncoop_{arm}"][coop] - desired, axis=1)))
             for arm in AGENTS
@@ -128,6 +160,10 @@ def run_context(run: Run, book: F.FigureBook, links) -> dict:
         "twists": (
             policy_twists_figure(run),
             "cooperate: desired, non-cooperative and cooperative object twists.",
+        ),
+        "achieved": (
+            achieved_figure(run),
+            "the two arms' achieved object twists apart, and each agent's link speed factor.",
         ),
         "weights": (
             weights_figure(run),

@@ -211,9 +211,15 @@ class LinkState(NamedTuple):
     """The last step at which some agent's acknowledgement was older than the grace."""
     heard_k: tuple[int, ...] = (-1, -1)
     acked_k: tuple[int, ...] = (-1, -1)
-    history: tuple[Delivery, ...] = ()
+    history: tuple[tuple[Delivery, Delivery], ...] = ()
     status_in_transit: tuple[tuple[AgentStatus | None, AgentStatus | None], ...] = ()
     news: tuple[PartnerNews, ...] = ()
+
+
+def _without_correction(reply: CooperativeReply) -> CooperativeReply:
+    if reply.V_WO_correction is None:
+        return reply
+    return reply._replace(V_WO_coop=reply.V_WO_coop - reply.V_WO_correction, V_WO_correction=0.0 * reply.V_WO_correction)
 
 
 _UP, _DOWN = 0, 1
@@ -347,28 +353,42 @@ class CooperationBroker(LeafSystem):
         return [port.Eval(context) if port.HasValue(context) else None for port in self._statuses]
 
     # --- the speed plan ----------------------------------------------------------------------
-    def _next_plan_value(self, state: LinkState, messages, acked_k, since_k, k: int) -> float:
+    def held_guess(self, acked_k: int, heard_k: int) -> int:
+        """The reply an agent most likely holds, from its acknowledgement ``acked_k`` (what it held
+        before the step it was last heard, ``heard_k``): an agent whose downlink worked at that
+        step also got the reply arriving then (sent ``delay`` steps before it)."""
+        d = self.link.delay_periods
+        if acked_k >= 0 and acked_k == heard_k - 1 - d:
+            return heard_k - d
+        return acked_k
+
+    def _next_plan_value(self, state: LinkState, messages, held_k, since_k, k: int) -> tuple[float, int | None]:
         """The speed factor committed for step ``k + delay + lead`` (never changed once sent):
         up by ``1 / stop`` per step to 1 while both cooperate, but never above what an agent that
         has not acknowledged a reply for longer than its grace will do without news (its trend,
-        then the stop): the partner is told to stop as the silent agent will."""
+        then the stop): the partner is told to stop as the silent agent will. Also returns the
+        step of the reply the silent agent holds (None: no agent silent), whose twist both then
+        follow: the last common twist."""
         p = self.plan_params
         last = state.plan[-1]
         if any(m is None for m in messages) or any(r is None for r in state.received):
-            return 0.0
+            return 0.0, None
         j_new = k + p.delay + p.lead
-        by_k = {dv.k: dv for dv in state.history}
-        bound = 1.0
+        by_k = {pair[0].k: pair for pair in state.history}
+        bound, frozen = 1.0, None
         for i in range(2):
-            lag = k - (acked_k[i] if acked_k[i] >= 0 else since_k[i])
+            lag = k - (held_k[i] if held_k[i] >= 0 else since_k[i])
             if lag > p.grace:
-                bound = min(bound, speed_at(by_k.get(acked_k[i]), j_new, p))
+                pair = by_k.get(held_k[i])
+                value = speed_at(pair[i] if pair is not None else None, j_new, p)
+                if value < bound or frozen is None:
+                    bound, frozen = min(bound, value), held_k[i] if pair is not None else None
         # Smooth first (at most one stop slope per step), then as low as the silent agent will go;
         # back up only once no agent has been silent for a lead (a missed turn from down to up
         # would leave one agent going down while its partner goes up).
         if bound < last or state.quiet_k > k - p.lead - 1:
-            return max(min(bound, last), last - p.step)
-        return min(last + p.step, bound, 1.0)
+            return max(min(bound, last), last - p.step), frozen
+        return min(last + p.step, bound, 1.0), frozen
 
     def step(
         self,
@@ -401,9 +421,10 @@ class CooperationBroker(LeafSystem):
             for i, m in enumerate(messages)
         ]
         since_k = [int(round(s / self._dt)) if s is not None else k for s in since]
-        value = self._next_plan_value(state, messages, acked_k, since_k, k)
+        held_k = tuple(self.held_guess(acked_k[i], heard_k[i]) for i in range(2))
+        value, frozen = self._next_plan_value(state, messages, held_k, since_k, k)
         silent = any(
-            m is not None and k - (acked_k[i] if acked_k[i] >= 0 else since_k[i]) > p.grace
+            m is not None and k - (held_k[i] if held_k[i] >= 0 else since_k[i]) > p.grace
             for i, m in enumerate(messages)
         )
         if any(m is None for m in received):
@@ -412,6 +433,11 @@ class CooperationBroker(LeafSystem):
             committed = ((), ())
         else:
             replies = cooperate(received[0], received[1], self.policy)
+            if frozen is not None:
+                # A silent agent goes on along the last reply it holds, without its correction:
+                # commit the same for its partner (the last common twist).
+                held = {pair[0].k: pair for pair in state.history}[frozen]
+                replies = tuple(_without_correction(dv.reply) for dv in held)
             plan = state.plan[1:] + (value,)
             # The reply of this step is the one for step k + delay + lead: until the queue is
             # full (the start), the earlier steps get it too (their speed is 0 then).
@@ -423,7 +449,7 @@ class CooperationBroker(LeafSystem):
         history = state.history
         if fresh is not None:
             keep = p.lead + p.grace + p.stop + 2 * d + 4
-            history = tuple(dv for dv in history if dv.k > k - keep) + (fresh[0],)
+            history = tuple(pair for pair in history if pair[0].k > k - keep) + (fresh,)
         in_transit = (state.in_transit + (fresh,))[-(d + 1) :] if d > 0 else ()
         arriving = fresh if d == 0 else (in_transit[0] if len(in_transit) == d + 1 else None)
         holding = []
