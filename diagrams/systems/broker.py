@@ -71,6 +71,12 @@ class SpeedPlan(NamedTuple):
         """The speed factor's largest change per control period (the stop's slope)."""
         return 1.0 / self.stop
 
+    @property
+    def rise(self) -> float:
+        """The resumption's slope per period: a quarter of the stop's (an agent that missed the
+        turn up stays where it was while its partner rises: slowly, the gap stays small)."""
+        return 0.25 / self.stop
+
 
 def largest_stable_delay(gain_dt: float) -> int:
     """The largest delay ``D`` [periods] with ``e(k+1) = e(k) - gain_dt e(k - D)`` stable:
@@ -132,7 +138,8 @@ class Delivery(NamedTuple):
 
 def speed_at(delivery: Delivery | None, j: int, p: SpeedPlan) -> float:
     """The speed factor an agent holding ``delivery`` applies at step ``j``: the committed plan,
-    then its trend for ``grace`` steps, then down at ``1 / stop`` per step to 0 (no reply: 0)."""
+    then its trend (if going down; else held) for ``grace`` steps, then down at ``1 / stop`` per
+    step to 0 (no reply: 0)."""
     if delivery is None:
         return 0.0
     plan = delivery.plan
@@ -140,7 +147,8 @@ def speed_at(delivery: Delivery | None, j: int, p: SpeedPlan) -> float:
     if n < len(plan):
         return plan[max(n, 0)]
     last = plan[-1]
-    trend = min(max(plan[-1] - plan[-2], -p.step), p.step) if len(plan) > 1 else 0.0
+    # A stop under way goes on; a rise does not (it is the broker's to confirm, not to guess).
+    trend = min(max(plan[-1] - plan[-2], -p.step), 0.0) if len(plan) > 1 else 0.0
     beyond = n - (len(plan) - 1)
     value = min(max(last + trend * min(beyond, p.grace), 0.0), 1.0)
     if beyond > p.grace:
@@ -388,7 +396,7 @@ class CooperationBroker(LeafSystem):
         # would leave one agent going down while its partner goes up).
         if bound < last or state.quiet_k > k - p.lead - 1:
             return max(min(bound, last), last - p.step), frozen
-        return min(last + p.step, bound, 1.0), frozen
+        return min(last + p.rise, bound, 1.0), frozen
 
     def step(
         self,
