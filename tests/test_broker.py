@@ -153,31 +153,32 @@ def test_loss_is_seeded_and_at_the_configured_rate():
         "a pure function of the seed"
     )
     assert not np.array_equal(ages, np.array([[r.age_s for r in step] for step in other]))
-    # A reply is fresh (age 0) when the downlink and both uplinks of this step arrived.
+    plan = CooperationBroker(AGENTS, DT, LinkParams(loss_probability=p, seed=7, timeout_s=10.0)).plan_params
+    # A delivery arrives when the downlink of the step arrived (and the broker had both messages).
     for i in range(2):
-        fresh = np.mean(ages[1:, i] < 1e-12)
-        # P(downlink and both uplinks arrive) = (1 - p)^3; five binomial sigmas of slack.
-        q = (1 - p) ** 3
-        assert abs(fresh - q) < 5 * np.sqrt(q * (1 - q) / (n - 1)), (fresh, q)
-    # A lost reply leaves the agent holding its previous one: it ages by one period per step.
-    for k in range(1, n):
-        for i in range(2):
-            prev, cur = out[k - 1][i], out[k][i]
-            if cur.reply is not None and prev.reply is not None and cur.reply is prev.reply:
-                assert cur.age_s == pytest.approx(prev.age_s + DT, abs=1e-12)
+        arrived = np.mean([step[i].delivery is not None and step[i].delivery.j0 == k for k, step in enumerate(out)][5:])
+        assert abs(arrived - (1 - p)) < 5 * np.sqrt(p * (1 - p) / (n - 5)), (arrived, 1 - p)
+    # Both agents act on the reply committed for the step: computed a lead before, never fresher.
+    assert np.min(ages[plan.lead + 2 :]) == pytest.approx(plan.lead * DT, abs=1e-12)
 
 
 def test_lost_uplink_makes_the_broker_use_the_older_message():
     out, broker = run(LinkParams(loss_probability=0.3, seed=1, timeout_s=10.0), 200)
+    lead = broker.plan_params.lead
+    checked = 0
     for k in range(1, 200):
         left = out[k][0]
-        if broker.lost(k, 1, 0) or left.reply is None:
+        if left.reply is None or not left.committed:
             continue
-        # The reply's stamp is that of the older message the broker held for the pair.
-        k_up = [j for j in range(k, -1, -1) if not broker.lost(j, 0, 0)]
-        k_up_r = [j for j in range(k, -1, -1) if not broker.lost(j, 0, 1)]
-        if k_up and k_up_r:
+        # The reply committed for step k was computed at broker step kc, from the newest messages
+        # the broker held then: its stamp is that of the older one.
+        kc = left.delivery.k - lead + (k - left.delivery.j0)
+        k_up = [j for j in range(kc, -1, -1) if not broker.lost(j, 0, 0)]
+        k_up_r = [j for j in range(kc, -1, -1) if not broker.lost(j, 0, 1)]
+        if k_up and k_up_r and kc >= lead:
             assert left.reply.t_s == pytest.approx(min(k_up[0], k_up_r[0]) * DT, abs=1e-12)
+            checked += 1
+    assert checked > 50
 
 
 def test_silence_beyond_the_timeout_stops_both_agents_and_they_resume():

@@ -21,13 +21,14 @@ from controllers.se3 import pose_error
 from diagrams.run import build, simulate
 from diagrams.scenario import load_scenario
 from diagrams.systems.controller import NonFiniteCommandError, compute_command
+from diagrams.systems.cooperative_controller import sent_twist
 from report.tables import readme_tables, scenario_table
 
 ROOT = Path(__file__).resolve().parents[1]
 DRIFT_M = 1e-3
 DRIFT_RAD = 1e-2
-T_GRASP_S = 5.0
-"""The tools reach their grasp poses near 4.8 s in ex3."""
+T_GRASP_S = 6.5
+"""The tools reach their grasp poses (within 0.5 mm) near 6.2 s in ex3."""
 UNREACHABLE_GOAL_M = [1.3707, -0.1639, 0.0273]
 """Sweep mission3_goals, draw 29 (seed 352480436): far beyond the left arm's reach."""
 
@@ -58,11 +59,11 @@ def lossy_short():
 
 @pytest.fixture(scope="module")
 def stalled():
-    # The left arm stretches toward the goal from about 7.35 s on and the grasp drifted most
-    # near 7.6 s (1.8 mm) when the broker sent the twist itself: the run stops just after.
+    # The left arm stretches toward the goal from about 8.75 s on and the grasp drifted most
+    # near 9 s (1.8 mm, grasp at 4.8 s) when the broker sent the twist itself: the run stops after.
     s = scenario()
     s.cell.object_goal_m = list(UNREACHABLE_GOAL_M)
-    s.duration_s = 7.7
+    s.duration_s = 9.1
     return simulate(s)
 
 
@@ -72,10 +73,17 @@ def test_the_loop_through_the_broker_is_not_algebraic(delay):
     Simulator(sim.diagram).Initialize()  # an algebraic loop would throw here
     ctrl = sim.diagram.GetSubsystemByName("tpik_left")
     reception = ctrl.GetInputPort("reception").get_index()
-    assert not ctrl.HasDirectFeedthrough(reception, ctrl.GetOutputPort("message").get_index())
+    # The message acknowledges the reply held; the broker's receptions depend on its state only.
+    assert ctrl.HasDirectFeedthrough(reception, ctrl.GetOutputPort("message").get_index())
     assert ctrl.HasDirectFeedthrough(reception, ctrl.GetOutputPort("ydot").get_index())
     broker = sim.diagram.GetSubsystemByName("broker")
-    assert not broker.HasDirectFeedthrough(0, 0)
+    for arm in AGENTS:
+        for source in ("message", "status"):
+            for out in AGENTS:
+                assert not broker.HasDirectFeedthrough(
+                    broker.GetInputPort(f"{source}_{arm}").get_index(),
+                    broker.GetOutputPort(f"reception_{out}").get_index(),
+                )
 
 
 def test_each_agent_has_its_own_seven_joint_hierarchy():
@@ -93,7 +101,7 @@ def _cooperating_step(outcome, arm: str = "right", index: int = 300):
     """The run's diagram, its ``arm`` controller, and the snapshot and action state of the run's
     ``index``-th cooperating step (rebuilt from its log)."""
     sim = outcome.sim
-    kin = sim.diagram.GetSubsystemByName("kinematics")
+    kin = sim.diagram.GetSubsystemByName(f"kinematics_{arm}")
     ctrl = sim.diagram.GetSubsystemByName(f"tpik_{arm}")
     log = outcome.log
     coop = np.flatnonzero(_mask(log, "cooperate"))
@@ -245,7 +253,7 @@ def test_command_in_the_loop_is_that_of_the_current_step():
             reception = ctrl.GetInputPort("reception").Eval(context)
             assert mission.action.current == "cooperate" and not reception.timed_out
             result = ctrl.GetOutputPort("result").Eval(context)
-            coop = _with_twist(snap, reception.reply.V_WO_coop)
+            coop = _with_twist(snap, sent_twist(reception))
             direct = compute_command(ctrl.hierarchy, coop, mission.action, ydot_max, ctrl._params)
             np.testing.assert_allclose(result.ydot, direct.ydot, rtol=0.0, atol=1e-12)
             assert np.linalg.norm(result.ydot) > 1e-3  # the pair moves
@@ -278,10 +286,13 @@ def test_nominal_cooperation_keeps_the_grasp(nominal):
     # pulls their estimates together (k e between them), and each object frame does it.
     k = nominal.sim.scenario.cooperative.rigid_gain_1_s
     e = np.array([pose_error(a, b) for a, b in zip(log["X_WO"][coop], log["X_WO_right"][coop], strict=True)])
-    np.testing.assert_allclose(log["V_WO_coop_left"][coop] - log["V_WO_coop_right"][coop], k * e, atol=1e-12)
-    for arm, key in (("left", "V_WO"), ("right", "V_WO_right")):
-        np.testing.assert_allclose(log[key][coop], log[f"V_WO_coop_{arm}"][coop], atol=1e-6)
+    np.testing.assert_allclose(log["V_WO_sent_left"][coop] - log["V_WO_sent_right"][coop], k * e, atol=1e-12)
+    for arm in AGENTS:
+        np.testing.assert_allclose(log[f"V_WO_achieved_{arm}"][coop], log[f"V_WO_sent_{arm}"][coop], atol=1e-6)
         assert np.all(log[f"broker_age_s_{arm}"][coop] == 0.0)
+    # The grasp is captured within 0.5 mm of the bar's ends: the tools hold it at its length.
+    length = nominal.sim.scenario.cell.object_length_m
+    assert abs(log["tool_distance_m"][coop][0] - length) <= 5e-4
 
 
 def test_nominal_weights_follow_the_formula_in_the_loop(nominal):
@@ -312,13 +323,14 @@ def test_lossy_link_keeps_the_grasp_within_its_bound(lossy_short):
     assert np.nanmax(log["rigid_error_m"][coop]) <= 2e-3
     assert np.nanmax(log["rigid_error_rad"][coop]) <= DRIFT_RAD
     dt = lossy_short.sim.scenario.dt_s
-    # (The first 3 steps of cooperate hold no reply yet: nothing has come back.)
-    replied = coop & (log["t"] >= log["t"][coop][0] + 3.5 * dt)
+    plan = lossy_short.sim.extra["speed_plan"]
+    replied = coop & ~np.isnan(log["mu_left"]) & ~np.isnan(log["mu_right"])
     ages = np.concatenate([log[f"broker_age_s_{arm}"][replied] for arm in AGENTS])
-    # Never fresher than the delay, often older (losses), never timed out at 30 %.
-    assert np.min(ages) == pytest.approx(3 * dt)
-    assert np.mean(ages > 3 * dt + 1e-9) > 0.2
-    assert not np.any(log["timed_out_left"][coop] == 1.0)
+    # A reply acts delay + lead periods after the messages it answers (both agents apply the one
+    # committed for the step), often later (losses); at 30 % the pair never stops.
+    assert np.min(ages) == pytest.approx((plan.delay + plan.lead) * dt)
+    assert np.mean(ages > (plan.delay + plan.lead) * dt + 1e-9) > 0.2
+    assert lossy_short.metrics["link"]["events"]["left"]["stops"] == 0
 
 
 def test_a_pair_stalled_against_an_unreachable_goal_keeps_the_grasp(stalled):
@@ -378,16 +390,18 @@ def test_silence_beyond_the_timeout_stops_both_agents_and_they_resume():
     log = simulate(s).log
     t = log["t"]
     coop = _mask(log, "cooperate")
-    silent = coop & (t >= outage[0] + 0.1 + 0.006) & (t < outage[1])
+    # Silent beyond the timeout, then decelerated over the stop time (0.1 s): at rest.
+    silent = coop & (t >= outage[0] + 0.1 + 0.1 + 0.006) & (t < outage[1])
     assert silent.sum() > 50
     for arm in AGENTS:
         assert np.all(log[f"timed_out_{arm}"][silent] == 1.0)
-        # Stopped: no joint moves (no safety task is active here).
-        assert np.all(log[f"qdot_{arm}"][silent] == 0.0)
-        # Before the timeout they went on with the last twist; after the outage they resume.
-        after = coop & (t >= outage[1] + 0.01)
+        assert np.all(log[f"speed_{arm}"][silent] == 0.0)
+        assert np.max(np.abs(log[f"qdot_{arm}"][silent])) < 1e-9
+        # After the outage they resume, ramping back in.
+        after = coop & (t >= outage[1] + 0.6)
         assert np.all(log[f"timed_out_{arm}"][after] == 0.0)
         assert np.min(np.linalg.norm(log[f"qdot_{arm}"][after], axis=1)) > 1e-3
+    np.testing.assert_array_equal(log["speed_left"][coop], log["speed_right"][coop])
     assert np.nanmax(log["rigid_error_m"][coop]) <= DRIFT_M
 
 

@@ -257,7 +257,7 @@ LIMIT_ERRORS = [
     ),
     (
         "cooperative_timeout_within_delay",
-        "mission: cooperative\ncooperative:\n  broker:\n    delay_periods: 40\n    timeout_s: 0.1\n",
+        "mission: cooperative\ncooperative:\n  broker:\n    delay_periods: 10\n    timeout_s: 0.1\n",
         "cooperative.broker.timeout_s",
     ),
     (

@@ -78,6 +78,11 @@ class SpeedPlan(NamedTuple):
         return 0.25 / self.stop
 
 
+MAX_LEAD = 10
+"""Periods a reply commits at most (what it commits acts that much later: longer timeouts give
+the agents more grace, not more lead)."""
+
+
 def largest_stable_delay(gain_dt: float) -> int:
     """The largest delay ``D`` [periods] with ``e(k+1) = e(k) - gain_dt e(k - D)`` stable:
     ``gain_dt < 2 sin(pi / (2 (2 D + 1)))`` (-1: none)."""
@@ -103,7 +108,7 @@ def speed_plan(link: LinkParams, dt: float, gain_dt: float = 0.0) -> SpeedPlan:
             f"{d}-period delay needs at least {2 * d + 3}"
         )
     lossless = link.loss_probability == 0.0 and not any(link.agent_outages_s)
-    lead = 0 if lossless else timeout - d - (d + 1 + (spare + 1) // 2)
+    lead = 0 if lossless else min(timeout - d - (d + 1 + (spare + 1) // 2), MAX_LEAD)
     if gain_dt > 0.0:
         lead = max(0, min(lead, largest_stable_delay(gain_dt) - d))
     return SpeedPlan(d, timeout, stop, lead, timeout - d - lead)
