@@ -153,7 +153,7 @@ def test_rigid_grasp_holds_during_carry(run, request):
 def test_zero_reference_variant_drifts_more_than_feedback():
     scenario = load_scenario(ROOT / "scenarios" / "ex2.yaml")
     scenario.recording.meshcat_recording = False
-    scenario.duration_s = 9.0  # the grasp happens near 4.8 s: a few seconds of carry suffice
+    scenario.duration_s = 11.0  # the grasp happens near 6.8 s: a few seconds of carry suffice
     scenario.cell.rigid_grasp_gain_1_s = 0.0
     lab = simulate(scenario).log
     carry = _mask(lab, "carry")

@@ -27,8 +27,8 @@ from report.tables import readme_tables, scenario_table
 ROOT = Path(__file__).resolve().parents[1]
 DRIFT_M = 1e-3
 DRIFT_RAD = 1e-2
-T_GRASP_S = 6.5
-"""The tools reach their grasp poses (within 0.5 mm) near 6.2 s in ex3."""
+T_GRASP_S = 7.5
+"""The tools reach their grasp poses (within 0.25 mm) near 6.9 s in ex3."""
 UNREACHABLE_GOAL_M = [1.3707, -0.1639, 0.0273]
 """Sweep mission3_goals, draw 29 (seed 352480436): far beyond the left arm's reach."""
 
@@ -60,10 +60,10 @@ def lossy_short():
 @pytest.fixture(scope="module")
 def stalled():
     # The left arm stretches toward the goal from about 8.75 s on and the grasp drifted most
-    # near 9 s (1.8 mm, grasp at 4.8 s) when the broker sent the twist itself: the run stops after.
+    # near 9.7 s (1.8 mm, grasp then at 4.8 s) when the broker sent the twist itself: the run stops after.
     s = scenario()
     s.cell.object_goal_m = list(UNREACHABLE_GOAL_M)
-    s.duration_s = 9.1
+    s.duration_s = 9.8
     return simulate(s)
 
 
@@ -324,7 +324,7 @@ def test_lossy_link_keeps_the_grasp_within_its_bound(lossy_short):
     assert np.nanmax(log["rigid_error_rad"][coop]) <= DRIFT_RAD
     dt = lossy_short.sim.scenario.dt_s
     plan = lossy_short.sim.extra["speed_plan"]
-    replied = coop & ~np.isnan(log["mu_left"]) & ~np.isnan(log["mu_right"])
+    replied = coop & (log["speed_left"] > 0.0) & (log["speed_right"] > 0.0)
     ages = np.concatenate([log[f"broker_age_s_{arm}"][replied] for arm in AGENTS])
     # A reply acts delay + lead periods after the messages it answers (both agents apply the one
     # committed for the step), often later (losses); at 30 % the pair never stops.
@@ -340,7 +340,7 @@ def test_a_pair_stalled_against_an_unreachable_goal_keeps_the_grasp(stalled):
     assert stalled.metrics["goal"]["status"] == "goal not reached"
     # The stall is there: the left's object frame no longer does its reference (iCAT damps the
     # constraint on top once a singular value of J_WO drops below sqrt(threshold) = 0.1).
-    gap = np.linalg.norm(log["V_WO"][coop] - log["V_WO_coop_left"][coop], axis=1)
+    gap = np.linalg.norm(log["V_WO"][coop] - log["V_WO_sent_left"][coop], axis=1)
     assert np.max(gap) > 0.02
     # Yet the achieved object twists differ by the correction alone (k e), at every step.
     k = stalled.sim.scenario.cooperative.rigid_gain_1_s

@@ -18,8 +18,8 @@ from diagrams.run import build, simulate
 from diagrams.scenario import ScenarioError, check_sanity, load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
-T_GRASP_S = 6.5
-"""The tools reach their grasp poses (0.5 mm) near 6.2 s in ex3."""
+T_GRASP_S = 7.5
+"""The tools reach their grasp poses (0.25 mm) near 6.9 s in ex3."""
 MAX_COMMAND_STEP_RAD_S = 0.05
 
 
