@@ -204,6 +204,30 @@ def draw_broker_fault(scenario: Scenario, rng: np.random.Generator, index: int) 
     return "fault", {"fault": name}
 
 
+LINK_MAX_LOSS = 0.85
+LINK_MAX_DELAY = 8
+"""The largest delay the default timeout (0.1 s = 20 periods) carries: a round trip 2 d + 3."""
+LINK_OUTAGE_WHO = ("left", "right", "both")
+
+
+def draw_link(scenario: Scenario, rng: np.random.Generator, index: int) -> tuple[str, dict]:
+    """Mission 3's nominal carry over a drawn link: loss in [0, 0.85], a delay of 0-8 periods, and
+    one outage of 0.05-0.6 s in the carry (8-13 s) of the left agent, the right one (one agent at
+    a time) or both, in turn by index."""
+    b = scenario.cooperative.broker
+    b.loss_probability = round(float(rng.uniform(0.0, LINK_MAX_LOSS)), 3)
+    b.delay_periods = int(rng.integers(0, LINK_MAX_DELAY + 1))
+    start = round(float(rng.uniform(8.0, 13.0)), 3)
+    window = [start, round(start + float(rng.uniform(0.05, 0.6)), 3)]
+    who = LINK_OUTAGE_WHO[index % len(LINK_OUTAGE_WHO)]
+    if who == "both":
+        b.outages_s = [window]
+    else:
+        setattr(b, f"{who}_outages_s", [window])
+    values = {"loss_probability": b.loss_probability, "delay_periods": b.delay_periods, "outage": who, "window_s": window}
+    return f"{who} out", values
+
+
 SWEEPS: dict[str, SweepSpec] = {
     "mission2_goals": SweepSpec(
         name="mission2_goals",
@@ -268,6 +292,15 @@ SWEEPS: dict[str, SweepSpec] = {
         duration_s=25.0,
         draw=draw_broker_fault,
         description="mission 3 over a faulty link: loss 10 % and 30 %, delays 1-5 periods, silence",
+    ),
+    "mission3_link": SweepSpec(
+        name="mission3_link",
+        mission="cooperative",
+        base="ex3.yaml",
+        runs=51,
+        duration_s=25.0,
+        draw=draw_link,
+        description="mission 3 over drawn links: loss 0-85 %, delays 0-8 periods, one agent's outage or both",
     ),
 }
 """The sweeps ``tpik-lab sweep`` knows (a mission adds its own here)."""
@@ -469,7 +502,17 @@ def measure_cooperative(outcome) -> dict:
         "max_constraint_drift_rad": drift.get("cooperate_max_rad"),
         "timed_out_s": {arm: link.get(arm, {}).get("timed_out_s") for arm in ("left", "right")},
         "max_speed_while_timed_out_rad_s": {arm: _speed_while(log, arm) for arm in ("left", "right")},
+        "link_stops": {arm: link.get("events", {}).get(arm, {}).get("stops") for arm in ("left", "right")},
+        "stopped_s": {arm: link.get(arm, {}).get("stopped_s") for arm in ("left", "right")},
+        "constraint_drift_exceedances": int(
+            np.sum(log["rigid_error_m"][log["phase"] == list(log["phase_names"]).index("cooperate")] > DRIFT_TARGET_M)
+        ),
+        "goal_status": metrics.get("goal", {}).get("status"),
     }
+
+
+DRIFT_TARGET_M = 1e-3
+"""Mission 3: the tools' relative pose must stay within this of the grasp while cooperating."""
 
 
 def _speed_while(log: dict[str, np.ndarray], arm: str) -> float | None:
@@ -486,7 +529,13 @@ MEASURES: dict[str, Callable] = {
 """Each mission's counts of one run (a mission adds its own here)."""
 
 
-_COUNTED = ("joint_limit_crossings", "altitude_breaches", "nan_commands", "speed_limit_exceedances")
+_COUNTED = (
+    "joint_limit_crossings",
+    "altitude_breaches",
+    "nan_commands",
+    "speed_limit_exceedances",
+    "constraint_drift_exceedances",
+)
 """A run with any of these above 0 failed its targets."""
 
 
@@ -517,7 +566,7 @@ def run_draw(draw: Draw) -> dict:
         action_switches=int(np.sum(np.diff(outcome.log["phase"]) != 0)),
         **counts,
     )
-    record["failed"] = any(record[k] > 0 for k in _COUNTED)
+    record["failed"] = any(record.get(k, 0) > 0 for k in _COUNTED)
     return record
 
 
@@ -604,6 +653,12 @@ def totals(spec: SweepSpec, records: list[dict]) -> dict:
         "min_altitude_margin_m": min(
             (r["min_altitude_margin_m"] for r in ok if r["min_altitude_margin_m"] is not None), default=None
         ),
+        "constraint_drift_exceedances": sum(r.get("constraint_drift_exceedances", 0) for r in ok)
+        if spec.mission == "cooperative"
+        else None,
+        "link_stops": sum(sum(v or 0 for v in r.get("link_stops", {}).values()) for r in ok)
+        if spec.mission == "cooperative"
+        else None,
         "errors": sum(r["status"] == "error" for r in records),
         "failed_draws": [r["index"] for r in records if r["failed"]],
         "stale_altimeter_samples": sum(r.get("stale_altimeter_samples", 0) for r in ok)
@@ -631,6 +686,7 @@ TABLE_COLUMNS = (
     ("max_constraint_drift_m", "max constraint drift [m]"),
     ("stale_altimeter_samples", "stale altimeter samples"),
     ("max_descent_while_stale_m", "max descent while stale [m]"),
+    ("link_stops", "link stops (mission 3)"),
     ("errors", "errors"),
 )
 
@@ -705,7 +761,14 @@ def draw_line(d: Draw, r: dict) -> str:
             f", stale altimeter samples {r['stale_altimeter_samples']}"
             f" (descent while stale {1e3 * r['max_descent_while_stale_m']:.1f} mm)"
         )
+    link = ""
+    if r.get("link_stops") is not None:
+        drift = r.get("max_constraint_drift_m")
+        link = (
+            f", drift {'-' if drift is None else f'{1e3 * drift:.3f} mm'}, "
+            f"stops {r['link_stops'].get('left')}/{r['link_stops'].get('right')}"
+        )
     return (
         f"{head}: goal {goal}; crossings {r['joint_limit_crossings']}, breaches {r['altitude_breaches']}, "
-        f"NaN {r['nan_commands']}{stale}{flag}"
+        f"NaN {r['nan_commands']}{stale}{link}{flag}"
     )

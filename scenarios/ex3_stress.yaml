@@ -1,13 +1,20 @@
-# Mission 3 under stress: a low goal near the left base. The left arm's elbow (q4) folds into
-# its joint-limit buffer and both tools enter their minimum-altitude buffers; the left agent
-# cannot move the bar further toward its base, the broker weighs it more, and the pair's
-# cooperative twist departs from the desired one (the bar stops short of the goal).
+# Mission 3 under stress: a low goal in front of the right base. The right elbow (q4) enters its
+# joint-limit buffer and both tools their minimum-altitude buffers (safety gains lowered, a firm
+# object task): the right agent cannot bring the bar lower, the broker weighs it more, and the
+# pair's cooperative twist departs from the desired one. The bar stops short of the goal; the
+# stall detector ends the cooperation (reported "goal not reached: stalled").
 mission: cooperative
-description: Carry toward [0.30, 0.10, 0.17]; the left elbow limit and minimum altitude hold the pair back.
+description: Carry toward [0.82, 0.15, 0.08]; the right elbow limit and both tools' minimum altitude hold the pair back.
 dt_s: 0.005
-duration_s: 14.0
+duration_s: 24.0
 cell:
   object_origin_m: [0.5, 0.0, 0.59]
   object_length_m: 0.06
   grasp_tilt_deg: 20.0
-  object_goal_m: [0.30, 0.10, 0.17]
+  object_goal_m: [0.82, 0.15, 0.08]
+  joint_limits:
+    gain_1_s: 0.25
+  min_altitude:
+    gain_1_s: 0.25
+  object_pose:
+    gain_1_s: 4.0
