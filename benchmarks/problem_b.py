@@ -6,7 +6,7 @@ action's recorded ``(snapshot, action state)`` pairs are solved again in order, 
 each solve timed alone. Missions with several controllers (mission 3) also get the live time of
 a whole control step, summed per step over the steps where the broker computed a reply: every
 agent's first solve (its solves and maps), its command with the broker's twist (the affine map
-of the first solve, or the ``hold`` solve when the broker timed out), and the broker's policy.
+of the first solve), and the broker's policy.
 """
 
 from __future__ import annotations
@@ -91,9 +91,7 @@ def _cooperative_clocks(sim) -> dict[str, list[_LiveClock]]:
     agents = [s for s in sim.diagram.GetSystems() if isinstance(s, coop.CooperativeTpikController)]
     return {
         "first_solve": [_LiveClock(c, "first_solve", lambda a: a[0].t) for c in agents],
-        "command": [_LiveClock(c, "cooperative_command", lambda a: a[0].snapshot.t) for c in agents]
-        # The timed-out agents' hold solve (the controller module's name, used for nothing else).
-        + [_LiveClock(coop, "compute_command", lambda a: a[1].t)],
+        "command": [_LiveClock(c, "cooperative_command", lambda a: a[0].snapshot.t) for c in agents],
         "broker_policy": [_LiveClock(broker, "cooperate", lambda a: a[0].t_s)],
     }
 

@@ -14,9 +14,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_problem_b_times_every_mission_and_the_whole_cooperative_step():
-    """6 s of each nominal run (mission 3 cooperates from about 3 s): every action that ran is timed,
-    and mission 3's step counts both agents' solves and the broker's policy."""
-    out = problem_b.run(problem_b.MissionSteps(warmup_steps=5, timed_steps=30, duration_s=6.0))
+    """8 s of each nominal run (mission 3 cooperates from about 6.9 s): every action that ran is
+    timed, and mission 3's step counts both agents' solves and the broker's policy."""
+    out = problem_b.run(problem_b.MissionSteps(warmup_steps=5, timed_steps=30, duration_s=8.0))
     assert set(out["missions"]) == {"uvms", "bimanual", "cooperative"}
     for mission in out["missions"].values():
         for controller in mission["controllers"].values():
