@@ -514,9 +514,7 @@ if COMPILED:
         e_a1 = _rates_nb(D_a, e_a, o, 0, 1.0)
         e_b1 = _rates_nb(D_b, e_b, o, 6, 1.0)
         s_c = _pair_bound_nb(D_a, e_a1, D_b, e_b1, q)
-        scale = _pair_bound_nb(
-            D_a, _rates_nb(D_a, e_a1, q, 0, s_c), D_b, _rates_nb(D_b, e_b1, q, 6, s_c), r
-        )
+        scale = _pair_bound_nb(D_a, _rates_nb(D_a, e_a1, q, 0, s_c), D_b, _rates_nb(D_b, e_b1, q, 6, s_c), r)
         pair = np.empty(12)
         corr = np.empty(12)
         for i in range(12):

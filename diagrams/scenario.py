@@ -506,7 +506,8 @@ def _sanity_cooperative(c: CooperativeConfig, dt_s: float, need) -> None:
     bound = 2.0 * math.sin(math.pi / (2.0 * (2 * d + 1)))
     kdt = c.rigid_gain_1_s * dt_s
     if not kdt < bound:
-        largest = max((n for n in range(0, 1001) if kdt < 2.0 * math.sin(math.pi / (2.0 * (2 * n + 1)))), default=None)
+        stable = (n for n in range(0, 1001) if kdt < 2.0 * math.sin(math.pi / (2.0 * (2 * n + 1))))
+        largest = max(stable, default=None)
         need(
             False,
             "cooperative.broker.delay_periods",

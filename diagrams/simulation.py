@@ -201,7 +201,8 @@ def run_simulation(
     simulator.set_target_realtime_rate(realtime_rate)
     context = simulator.get_mutable_context()
     # Every supervisor of the mission (one per agent in mission 3) must hold the final action.
-    supervisors = [sim.diagram.GetSubsystemByName(name) for name in sim.extra.get("supervisors", ["supervisor"])]
+    names = sim.extra.get("supervisors", ["supervisor"])
+    supervisors = [sim.diagram.GetSubsystemByName(name) for name in names]
     sup_contexts = [sup.GetMyContextFromRoot(context) for sup in supervisors]
     if sim.visualizer is not None and scenario.recording.meshcat_recording:
         sim.visualizer.StartRecording(False)
@@ -217,12 +218,11 @@ def run_simulation(
         if progress is not None:
             progress(t, time.perf_counter() - start)
         actions = [
-            sup.GetOutputPort("mission_state").Eval(c).action for sup, c in zip(supervisors, sup_contexts, strict=True)
+            sup.GetOutputPort("mission_state").Eval(c).action
+            for sup, c in zip(supervisors, sup_contexts, strict=True)
         ]
-        if all(
-            action.current == final_action and t - action.t_switch_s >= scenario.hold_s + scenario.transition_time_s
-            for action in actions
-        ):
+        held = scenario.hold_s + scenario.transition_time_s
+        if all(action.current == final_action and t - action.t_switch_s >= held for action in actions):
             ended_by = f"{final_action} held"
             break
     wall = time.perf_counter() - start

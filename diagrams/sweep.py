@@ -224,7 +224,12 @@ def draw_link(scenario: Scenario, rng: np.random.Generator, index: int) -> tuple
         b.outages_s = [window]
     else:
         setattr(b, f"{who}_outages_s", [window])
-    values = {"loss_probability": b.loss_probability, "delay_periods": b.delay_periods, "outage": who, "window_s": window}
+    values = {
+        "loss_probability": b.loss_probability,
+        "delay_periods": b.delay_periods,
+        "outage": who,
+        "window_s": window,
+    }
     return f"{who} out", values
 
 
@@ -505,7 +510,10 @@ def measure_cooperative(outcome) -> dict:
         "link_stops": {arm: link.get("events", {}).get(arm, {}).get("stops") for arm in ("left", "right")},
         "stopped_s": {arm: link.get(arm, {}).get("stopped_s") for arm in ("left", "right")},
         "constraint_drift_exceedances": int(
-            np.sum(log["rigid_error_m"][log["phase"] == list(log["phase_names"]).index("cooperate")] > DRIFT_TARGET_M)
+            np.sum(
+                log["rigid_error_m"][log["phase"] == list(log["phase_names"]).index("cooperate")]
+                > DRIFT_TARGET_M
+            )
         ),
         "goal_status": metrics.get("goal", {}).get("status"),
     }

@@ -143,13 +143,16 @@ def run_context(run: Run, book: F.FigureBook, links) -> dict:
         ctx["peak_desired_m_s"] = float(np.nanmax(np.linalg.norm(desired[:, 3:], axis=1)))
         achieved = run.metrics.get("achieved_twists", {})
         ctx["achieved"] = achieved
-        ctx["one_twist"] = (
-            achieved.get("max_difference") is not None
-            and achieved["max_difference"] <= ONE_TWIST_RELATIVE * max(achieved["max_twist"], 1e-9)
-        )
+        ctx["one_twist"] = achieved.get("max_difference") is not None and achieved[
+            "max_difference"
+        ] <= ONE_TWIST_RELATIVE * max(achieved["max_twist"], 1e-9)
         ctx["one_twist_fraction"] = ONE_TWIST_RELATIVE
         ctx["safety_high"] = {
-            arm: [r for r in run.metrics.get("safety_during_cooperate", {}).get(arm, []) if r["max_activation"] >= 0.5]
+            arm: [
+                r
+                for r in run.metrics.get("safety_during_cooperate", {}).get(arm, [])
+                if r["max_activation"] >= 0.5
+            ]
             for arm in AGENTS
         }
         ctx["noncoop_gap_max"] = {

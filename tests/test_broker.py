@@ -156,7 +156,9 @@ def test_loss_is_seeded_and_at_the_configured_rate():
     plan = CooperationBroker(AGENTS, DT, LinkParams(loss_probability=p, seed=7, timeout_s=10.0)).plan_params
     # A delivery arrives when the downlink of the step arrived (and the broker had both messages).
     for i in range(2):
-        arrived = np.mean([step[i].delivery is not None and step[i].delivery.j0 == k for k, step in enumerate(out)][5:])
+        arrived = np.mean(
+            [step[i].delivery is not None and step[i].delivery.j0 == k for k, step in enumerate(out)][5:]
+        )
         assert abs(arrived - (1 - p)) < 5 * np.sqrt(p * (1 - p) / (n - 5)), (arrived, 1 - p)
     # Both agents act on the reply committed for the step: computed a lead before, never fresher.
     assert np.min(ages[plan.lead + 2 :]) == pytest.approx(plan.lead * DT, abs=1e-12)

@@ -288,7 +288,9 @@ def test_nominal_cooperation_keeps_the_grasp(nominal):
     e = np.array([pose_error(a, b) for a, b in zip(log["X_WO"][coop], log["X_WO_right"][coop], strict=True)])
     np.testing.assert_allclose(log["V_WO_sent_left"][coop] - log["V_WO_sent_right"][coop], k * e, atol=1e-12)
     for arm in AGENTS:
-        np.testing.assert_allclose(log[f"V_WO_achieved_{arm}"][coop], log[f"V_WO_sent_{arm}"][coop], atol=1e-6)
+        np.testing.assert_allclose(
+            log[f"V_WO_achieved_{arm}"][coop], log[f"V_WO_sent_{arm}"][coop], atol=1e-6
+        )
         assert np.all(log[f"broker_age_s_{arm}"][coop] == 0.0)
     # The grasp is captured within 0.5 mm of the bar's ends: the tools hold it at its length.
     length = nominal.sim.scenario.cell.object_length_m

@@ -67,7 +67,9 @@ def test_each_agent_connects_only_to_its_arm_the_broker_and_the_loggers():
                 allowed = (
                     (other == "broker" and other_port.endswith(f"_{arm}"))
                     or (other == "integrator" and other_port == "q")  # its arm's positions (the world)
-                    or (other == "command_mux" and other_port == f"u{AGENTS.index(arm)}")  # its joints' command
+                    or (
+                        other == "command_mux" and other_port == f"u{AGENTS.index(arm)}"
+                    )  # its joints' command
                     or other in ("sent_signals", "to_geometry_pose")  # logging, drawing
                 )
                 assert allowed, f"{system}.{port} -> {other}.{other_port}"
@@ -166,7 +168,9 @@ def _message(t, X_WO, rate_offset=None, rate_map=None):
 
 @pytest.mark.parametrize("path", [cooperate, cooperate_numpy])
 def test_the_correction_is_saturated(path):
-    params = PolicyParams(rigid_gain_1_s=20.0, correction_max_angular_rad_s=0.1, correction_max_linear_m_s=0.05)
+    params = PolicyParams(
+        rigid_gain_1_s=20.0, correction_max_angular_rad_s=0.1, correction_max_linear_m_s=0.05
+    )
     a = _message(1.0, np.eye(4))
     b = _message(1.0, pose(np.eye(3), [0.05, -0.03, 0.02]))  # estimates 6 cm apart (a long outage)
     ra, rb = path(a, b, params)
@@ -213,7 +217,9 @@ def test_the_cli_refuses_an_unstable_delay(tmp_path, capsys):
 
     path = tmp_path / "unstable.yaml"
     text = (ROOT / "scenarios" / "ex3_lossy.yaml").read_text()
-    path.write_text(text.replace("delay_periods: 3", "delay_periods: 19").replace("timeout_s: 0.1", "timeout_s: 0.25"))
+    path.write_text(
+        text.replace("delay_periods: 3", "delay_periods: 19").replace("timeout_s: 0.1", "timeout_s: 0.25")
+    )
     assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 2
     assert not (tmp_path / "out").exists()
     err = capsys.readouterr().err.strip().splitlines()

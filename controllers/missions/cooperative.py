@@ -10,9 +10,9 @@ from what its partner told it through the link (``partner_ready``, ``partner_don
 
 from __future__ import annotations
 
-import numpy as np
-
 from collections.abc import Callable
+
+import numpy as np
 
 from controllers.hierarchy import Action, UnifiedHierarchy
 from controllers.mission import MissionPlan, MissionState, Switch
@@ -149,7 +149,9 @@ def agent_plan(
     return MissionPlan(
         ACTIONS,
         [
-            Switch("go_to", "cooperate", ready, "its tool at its grasp pose, and told its partner's is", capture),
+            Switch(
+                "go_to", "cooperate", ready, "its tool at its grasp pose, and told its partner's is", capture
+            ),
             Switch(
                 "cooperate",
                 "end",

@@ -85,7 +85,9 @@ def build_cooperative_diagram(scenario: Scenario, meshcat: Meshcat | None = None
     for arm in AGENTS:
         agent_view = AgentView(
             arm,
-            JointCommandMap(plant, cell.arm_velocity_indices(arm), tuple(f"qdot_{arm}{j + 1}" for j in range(7))),
+            JointCommandMap(
+                plant, cell.arm_velocity_indices(arm), tuple(f"qdot_{arm}{j + 1}" for j in range(7))
+            ),
             cell.arm_position_indices(arm),
             {"tool": cell.tool_frames[arm]},
             {"object": ("tool", f"X_TO_{arm}")},
@@ -283,7 +285,9 @@ def pair_goal(scenario: Scenario, log: dict[str, np.ndarray], m: dict) -> dict:
     goal = goal_report(log, err_m, err_rad)
     drift_m = _max(log["rigid_error_m"])
     drift_rad = _max(log["rigid_error_rad"])
-    lost = (drift_m is not None and drift_m > GRASP_LOST_M) or (drift_rad is not None and drift_rad > GRASP_LOST_RAD)
+    lost = (drift_m is not None and drift_m > GRASP_LOST_M) or (
+        drift_rad is not None and drift_rad > GRASP_LOST_RAD
+    )
     at_goal = err_m <= tol.position_m and err_rad <= tol.orientation_rad
     ended = goal["reached"]
     goal["reached"] = bool(ended and at_goal and not lost)

@@ -190,7 +190,8 @@ class Reception(NamedTuple):
     """What an agent holds at one step: the newest reply it received (None if none since it
     started cooperating), how old that information is [s], whether that exceeds the timeout,
     the delivery it came in (its committed plan), whether the reply is the one committed for this
-    step (else the last one, held beyond the plan), and the speed factor it applies at this step. A named tuple, as :class:`AgentMessage`."""
+    step (else the last one, held beyond the plan), and the speed factor it applies at this step.
+    A named tuple, as :class:`AgentMessage`."""
 
     def __deepcopy__(self, memo):
         return self
@@ -232,7 +233,9 @@ class LinkState(NamedTuple):
 def _without_correction(reply: CooperativeReply) -> CooperativeReply:
     if reply.V_WO_correction is None:
         return reply
-    return reply._replace(V_WO_coop=reply.V_WO_coop - reply.V_WO_correction, V_WO_correction=0.0 * reply.V_WO_correction)
+    return reply._replace(
+        V_WO_coop=reply.V_WO_coop - reply.V_WO_correction, V_WO_correction=0.0 * reply.V_WO_correction
+    )
 
 
 _UP, _DOWN = 0, 1
@@ -279,13 +282,16 @@ class CooperationBroker(LeafSystem):
             [(float(a), float(b)) for a, b in windows] for windows in (link.agent_outages_s or ((), ()))
         ]
         if len(self._agent_outages) != 2:
-            raise ValueError(f"agent_outages_s needs one list of windows per agent, got {len(self._agent_outages)}")
+            raise ValueError(
+                f"agent_outages_s needs one list of windows per agent, got {len(self._agent_outages)}"
+            )
         self._messages = [
             self.DeclareAbstractInputPort(f"message_{agent}", AbstractValue.Make(None))
             for agent in self.agents
         ]
         self._statuses = [
-            self.DeclareAbstractInputPort(f"status_{agent}", AbstractValue.Make(None)) for agent in self.agents
+            self.DeclareAbstractInputPort(f"status_{agent}", AbstractValue.Make(None))
+            for agent in self.agents
         ]
         self._state = self.DeclareAbstractState(AbstractValue.Make(self.initial_state()))
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._dt, 0.0, self.Update)
@@ -330,7 +336,9 @@ class CooperationBroker(LeafSystem):
         is lost: a pure function of the seed and the step."""
         if self._outages or self._agent_outages[agent]:
             t = k * self._dt
-            if any(a <= t < b for a, b in self._outages) or any(a <= t < b for a, b in self._agent_outages[agent]):
+            if any(a <= t < b for a, b in self._outages) or any(
+                a <= t < b for a, b in self._agent_outages[agent]
+            ):
                 return True
         p = self.link.loss_probability
         if p <= 0.0:
@@ -339,7 +347,9 @@ class CooperationBroker(LeafSystem):
         return draw / 2.0**32 < p
 
     # --- statuses --------------------------------------------------------------------------
-    def news(self, state: LinkState, statuses: Sequence[AgentStatus | None], k: int) -> tuple[PartnerNews, ...]:
+    def news(
+        self, state: LinkState, statuses: Sequence[AgentStatus | None], k: int
+    ) -> tuple[PartnerNews, ...]:
         """What each agent holds of its partner's status at step ``k``: the status its partner
         sent at step ``k - delay``, if that uplink and this downlink arrived, else the older one."""
         d = self.link.delay_periods
@@ -375,7 +385,9 @@ class CooperationBroker(LeafSystem):
             return heard_k - d
         return acked_k
 
-    def _next_plan_value(self, state: LinkState, messages, held_k, since_k, k: int) -> tuple[float, int | None]:
+    def _next_plan_value(
+        self, state: LinkState, messages, held_k, since_k, k: int
+    ) -> tuple[float, int | None]:
         """The speed factor committed for step ``k + delay + lead`` (never changed once sent):
         up by ``1 / stop`` per step to 1 while both cooperate, but never above what an agent that
         has not acknowledged a reply for longer than its grace will do without news (its trend,
@@ -455,7 +467,8 @@ class CooperationBroker(LeafSystem):
             # The reply of this step is the one for step k + delay + lead: until the queue is
             # full (the start), the earlier steps get it too (their speed is 0 then).
             committed = tuple(
-                (c[1:] if len(c) == p.lead + 1 else c) + (r,) for c, r in zip(state.committed, replies, strict=True)
+                (c[1:] if len(c) == p.lead + 1 else c) + (r,)
+                for c, r in zip(state.committed, replies, strict=True)
             )
             committed = tuple((c[0],) * (p.lead + 1 - len(c)) + c for c in committed)
             fresh = tuple(Delivery(k, k + d, plan, c) for c in committed)
@@ -482,7 +495,9 @@ class CooperationBroker(LeafSystem):
             # (a plan that differs from what the agent extrapolated is joined, not jumped to).
             before = state.holding[i].speed
             speed = min(max(speed_at(delivery, k, p), before - 2.0 * p.step), before + 2.0 * p.step)
-            holding.append(Reception(reply, age, age > self.link.timeout_s + 1e-9, delivery, committed_now, speed))
+            holding.append(
+                Reception(reply, age, age > self.link.timeout_s + 1e-9, delivery, committed_now, speed)
+            )
         news = self.news(state, statuses, k)
         sent = tuple(None if s is None or up_lost[i] else s for i, s in enumerate(statuses))
         status_in_transit = (state.status_in_transit + (sent,))[-d:] if d > 0 else ()

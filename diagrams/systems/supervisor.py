@@ -95,7 +95,9 @@ class AgentSupervisor(LeafSystem):
             "snapshot", AbstractValue.Make(Snapshot(0.0, 0, np.zeros(0)))
         )
         self._partner = self.DeclareAbstractInputPort("partner", AbstractValue.Make(PartnerNews(None, -1.0)))
-        self._reception = self.DeclareAbstractInputPort("reception", AbstractValue.Make(Reception(None, 0.0, False)))
+        self._reception = self.DeclareAbstractInputPort(
+            "reception", AbstractValue.Make(Reception(None, 0.0, False))
+        )
         self._index = self.DeclareAbstractState(AbstractValue.Make(plan.initial_state()))
         self._watch = self.DeclareAbstractState(AbstractValue.Make(StallWatch(None, 0.0, False)))
         self.DeclarePeriodicUnrestrictedUpdateEvent(dt, 0.0, self.Update)
@@ -108,12 +110,18 @@ class AgentSupervisor(LeafSystem):
             prerequisites_of_calc={self._snapshot.ticket(), self.all_state_ticket()},
         )
 
-    def watch(self, watch: StallWatch, mission: MissionState, s: Snapshot, reception: Reception) -> StallWatch:
+    def watch(
+        self, watch: StallWatch, mission: MissionState, s: Snapshot, reception: Reception
+    ) -> StallWatch:
         """The stall window after this tick (a pure function of its inputs)."""
         if mission.action.current != self._watched or "object" not in s.frames:
             return StallWatch(None, s.t, False)
         p = s.frame("object").X_WF[:3, 3]
-        if watch.p_WO is None or reception.speed < 1.0 or np.linalg.norm(p - watch.p_WO) > self._stall_distance_m:
+        if (
+            watch.p_WO is None
+            or reception.speed < 1.0
+            or np.linalg.norm(p - watch.p_WO) > self._stall_distance_m
+        ):
             return StallWatch(p.copy(), s.t, False)
         return StallWatch(watch.p_WO, watch.t_s, s.t - watch.t_s >= self._stall_time_s - 1e-9)
 
@@ -150,4 +158,3 @@ class AgentSupervisor(LeafSystem):
         s = self._snapshot.Eval(context)
         at_grasp, at_goal = self._status_of(s, mission)
         output.set_value(AgentStatus(s.t, mission.action.current, at_grasp, at_goal, watch.stalled))
-
