@@ -352,6 +352,19 @@ def test_broker_faults_and_mission3_goals_are_valid_draws():
     assert [d.label for d in goals] == ["inside", "outside", "inside", "outside"]
 
 
+def test_link_draws_cover_losses_delays_and_one_agent_at_a_time():
+    spec = SWEEPS["mission3_link"]
+    assert spec.runs >= 50
+    draws = make_draws(spec)
+    brokers = [d.scenario.cooperative.broker for d in draws]
+    assert {d.label for d in draws} == {"left out", "right out", "both out"}
+    for d, b in zip(draws, brokers, strict=True):
+        assert 0.0 <= b.loss_probability <= 0.85 and 0 <= b.delay_periods <= 8
+        windows = {"left out": b.left_outages_s, "right out": b.right_outages_s, "both out": b.outages_s}
+        assert len(windows[d.label]) == 1 and sum(map(len, windows.values())) == 1
+    assert max(b.loss_probability for b in brokers) > 0.7 and max(b.delay_periods for b in brokers) == 8
+
+
 def test_a_short_mission3_draw_is_counted():
     record = run_draw(make_draws(SWEEPS["mission3_broker"], duration_s=1.0, runs=2)[1])
     assert record["status"] == "ok", record.get("error")
