@@ -344,10 +344,12 @@ def test_a_pair_stalled_against_an_unreachable_goal_keeps_the_grasp(stalled):
     # constraint on top once a singular value of J_WO drops below sqrt(threshold) = 0.1).
     gap = np.linalg.norm(log["V_WO"][coop] - log["V_WO_sent_left"][coop], axis=1)
     assert np.max(gap) > 0.02
-    # Yet the achieved object twists differ by the correction alone (k e), at every step.
+    # Yet the achieved object twists differ by the correction alone, at every step: k e, made
+    # feasible by each arm's H_i (the damped arm does only part of its share: up to 2e-5 here).
     k = stalled.sim.scenario.cooperative.rigid_gain_1_s
     e = np.array([pose_error(a, b) for a, b in zip(log["X_WO"][coop], log["X_WO_right"][coop], strict=True)])
-    np.testing.assert_allclose(log["V_WO"][coop] - log["V_WO_right"][coop], k * e, atol=1e-9)
+    np.testing.assert_allclose(log["V_WO"][coop] - log["V_WO_right"][coop], k * e, atol=5e-5)
+    assert np.max(np.abs(k * e)) > 1e-4  # the bound above is not vacuous
     # Measured 1.4e-5 m and 2.8e-5 rad (1.8 mm with the twist itself sent as the reference).
     assert np.nanmax(log["rigid_error_m"][coop]) <= 1e-4
     assert np.nanmax(log["rigid_error_rad"][coop]) <= 1e-4

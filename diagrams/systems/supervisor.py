@@ -98,16 +98,26 @@ class AgentSupervisor(LeafSystem):
         self._reception = self.DeclareAbstractInputPort(
             "reception", AbstractValue.Make(Reception(None, 0.0, False))
         )
-        self._index = self.DeclareAbstractState(AbstractValue.Make(plan.initial_state()))
+        self._dt = float(dt)
+        initial = plan.initial_state()
+        # (the state before the last switch, the state after it): a switch decided at a tick
+        # takes effect at the next one, so that the broker's update of that tick (which reads
+        # the controllers' messages, like this one reads the snapshot) already sees it.
+        self._index = self.DeclareAbstractState(AbstractValue.Make((initial, initial)))
         self._watch = self.DeclareAbstractState(AbstractValue.Make(StallWatch(None, 0.0, False)))
         self.DeclarePeriodicUnrestrictedUpdateEvent(dt, 0.0, self.Update)
-        self.DeclareStateOutputPort("mission_state", self._index)
+        self.DeclareAbstractOutputPort(
+            "mission_state",
+            lambda: AbstractValue.Make(initial),
+            lambda context, output: output.set_value(self.visible(context)),
+            prerequisites_of_calc={self.time_ticket(), self.all_state_ticket()},
+        )
         self.DeclareVectorOutputPort("phase", 1, self.CalcPhase)
         self.DeclareAbstractOutputPort(
             "status",
             lambda: AbstractValue.Make(AgentStatus(0.0, plan.actions[0], False, False, False)),
             self.CalcStatus,
-            prerequisites_of_calc={self._snapshot.ticket(), self.all_state_ticket()},
+            prerequisites_of_calc={self._snapshot.ticket(), self.time_ticket(), self.all_state_ticket()},
         )
 
     def watch(
@@ -125,8 +135,13 @@ class AgentSupervisor(LeafSystem):
             return StallWatch(p.copy(), s.t, False)
         return StallWatch(watch.p_WO, watch.t_s, s.t - watch.t_s >= self._stall_time_s - 1e-9)
 
+    def visible(self, context: Context) -> MissionState:
+        """The mission state in force at the context's time (a switch counts from its time)."""
+        before, after = context.get_abstract_state(self._index).get_value()
+        return after if context.get_time() >= after.action.t_switch_s - 1e-9 else before
+
     def Update(self, context: Context, state: State) -> EventStatus:
-        current = context.get_abstract_state(self._index).get_value()
+        current = self.visible(context)
         watch = context.get_abstract_state(self._watch).get_value()
         s = self._snapshot.Eval(context)
         news = self._partner.Eval(context)
@@ -141,19 +156,19 @@ class AgentSupervisor(LeafSystem):
                 STALLED: np.array([float(watch.stalled)]),
             },
         )
-        new = self.plan.step(current, informed)
-        new_watch = self.watch(watch, new, s, self._reception.Eval(context))
+        # Decided on this tick's snapshot, in force from the next tick.
+        new = self.plan.step(current, replace(informed, t=s.t + self._dt))
+        new_watch = self.watch(watch, current, s, self._reception.Eval(context))
         state.get_mutable_abstract_state(self._watch).set_value(new_watch)
         if new is not current:
-            state.get_mutable_abstract_state(self._index).set_value(new)
+            state.get_mutable_abstract_state(self._index).set_value((current, new))
         return EventStatus.Succeeded()
 
     def CalcPhase(self, context: Context, output: BasicVector) -> None:
-        current = context.get_abstract_state(self._index).get_value()
-        output.SetFromVector([self.plan.phase_index(current.action.current)])
+        output.SetFromVector([self.plan.phase_index(self.visible(context).action.current)])
 
     def CalcStatus(self, context: Context, output) -> None:
-        mission = context.get_abstract_state(self._index).get_value()
+        mission = self.visible(context)
         watch = context.get_abstract_state(self._watch).get_value()
         s = self._snapshot.Eval(context)
         at_grasp, at_goal = self._status_of(s, mission)
