@@ -149,9 +149,10 @@ class CellConfig:
     compare_lab_variant: bool = False
     """Also simulate the lab's zero-reference grasp (gain 0) and report its drift in the summary
     (``rigid_grasp.lab_variant_zero_reference``): a second simulation, doubling the run's time."""
-    grasp_tolerance: ToleranceConfig = field(default_factory=lambda: ToleranceConfig(0.00025, 0.01))
-    """go_to -> carry when both tools are this close to their grasp poses (0.25 mm each: the grasp
-    is captured where the bar's ends are, the tools hold it within 0.5 mm of its length)."""
+    grasp_tolerance: ToleranceConfig = field(default_factory=ToleranceConfig)
+    """go_to -> carry when both tools are this close to their grasp poses (the nominal scenarios
+    set 0.25 mm each: the grasp is captured where the bar's ends are, the tools hold it within
+    0.5 mm of its length)."""
     goal_tolerance: ToleranceConfig = field(default_factory=ToleranceConfig)
     """carry -> end when the object is this close to its goal."""
 

@@ -6,6 +6,8 @@ dt_s: 0.005
 duration_s: 40.0
 seed: 3
 cell:
+  grasp_tolerance:
+    position_m: 0.00025  # the tools hold the bar within 0.5 mm of its length
   object_origin_m: [0.5, 0.0, 0.59]
   object_length_m: 0.06
   grasp_tilt_deg: 20.0

@@ -8,6 +8,8 @@ description: Carry toward [0.82, 0.15, 0.08]; the right elbow limit and both too
 dt_s: 0.005
 duration_s: 24.0
 cell:
+  grasp_tolerance:
+    position_m: 0.00025  # the tools hold the bar within 0.5 mm of its length
   object_origin_m: [0.5, 0.0, 0.59]
   object_length_m: 0.06
   grasp_tilt_deg: 20.0

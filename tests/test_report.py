@@ -23,8 +23,8 @@ from report.build import build_report
 ROOT = Path(__file__).resolve().parents[1]
 UNIT = re.compile(r"\[[^\]]+\]")
 QUESTIONS = {"mission1": 6, "mission2": 4, "mission3": 2}
-SHORT_S = {"ex2": 6.5, "ex2_stress": 6.0, "ex1": 2.0, "ex3": 6.0, "ex1_dropout": 6.5}
-"""Long enough to reach carry (the grasp switch is near 4.8 s), short enough for the suite; mission 1
+SHORT_S = {"ex2": 8.5, "ex2_stress": 8.0, "ex1": 2.0, "ex3": 8.0, "ex1_dropout": 6.5}
+"""Long enough to reach carry (the grasp switch is near 6.9 s), short enough for the suite; mission 1
 only navigates in 2 s (its later questions then say what the run did not reach); ex1_dropout's first
 outage (4-6 s, during navigation) is over by 6.5 s."""
 HIERARCHY_TABLES = {

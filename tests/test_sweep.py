@@ -256,7 +256,7 @@ def test_singular_cases_are_singular_and_valid():
 
 
 @pytest.mark.parametrize(
-    ("case", "duration_s"), [(2, 2.5), (4, 6.0)], ids=["shoulder_elbow_wrist_start", "right_arm_stretched"]
+    ("case", "duration_s"), [(2, 2.5), (4, 8.0)], ids=["shoulder_elbow_wrist_start", "right_arm_stretched"]
 )
 def test_near_singular_the_command_stays_bounded_and_smooth(case, duration_s):
     """Case 2 starts where the left tool Jacobian's smallest singular value is 0.044 (q2 = 0,
