@@ -201,8 +201,10 @@ def run_simulation(
     simulator = Simulator(sim.diagram)
     simulator.set_target_realtime_rate(realtime_rate)
     context = simulator.get_mutable_context()
-    supervisor = sim.diagram.GetSubsystemByName("supervisor")
-    sup_context = supervisor.GetMyContextFromRoot(context)
+    # Every supervisor of the mission (one per agent in mission 3) must hold the final action.
+    names = sim.extra.get("supervisors", ["supervisor"])
+    supervisors = [sim.diagram.GetSubsystemByName(name) for name in names]
+    sup_contexts = [sup.GetMyContextFromRoot(context) for sup in supervisors]
     if sim.visualizer is not None and scenario.recording.meshcat_recording:
         sim.visualizer.StartRecording(False)
     simulator.Initialize()
@@ -214,13 +216,14 @@ def run_simulation(
     while t < t_end - 1e-12:
         t = min(t + chunk_s, t_end)
         simulator.AdvanceTo(t)
-        action = supervisor.GetOutputPort("mission_state").Eval(sup_context).action
+        actions = [
+            sup.GetOutputPort("mission_state").Eval(c).action
+            for sup, c in zip(supervisors, sup_contexts, strict=True)
+        ]
         if progress is not None:
-            progress(t, time.perf_counter() - start, action.current)
-        if (
-            action.current == final_action
-            and t - action.t_switch_s >= scenario.hold_s + scenario.transition_time_s
-        ):
+            progress(t, time.perf_counter() - start, actions[0].current)
+        held = scenario.hold_s + scenario.transition_time_s
+        if all(action.current == final_action and t - action.t_switch_s >= held for action in actions):
             ended_by = f"{final_action} held"
             break
     wall = time.perf_counter() - start

@@ -256,7 +256,7 @@ def test_singular_cases_are_singular_and_valid():
 
 
 @pytest.mark.parametrize(
-    ("case", "duration_s"), [(2, 2.5), (4, 6.0)], ids=["shoulder_elbow_wrist_start", "right_arm_stretched"]
+    ("case", "duration_s"), [(2, 2.5), (4, 8.0)], ids=["shoulder_elbow_wrist_start", "right_arm_stretched"]
 )
 def test_near_singular_the_command_stays_bounded_and_smooth(case, duration_s):
     """Case 2 starts where the left tool Jacobian's smallest singular value is 0.044 (q2 = 0,
@@ -350,6 +350,19 @@ def test_broker_faults_and_mission3_goals_are_valid_draws():
     assert brokers[7].outages_s == [[8.0, 8.5]] and 0.5 > brokers[7].timeout_s
     goals = make_draws(SWEEPS["mission3_goals"], runs=4)
     assert [d.label for d in goals] == ["inside", "outside", "inside", "outside"]
+
+
+def test_link_draws_cover_losses_delays_and_one_agent_at_a_time():
+    spec = SWEEPS["mission3_link"]
+    assert spec.runs >= 50
+    draws = make_draws(spec)
+    brokers = [d.scenario.cooperative.broker for d in draws]
+    assert {d.label for d in draws} == {"left out", "right out", "both out"}
+    for d, b in zip(draws, brokers, strict=True):
+        assert 0.0 <= b.loss_probability <= 0.85 and 0 <= b.delay_periods <= 8
+        windows = {"left out": b.left_outages_s, "right out": b.right_outages_s, "both out": b.outages_s}
+        assert len(windows[d.label]) == 1 and sum(map(len, windows.values())) == 1
+    assert max(b.loss_probability for b in brokers) > 0.7 and max(b.delay_periods for b in brokers) == 8
 
 
 def test_a_short_mission3_draw_is_counted():
