@@ -57,10 +57,10 @@ def achieved_figure(run: Run) -> F.Figure:
     diff = log["V_WO_achieved_difference"]
     axes[0].plot(log["t"], np.linalg.norm(diff[:, 3:], axis=1), label="linear [m/s]")
     axes[0].plot(log["t"], np.linalg.norm(diff[:, :3], axis=1), label="angular [rad/s]", linestyle="--")
-    F.time_axes(axes[0], "achieved left - right [m/s, rad/s]", run.switches, xlabel=False)
+    F.time_axes(axes[0], "|left - right| [m/s, rad/s]", run.switches, xlabel=False)
     F.finish(axes[0])
     for arm in AGENTS:
-        axes[1].plot(log["t"], log[f"speed_{arm}"], label=f"{arm} agent")
+        axes[1].plot(log["t"], log[f"speed_{arm}"], color=F.colour(arm), label=f"{arm} agent")
     F.time_axes(axes[1], "link speed factor [-]", run.switches)
     axes[1].set_ylim(-0.05, 1.1)
     F.finish(axes[1])
@@ -73,7 +73,7 @@ def weights_figure(run: Run) -> F.Figure:
     metrics = run.metrics["coop_differs_from_desired"]
     fig, axes = F.new_figure(2, 1, 2.0)
     for arm in AGENTS:
-        axes[0].plot(log["t"], log[f"mu_{arm}"], label=f"mu_{arm}")
+        axes[0].plot(log["t"], log[f"mu_{arm}"], color=F.colour(arm), label=f"mu_{arm}")
     F.time_axes(axes[0], "weight mu [m/s]", run.switches, xlabel=False)
     F.finish(axes[0])
     desired = log["V_WO_desired"]
@@ -83,7 +83,7 @@ def weights_figure(run: Run) -> F.Figure:
         gap = np.linalg.norm(log[f"V_WO_sent_{arm}"] - desired, axis=1)
         rel = np.full_like(gap, np.nan)
         rel[ok] = gap[ok] / norm[ok]
-        axes[1].plot(log["t"], rel, label=f"sent {arm}")
+        axes[1].plot(log["t"], rel, color=F.colour(arm), label=f"sent {arm}")
     axes[1].axhline(
         metrics["fraction"], **F.THRESHOLD_STYLE, label=f"{100 * metrics['fraction']:g} % threshold"
     )

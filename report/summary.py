@@ -103,10 +103,49 @@ def summary_row(run: Run) -> SummaryRow:
     )
 
 
-def summary_rows(runs: dict[str, Run]) -> list[SummaryRow]:
-    """Every run, missions in order, scenarios by name within a mission."""
+GROUPS = {"ex1_q4_": "Q4's landing grid: 4 variants x 3 alignment gains x 3 headings (the Q4 table)"}
+"""Runs the summary counts in one row (name prefix -> what they demonstrate together)."""
+
+
+def group_row(prefix: str, demonstrates: str, rows: list[SummaryRow]) -> SummaryRow:
+    """One row for a family of runs: how many reached their goal and met their expectation, the
+    largest final error of those that reached it, every safety task that acted (largest value)."""
+    reached = [r for r in rows if r.outcome == "goal reached"]
+    unmet = [r.scenario for r in rows if not r.met_expectation]
+    stated = sum(r.expected is not None for r in rows)
+    safety: dict[str, float] = {}
+    for r in rows:
+        for name, a in r.safety:
+            safety[name] = max(a, safety.get(name, 0.0))
+    errors = [r.final_error_m for r in reached if r.final_error_m is not None]
+    rtf = [r.real_time_factor for r in rows if r.real_time_factor is not None]
+    return SummaryRow(
+        mission=rows[0].mission,
+        scenario=f"{prefix}* ({len(rows)} runs)",
+        demonstrates=demonstrates,
+        outcome=f"{len(reached)} of {len(rows)} reached their goal",
+        expected=f"{stated} state an expectation"
+        + (f"; not met: {', '.join(unmet)}" if unmet else ", all met"),
+        met_expectation=not unmet,
+        final_error_m=max(errors) if errors else None,
+        final_error_rad=None,
+        drift_m=None,
+        safety=tuple(sorted(safety.items(), key=lambda x: -x[1])),
+        real_time_factor=float(np.median(rtf)) if rtf else None,
+    )
+
+
+def summary_rows(runs: dict[str, Run], grouped: bool = True) -> list[SummaryRow]:
+    """Every run, missions in order, scenarios by name within a mission; with ``grouped`` the runs
+    of each ``GROUPS`` family in one row (``group_row``)."""
     order = {m: i for i, (m, _) in enumerate(MISSIONS)}
     rows = [summary_row(r) for r in runs.values()]
+    if grouped:
+        for prefix, demonstrates in GROUPS.items():
+            family = [r for r in rows if r.scenario.startswith(prefix)]
+            if family:
+                rows = [r for r in rows if not r.scenario.startswith(prefix)]
+                rows.append(group_row(prefix, demonstrates, sorted(family, key=lambda r: r.scenario)))
     return sorted(rows, key=lambda r: (order.get(r.mission, len(order)), r.scenario))
 
 
@@ -121,7 +160,7 @@ def conclusions(rows: list[SummaryRow]) -> dict[str, str]:
         unmet = [r for r in mine if not r.met_expectation]
         on_purpose = [r for r in mine if r.expected and r.met_expectation and r.outcome != "goal reached"]
         parts = [f"{len(reached)} of {len(mine)} runs reached their goal"]
-        if reached:
+        if reached and mission != "uvms":  # mission 1's goals measure different things (tool, vehicle, hull)
             worst = max(reached, key=lambda r: r.final_error_m or 0.0)
             if worst.final_error_m is not None:
                 parts.append(
@@ -149,5 +188,5 @@ def conclusions(rows: list[SummaryRow]) -> dict[str, str]:
 
 
 def section(runs: dict[str, Run]) -> dict:
-    rows = summary_rows(runs)
-    return {"rows": rows, "conclusions": conclusions(rows), "active_at": ACTIVE_AT}
+    rows = summary_rows(runs, grouped=False)
+    return {"rows": summary_rows(runs), "conclusions": conclusions(rows), "active_at": ACTIVE_AT}

@@ -611,3 +611,22 @@ def test_appendix_lists_only_what_differs_from_the_defaults(results, html):
     body = html[: html.index('id="appendix"')]
     assert "parameters" not in re.findall(r'<table id="tab-[^"]*parameters"', body)  # none in the body
     assert not re.findall(r'<table id="tab-[^"]*-parameters"', body)
+
+
+def test_a_family_of_runs_is_one_summary_row():
+    """Q4's 36 landings are one row of the summary: counts of goals reached and expectations met,
+    the largest final error of those reached, every safety task that acted."""
+    from report.summary import SummaryRow, group_row
+
+    def row(name, outcome, met=True, err=0.001, expected=None, safety=()):
+        return SummaryRow("uvms", name, "", outcome, expected, met, err, None, None, safety, 5.0)
+
+    rows = [
+        row("ex1_q4_a", "goal reached", err=0.002, expected="goal reached", safety=(("min_altitude", 0.6),)),
+        row("ex1_q4_b", "goal not reached", met=False, expected="goal reached"),
+        row("ex1_q4_c", "goal reached", err=0.004, safety=(("min_altitude", 0.9),)),
+    ]
+    g = group_row("ex1_q4_", "Q4", rows)
+    assert g.scenario == "ex1_q4_* (3 runs)" and g.outcome == "2 of 3 reached their goal"
+    assert g.expected == "2 state an expectation; not met: ex1_q4_b" and not g.met_expectation
+    assert g.final_error_m == 0.004 and g.safety == (("min_altitude", 0.9),)
