@@ -303,6 +303,77 @@ class TerrainConfig:
 
 
 @dataclass
+class ThrusterConfig:
+    """One thruster on the hull (vehicle frame V)."""
+
+    position_m: list[float] = field(default_factory=lambda: [0.5, 0.5, 0.0])
+    """Where it pushes, in V [m]."""
+    direction: list[float] = field(default_factory=lambda: [1.0, 0.0, 0.0])
+    """Its thrust axis in V (normalised when used)."""
+    max_thrust_n: float = 40.0
+    """Its saturation [N], both directions."""
+    moment_ratio_m: float = 0.0
+    """Reaction moment per unit thrust about its axis [m] (Drake's Propeller moment ratio)."""
+
+
+def _vectored_eight() -> list[ThrusterConfig]:
+    from diagrams.plants.uvms_dynamics import vectored_eight
+
+    t = vectored_eight()
+    return [
+        ThrusterConfig([float(c) for c in p], [float(c) for c in d], float(f), float(k))
+        for p, d, f, k in zip(t.positions_m, t.directions, t.max_thrust_n, t.moment_ratios_m, strict=True)
+    ]
+
+
+def _default_quadratic_damping() -> list[float]:
+    from diagrams.plants.uvms_dynamics import default_quadratic_damping
+
+    return default_quadratic_damping()
+
+
+@dataclass
+class HullDynamicsConfig:
+    """The hull's rigid-body and Fossen parameters (diagrams.plants.uvms_dynamics cites each default)."""
+
+    mass_kg: float = 180.0
+    linear_damping: list[float] = field(default_factory=lambda: [20.0, 40.0, 40.0, 30.0, 50.0, 70.0])
+    """Diagonal linear damping ``[K_p, M_q, N_r, X_u, Y_v, Z_w]`` [N m s/rad x3, N s/m x3], >= 0."""
+    quadratic_damping: list[float] = field(default_factory=_default_quadratic_damping)
+    """Diagonal quadratic damping, same order [N m s^2/rad^2 x3, N s^2/m^2 x3], >= 0."""
+    added_mass: list[float] = field(default_factory=lambda: [15.0, 40.0, 35.0, 70.0, 150.0, 200.0])
+    """Diagonal added mass ``[K_p, M_q, N_r, X_u, Y_v, Z_w]`` (dotted derivatives) [kg m^2 x3, kg x3], >= 0."""
+    net_weight_in_water_n: float = 58.86
+    """The whole UVMS's weight minus its buoyancy [N] (6 kg heavy): what a landed hull rests on."""
+
+
+@dataclass
+class LowLevelConfig:
+    """The whole-body controller at the plant rate (diagrams.systems.whole_body_controller)."""
+
+    vehicle_kp_1_s: float = 2.0
+    vehicle_ki_1_s2: float = 1.0
+    arm_kp_1_s: float = 20.0
+    arm_ki_1_s2: float = 100.0
+    landed_ramp_s: float = 1.0
+    """The thrusters ramp off over this time once the skids' switch closes [s]."""
+
+
+@dataclass
+class UvmsPlantConfig:
+    """How the UVMS moves: ``kinematic`` (the lab's: the command integrated) or ``dynamic`` (a discrete
+    MultibodyPlant in water with thrusters, arm actuators and the seabed's contact)."""
+
+    mode: str = "kinematic"
+    time_step_s: float = 0.005
+    """The dynamic plant's step [s]; it must divide ``dt_s``."""
+    hull: HullDynamicsConfig = field(default_factory=HullDynamicsConfig)
+    thrusters: list[ThrusterConfig] = field(default_factory=_vectored_eight)
+    """Default: eight Blue Robotics T200 in a vectored layout (four horizontal at 45 deg, four vertical)."""
+    controller: LowLevelConfig = field(default_factory=LowLevelConfig)
+
+
+@dataclass
 class UvmsConfig:
     """The vehicle-manipulator system of mission 1."""
 
@@ -338,6 +409,7 @@ class UvmsConfig:
     """Tool to the nodule (position) and tool z axis down (gain, linear and angular saturations)."""
     tool_tolerance: ToleranceConfig = field(default_factory=lambda: ToleranceConfig(0.005, 0.0349))
     """fixed_base_manipulation -> end when the tool is this close to the nodule, axis down."""
+    plant: UvmsPlantConfig = field(default_factory=UvmsPlantConfig)
 
 
 @dataclass
@@ -527,7 +599,7 @@ def _sanity(s: Scenario) -> None:
     if s.mission == "cooperative":
         _sanity_cooperative(s.cooperative, s.dt_s, need)
     if s.mission == "uvms":
-        _sanity_uvms(s.uvms, need)
+        _sanity_uvms(s.uvms, need, s.dt_s)
 
 
 def _sanity_cooperative(c: CooperativeConfig, dt_s: float, need) -> None:
@@ -564,7 +636,66 @@ def _sanity_cooperative(c: CooperativeConfig, dt_s: float, need) -> None:
         )
 
 
-def _sanity_uvms(u: UvmsConfig, need) -> None:
+def _sanity_uvms_plant(p: UvmsPlantConfig, dt_s: float, need) -> None:
+    """The dynamic mode's parameters (checked in either mode: a file stays valid when its mode changes)."""
+    import numpy as np
+
+    from controllers.hydrodynamics import added_mass_split
+    from controllers.thrust_allocation import actuated_rank, allocation_matrix
+
+    where = "uvms.plant"
+    need(p.mode in ("kinematic", "dynamic"), f"{where}.mode", f"expected kinematic or dynamic, got {p.mode!r}")
+    need(p.time_step_s > 0.0, f"{where}.time_step_s", f"must be > 0, got {p.time_step_s}")
+    ratio = dt_s / p.time_step_s
+    need(
+        abs(ratio - round(ratio)) < 1e-6 and round(ratio) >= 1,
+        f"{where}.time_step_s",
+        f"must divide the control period dt_s = {dt_s:g} s, got {p.time_step_s:g}",
+    )
+    h = p.hull
+    need(h.mass_kg > 0.0, f"{where}.hull.mass_kg", f"must be > 0, got {h.mass_kg}")
+    for name in ("linear_damping", "quadratic_damping", "added_mass"):
+        values = getattr(h, name)
+        need(len(values) == 6, f"{where}.hull.{name}", f"expected 6 values (angular first), got {len(values)}")
+        bad = [i for i, c in enumerate(values) if not c >= 0.0]
+        need(not bad, f"{where}.hull.{name}", f"entries {bad} must be >= 0, got {values}")
+    ratio_lag = added_mass_split(np.asarray(h.added_mass)).lag_ratio(h.mass_kg)
+    need(
+        ratio_lag < 0.9,
+        f"{where}.hull.added_mass",
+        f"the translational added masses differ by too much for the lagged treatment "
+        f"(max residual / (mass + min) = {ratio_lag:.2f}, must be < 0.9)",
+    )
+    need(
+        abs(h.net_weight_in_water_n) <= 0.2 * h.mass_kg * 9.81,
+        f"{where}.hull.net_weight_in_water_n",
+        f"a near-neutral vehicle: at most 20 % of the hull's weight, got {h.net_weight_in_water_n}",
+    )
+    need(len(p.thrusters) >= 6, f"{where}.thrusters", f"need at least 6 thrusters for 6 DOF, got {len(p.thrusters)}")
+    for i, t in enumerate(p.thrusters):
+        tw = f"{where}.thrusters[{i}]"
+        need(len(t.position_m) == 3, f"{tw}.position_m", f"expected [x, y, z] [m], got {t.position_m}")
+        need(len(t.direction) == 3, f"{tw}.direction", f"expected [x, y, z], got {t.direction}")
+        need(
+            len(t.direction) != 3 or math.hypot(*t.direction) > 1e-9, f"{tw}.direction", "must not be zero"
+        )
+        need(t.max_thrust_n > 0.0, f"{tw}.max_thrust_n", f"must be > 0, got {t.max_thrust_n}")
+    B = allocation_matrix(
+        [t.position_m for t in p.thrusters], [t.direction for t in p.thrusters], [t.moment_ratio_m for t in p.thrusters]
+    )
+    rank = actuated_rank(B)
+    need(rank == 6, f"{where}.thrusters", f"the layout actuates only {rank} of the hull's 6 DOF")
+    c = p.controller
+    for name in ("vehicle_kp_1_s", "vehicle_ki_1_s2", "arm_kp_1_s", "arm_ki_1_s2", "landed_ramp_s"):
+        need(getattr(c, name) > 0.0, f"{where}.controller.{name}", f"must be > 0, got {getattr(c, name)}")
+    need(
+        c.arm_kp_1_s * p.time_step_s < 0.5,
+        f"{where}.controller.arm_kp_1_s",
+        f"kp x time_step_s must be < 0.5 for a stable discrete loop, got {c.arm_kp_1_s * p.time_step_s:g}",
+    )
+
+
+def _sanity_uvms(u: UvmsConfig, need, dt_s: float = 0.005) -> None:
     need(len(u.eta0) == 6, "uvms.eta0", f"expected 6 values [x, y, z, roll, pitch, yaw], got {len(u.eta0)}")
     need(
         len(u.navigation_goal) == 6,
@@ -617,6 +748,7 @@ def _sanity_uvms(u: UvmsConfig, need) -> None:
         f"expected complete, navigation or landing, got {u.plan!r}",
     )
     _sanity_uvms_world(u, need)
+    _sanity_uvms_plant(u.plant, dt_s, need)
     ha = u.horizontal_attitude
     need(
         0.0 < ha.buffer_rad <= ha.max_rad, "uvms.horizontal_attitude.buffer_rad", "need 0 < buffer <= max_rad"

@@ -43,7 +43,7 @@ from diagrams.simulation import (
 from diagrams.systems.command_map import VehicleArmCommandMap
 from diagrams.systems.controller import TpikController
 from diagrams.systems.drift_observer import DriftObserver
-from diagrams.systems.integrator import KinematicIntegrator
+from diagrams.missions.uvms_motion import add_uvms_motion, assemble_dynamics_log, dynamics_metrics, is_dynamic, log_dynamics
 from diagrams.systems.kinematics import AgentView, KinematicsSystem
 from diagrams.systems.plant_view import PlantView
 from diagrams.systems.reading_watch import ReadingWatch
@@ -219,9 +219,7 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
     controller = builder.AddNamedSystem("tpik", TpikController(hierarchy, 13, ydot_max, solver, TWIST_FRAMES))
     supervisor = builder.AddNamedSystem("supervisor", MissionSupervisor(plan, scenario.dt_s))
     world = SeaWorld(contact, u.current_m_s, uvms.vehicle_position_indices, uvms.vehicle_velocity_indices)
-    integrator = builder.AddNamedSystem(
-        "integrator", KinematicIntegrator(plant, command_map, q0, scenario.dt_s, plant_view=view, world=world)
-    )
+    integrator = add_uvms_motion(builder, scenario, uvms, command_map, q0, view, world, contact)
     connect_tpik_loop(builder, integrator, kinematics, controller, supervisor, "uvms")
     builder.Connect(integrator.GetOutputPort("q"), sensor.GetInputPort("q"))
     builder.Connect(integrator.GetOutputPort("q"), beams.GetInputPort("q"))
@@ -265,6 +263,7 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
     loggers.add("world", integrator.GetOutputPort("world"))
     loggers.add("beam_range", beams.GetOutputPort("range_m"))
     loggers.add("beam_age", beams.GetOutputPort("age_s"))
+    log_dynamics(integrator, loggers)
     loggers.build(builder)
     diagram = builder.Build()
     diagram.set_name(f"mission_{scenario.mission}")
@@ -296,6 +295,7 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
                 HULL_CENTRE_V,
             ),
             "contact": contact,
+            **({"dynamic_uvms": integrator.dynamic_uvms} if is_dynamic(scenario) else {}),
         },
     )
 
@@ -343,6 +343,7 @@ def assemble_uvms_log(
     log["tool_axis_angle_rad"] = np.array([axis_angle_rad(X[:3, 2], TOOL_DOWN_W) for X in log["X_WT"]])
     log["horizontal_attitude_rad"] = np.array([tilt_rad(X[:3, :3]) for X in log["X_WV"]])
     log["workspace_distance_m"] = np.hypot(*(p_N[:2] - log["X_WB"][:, :2, 3]).T)
+    assemble_dynamics_log(sim, logs, log)
     return log
 
 
@@ -530,6 +531,8 @@ def uvms_metrics(sim: Simulation, log: dict[str, np.ndarray]) -> dict:
     if "fixed_base_manipulation" not in names:  # the landing plan: its goal is the touchdown
         metrics["goal"] = goal_report(log, float(log["hull_clearance_m"][-1]), float(abs(log["misalignment_rad"][-1])))
         return metrics
+    if is_dynamic(sim.scenario):
+        metrics["dynamics"] = dynamics_metrics(sim, log, k_touch)
     metrics["tool_final_distance_m"] = float(log["tool_goal_distance_m"][-1])
     metrics["tool_final_axis_angle_deg"] = float(np.rad2deg(log["tool_axis_angle_rad"][-1]))
     metrics["goal"] = goal_report(

@@ -1,0 +1,284 @@
+"""The one seam where mission 1 chooses how the UVMS moves (``uvms.plant.mode``), the dynamic UVMS as one
+subsystem, and the dynamic mode's logs and numbers."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
+from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer, Propeller, PropellerInfo
+from pydrake.math import RigidTransform, RotationMatrix
+
+from controllers.se3 import rotation_log
+from diagrams.plants.hull_contact import HullContact, pose_from_floating
+from diagrams.plants.uvms import Uvms
+from diagrams.plants.uvms_dynamics import (
+    ContactGeometry,
+    DynamicUvms,
+    HullHydro,
+    ThrusterLayout,
+    add_dynamic_uvms,
+)
+from diagrams.scenario import Scenario, UvmsPlantConfig, uvms_terrain
+from diagrams.systems.hydrodynamics import Hydrodynamics, hull_state
+from diagrams.systems.integrator import KinematicIntegrator
+from diagrams.systems.whole_body_controller import LowLevelGains, WholeBodyController
+
+DYNAMIC_SIGNALS = (
+    "thrust",
+    "saturated",
+    "arm_torque",
+    "hull_wrench_B",
+    "hull_hydro_wrench_B",
+    "contact_wrench_W",
+    "contact_force_n",
+    "twist_V",
+    "landed",
+)
+"""The dynamic UVMS's outputs every dynamic run logs (besides ``q`` and ``world``)."""
+
+
+def is_dynamic(scenario: Scenario) -> bool:
+    return scenario.uvms.plant.mode == "dynamic"
+
+
+def thruster_layout(p: UvmsPlantConfig) -> ThrusterLayout:
+    t = p.thrusters
+    return ThrusterLayout(
+        np.array([c.position_m for c in t], dtype=float),
+        np.array([np.asarray(c.direction, float) / np.linalg.norm(c.direction) for c in t]),
+        np.array([c.moment_ratio_m for c in t], dtype=float),
+        np.array([c.max_thrust_n for c in t], dtype=float),
+    )
+
+
+def hull_hydro(p: UvmsPlantConfig) -> HullHydro:
+    h = p.hull
+    return HullHydro(
+        mass_kg=h.mass_kg,
+        linear_damping=tuple(h.linear_damping),
+        quadratic_damping=tuple(h.quadratic_damping),
+        added_mass=tuple(h.added_mass),
+        net_weight_in_water_n=h.net_weight_in_water_n,
+    )
+
+
+class MeasuredUvms(LeafSystem):
+    """Input ``state`` (the dynamic plant's) and ``contact_results``; outputs ``q`` (its positions, the
+    kinematic model's layout), ``twist_V`` (the hull's measured twist ``[omega_V; v_V]`` in the vehicle
+    frame), ``world`` (the kinematic world's signals: current [m/s], in contact, hull clearance [m]),
+    ``contact_wrench_W`` (the seabed's wrench on the hull about its origin, world [N m; N]) and
+    ``contact_force_n`` (its vertical component [N])."""
+
+    def __init__(self, dyn: DynamicUvms, kinematic: Uvms, contact: HullContact, current_W):
+        super().__init__()
+        self._dyn = dyn
+        plant = dyn.plant
+        self._nq = plant.num_positions()
+        if not (
+            np.array_equal(dyn.vehicle_position_indices, kinematic.vehicle_position_indices)
+            and np.array_equal(dyn.arm_position_indices, kinematic.arm_position_indices)
+            and self._nq == kinematic.plant.num_positions()
+        ):
+            raise RuntimeError("the dynamic and kinematic UVMS plants order their positions differently")
+        self._contact = contact
+        self._current = np.asarray(current_W, dtype=float).reshape(3)
+        self._skids = set(dyn.skid_geometries)
+        self._vehicle = dyn.vehicle_body
+        self._state = self.DeclareVectorInputPort("state", plant.num_multibody_states())
+        self._results = self.DeclareAbstractInputPort(
+            "contact_results", plant.get_contact_results_output_port().Allocate()
+        )
+        self.DeclareVectorOutputPort("q", self._nq, lambda c, o: o.SetFromVector(self._state.Eval(c)[: self._nq]))
+        self.DeclareVectorOutputPort("twist_V", 6, lambda c, o: o.SetFromVector(hull_state(self._state.Eval(c), dyn)[2]))
+        self.DeclareVectorOutputPort("world", 5, self._calc_world)
+        self.DeclareVectorOutputPort("contact_wrench_W", 6, lambda c, o: o.SetFromVector(self.contact_wrench_W(c)))
+        self.DeclareVectorOutputPort(
+            "contact_force_n", 1, lambda c, o: o.SetFromVector([self.contact_wrench_W(c)[5]])
+        )
+
+    def contact_wrench_W(self, context: Context) -> np.ndarray:
+        results = self._results.Eval(context)
+        x = self._state.Eval(context)
+        p_WV = x[self._dyn.vehicle_position_indices[4:]]
+        w = np.zeros(6)
+        for i in range(results.num_hydroelastic_contacts()):
+            info = results.hydroelastic_contact_info(i)
+            surface = info.contact_surface()
+            sign = 1.0 if surface.id_M() in self._skids else -1.0  # F_Ac_W acts on geometry M's body
+            F = info.F_Ac_W()
+            f = sign * F.translational()
+            tau = sign * F.rotational() + np.cross(surface.centroid() - p_WV, f)
+            w += np.concatenate([tau, f])
+        for i in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(i)
+            sign = 1.0 if info.bodyA_index() == self._vehicle.index() else -1.0
+            f = sign * info.contact_force()
+            w += np.concatenate([np.cross(info.contact_point() - p_WV, f), f])
+        return w
+
+    def _calc_world(self, context: Context, output: BasicVector) -> None:
+        x = self._state.Eval(context)
+        R, p = pose_from_floating(x[self._dyn.vehicle_position_indices])
+        h, _ = self._contact.clearance(R, p)
+        touching = 1.0 if self.contact_wrench_W(context)[5] > 0.0 else 0.0
+        output.SetFromVector([*self._current, touching, h])
+
+
+def make_uvms_dynamics(scenario: Scenario, kinematic: Uvms, contact: HullContact, q0: np.ndarray) -> Diagram:
+    """The dynamic UVMS started at rest at the kinematic positions ``q0``: input ``ydot`` (the TPIK's
+    command); outputs ``q`` (measured positions), ``world`` and :data:`DYNAMIC_SIGNALS`."""
+    u = scenario.uvms
+    p = u.plant
+    h = p.time_step_s
+    builder = DiagramBuilder()
+    dyn = add_dynamic_uvms(
+        builder,
+        h,
+        uvms_terrain(u),
+        hull_hydro(p),
+        ContactGeometry(friction_coefficient=u.contact.friction_coefficient),
+        q_trim=q0,
+    )
+    plant = dyn.plant
+    plant.SetDefaultPositions(np.asarray(q0, dtype=float))
+    layout = thruster_layout(p)
+    R_z = np.array([0.0, 0.0, 1.0])
+    infos = []
+    for pos, d, k in zip(layout.positions_m, layout.directions, layout.moment_ratios_m, strict=True):
+        # the propeller frame's z axis along the thrust direction
+        axis = np.cross(R_z, d)
+        s, c = np.linalg.norm(axis), float(R_z @ d)
+        if s < 1e-12:
+            R = RotationMatrix() if c > 0 else RotationMatrix.MakeXRotation(np.pi)
+        else:
+            from pydrake.common.eigen_geometry import AngleAxis
+
+            R = RotationMatrix(AngleAxis(float(np.arctan2(s, c)), axis / s))
+        infos.append(PropellerInfo(dyn.vehicle_body.index(), RigidTransform(R, pos), 1.0, float(k)))
+    propellers = builder.AddNamedSystem("thrusters", Propeller(infos))
+    water = builder.AddNamedSystem("hydrodynamics", Hydrodynamics(dyn, u.current_m_s, h))
+    c = p.controller
+    gains = LowLevelGains(c.vehicle_kp_1_s, c.vehicle_ki_1_s2, c.arm_kp_1_s, c.arm_ki_1_s2, c.landed_ramp_s)
+    tol = u.contact.tolerance_m
+    vq = dyn.vehicle_position_indices
+
+    def touching(q: np.ndarray) -> bool:
+        R, pv = pose_from_floating(q[vq])
+        return contact.clearance(R, pv)[0] <= tol
+
+    controller = builder.AddNamedSystem("low_level", WholeBodyController(dyn, layout, gains, h, touching))
+    forces = builder.AddNamedSystem("spatial_forces", ExternallyAppliedSpatialForceMultiplexer(2))
+    measured = builder.AddNamedSystem("measured", MeasuredUvms(dyn, kinematic, contact, u.current_m_s))
+    builder.Connect(plant.get_state_output_port(), water.GetInputPort("state"))
+    builder.Connect(plant.get_state_output_port(), controller.GetInputPort("state"))
+    builder.Connect(plant.get_state_output_port(), measured.GetInputPort("state"))
+    builder.Connect(plant.get_contact_results_output_port(), measured.GetInputPort("contact_results"))
+    builder.Connect(plant.get_body_poses_output_port(), propellers.get_body_poses_input_port())
+    builder.Connect(controller.GetOutputPort("thrust"), propellers.get_command_input_port())
+    builder.Connect(propellers.get_spatial_forces_output_port(), forces.get_input_port(0))
+    builder.Connect(water.GetOutputPort("spatial_forces"), forces.get_input_port(1))
+    builder.Connect(forces.get_output_port(), plant.get_applied_spatial_force_input_port())
+    builder.Connect(controller.GetOutputPort("arm_torque"), plant.get_actuation_input_port(dyn.instance))
+    builder.ExportInput(controller.GetInputPort("ydot"), "ydot")
+    for port in ("q", "world", "twist_V", "contact_wrench_W", "contact_force_n"):
+        builder.ExportOutput(measured.GetOutputPort(port), port)
+    for port in ("thrust", "saturated", "hull_wrench_B", "landed"):
+        builder.ExportOutput(controller.GetOutputPort(port), port)
+    builder.ExportOutput(plant.get_net_actuation_output_port(dyn.instance), "arm_torque")
+    builder.ExportOutput(water.GetOutputPort("hull_wrench_B"), "hull_hydro_wrench_B")
+    diagram = builder.Build()
+    diagram.set_name("uvms_dynamics")
+    diagram.dynamic_uvms = dyn  # the controller holds a non-owning reference to the plant: keep it alive
+    diagram.allocation_matrix = controller.allocation_matrix
+    return diagram
+
+
+def add_uvms_motion(builder: DiagramBuilder, scenario: Scenario, uvms: Uvms, command_map, q0, view, world, contact):
+    """The subsystem that moves the UVMS: input ``ydot``, outputs ``q`` and ``world``. ``kinematic``: the
+    kinematic integrator with the sea world (named ``integrator``, as before this seam); ``dynamic``:
+    :func:`make_uvms_dynamics` (named ``uvms_dynamics``)."""
+    if not is_dynamic(scenario):
+        return builder.AddNamedSystem(
+            "integrator",
+            KinematicIntegrator(uvms.plant, command_map, q0, scenario.dt_s, plant_view=view, world=world),
+        )
+    return builder.AddNamedSystem("uvms_dynamics", make_uvms_dynamics(scenario, uvms, contact, q0))
+
+
+def log_dynamics(motion, loggers) -> None:
+    """In dynamic mode, log :data:`DYNAMIC_SIGNALS`."""
+    if motion.get_name() != "uvms_dynamics":
+        return
+    for name in DYNAMIC_SIGNALS:
+        loggers.add(name, motion.GetOutputPort(name))
+
+
+def assemble_dynamics_log(sim, logs: dict, log: dict) -> None:
+    """Add the dynamic keys to a UVMS run's named log (nothing in kinematic mode)."""
+    if not is_dynamic(sim.scenario):
+        return
+    log["thrust_n"] = logs["thrust"][1]
+    log["thrust_saturated"] = logs["saturated"][1][:, 0]
+    log["torque_saturated"] = logs["saturated"][1][:, 1]
+    log["arm_torque_n_m"] = logs["arm_torque"][1]
+    log["hull_wrench_B"] = logs["hull_wrench_B"][1]
+    log["hull_hydro_wrench_B"] = logs["hull_hydro_wrench_B"][1]
+    log["contact_wrench_W"] = logs["contact_wrench_W"][1]
+    log["contact_force_n"] = logs["contact_force_n"][1][:, 0]
+    log["nu_measured"] = logs["twist_V"][1]
+    log["landed"] = logs["landed"][1][:, 0]
+
+
+def dynamics_metrics(sim, log: dict, k_touch: int | None) -> dict | None:
+    """The dynamic run's numbers: thrust and torque use of their limits, saturation, the contact force
+    against the net weight while landed, the hull's depth inside the terrain, the vehicle's motion
+    from touchdown, the twist tracking."""
+    if not is_dynamic(sim.scenario):
+        return None
+    p = sim.scenario.uvms.plant
+    layout = thruster_layout(p)
+    dyn = sim.extra["dynamic_uvms"]
+    thrust_use = np.abs(log["thrust_n"]) / layout.max_thrust_n
+    torque_use = np.abs(log["arm_torque_n_m"]) / dyn.effort_limit_n_m
+    m: dict = {
+        "time_step_s": p.time_step_s,
+        "net_weight_in_water_n": p.hull.net_weight_in_water_n,
+        "max_thrust_use": float(np.max(thrust_use)),
+        "max_thrust_n": np.max(np.abs(log["thrust_n"]), axis=0).tolist(),
+        "thrust_limit_n": layout.max_thrust_n.tolist(),
+        "thrust_saturated_fraction": float(np.mean(log["thrust_saturated"] > 0.5)),
+        "thrust_saturated_steps": int(np.count_nonzero(log["thrust_saturated"] > 0.5)),
+        "max_torque_use": float(np.max(torque_use)),
+        "max_torque_n_m": np.max(np.abs(log["arm_torque_n_m"]), axis=0).tolist(),
+        "effort_limit_n_m": dyn.effort_limit_n_m.tolist(),
+        "torque_saturated_steps": int(np.count_nonzero(log["torque_saturated"] > 0.5)),
+        "within_saturation": bool(np.all(thrust_use <= 1.0 + 1e-9) and np.all(torque_use <= 1.0 + 1e-9)),
+        "twist_tracking_rms": np.sqrt(np.mean((log["nu_measured"] - log["nu"]) ** 2, axis=0)).tolist(),
+    }
+    landed = log["landed"] >= 1.0 - 1e-9
+    if k_touch is not None and landed.any():
+        k_rest = int(np.flatnonzero(landed)[0])
+        F = log["contact_force_n"][k_rest:]
+        W = p.hull.net_weight_in_water_n
+        dp, dr = _pose_change(log["X_WV"][k_touch:])
+        m["landed"] = {
+            "touchdown_t_s": float(log["t"][k_touch]),
+            "resting_from_t_s": float(log["t"][k_rest]),
+            "contact_force_mean_n": float(np.mean(F)),
+            "contact_force_min_n": float(np.min(F)),
+            "contact_force_max_n": float(np.max(F)),
+            "contact_force_max_error_fraction": float(np.max(np.abs(F - W)) / W),
+            "contact_force_mean_error_fraction": float(abs(np.mean(F) - W) / W),
+            "max_depth_in_terrain_m": float(max(0.0, -np.min(log["hull_clearance_m"][k_touch:]))),
+            "vehicle_position_change_m": dp,
+            "vehicle_rotation_change_deg": float(np.rad2deg(dr)),
+        }
+    else:
+        m["landed"] = None
+    return m
+
+
+def _pose_change(X: np.ndarray) -> tuple[float, float]:
+    dp = float(np.max(np.linalg.norm(X[:, :3, 3] - X[0, :3, 3], axis=1)))
+    dr = max(float(np.linalg.norm(rotation_log(X[0, :3, :3].T @ Xk[:3, :3]))) for Xk in X)
+    return dp, dr

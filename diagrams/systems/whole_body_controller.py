@@ -1,0 +1,173 @@
+"""The dynamic UVMS's low-level controller: computed torque at the plant rate tracking the TPIK's command."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.tree import MultibodyForces
+from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
+
+from controllers.thrust_allocation import allocate, allocation_matrix
+from diagrams.plants.uvms_dynamics import ARM_BUOYANCY_RATIO, GRAVITY_M_S2, DynamicUvms, ThrusterLayout
+from diagrams.systems.hydrodynamics import HullWater, hull_state
+
+
+@dataclass(frozen=True)
+class LowLevelGains:
+    """Per-axis PI on the velocity error, as accelerations: ``a = kp e + ki int(e)`` (units in the names)."""
+
+    vehicle_kp_1_s: float = 2.0
+    vehicle_ki_1_s2: float = 1.0
+    arm_kp_1_s: float = 20.0
+    arm_ki_1_s2: float = 100.0
+    landed_ramp_s: float = 1.0
+    """Once the skids' switch reads contact, the thrusters ramp off over this time [s] (and back on
+    when it opens): a landed hull rests on the seabed under its net weight."""
+    integral_limit: float = 0.5
+    """Bound on each integrated velocity error [m, rad]."""
+
+
+class WholeBodyController(LeafSystem):
+    """Inputs ``state`` (the dynamic plant's) and ``ydot`` (the TPIK's command ``[qdot (7); omega_V;
+    v_V]``, the vehicle twist in the vehicle frame, held over the 5 ms control period). Every plant
+    step (``time_step_s``) it computes
+
+        a = kp (v_ref - v) + ki int (v_ref - v)            (per generalized velocity)
+        tau = M(q) a + C(q, v) v - tau_g(q) - J^T F_water,ff  (Drake's inverse dynamics)
+
+    with ``v_ref`` the command as plant velocities and ``F_water,ff`` the hull's hydrodynamic wrench
+    at the measured twist *in still water* (the controller does not know the current: its drag is
+    the integral's to reject) and the arm links' buoyancy. The arm's rows go to its actuators
+    (clipped at their effort limits), the hull's six rows, expressed in the vehicle frame, to the
+    thrusters by :func:`controllers.thrust_allocation.allocate`, scaled by ``1 - landed`` (the skids'
+    ramp, :class:`LowLevelGains`). The integral stops while a part saturates and the vehicle's
+    resets once landed.
+
+    Outputs ``arm_torque`` (7) [N m], ``thrust`` (one per thruster) [N], ``saturated`` (2: thrusters,
+    arm torques clipped this step), ``hull_wrench_B`` (the wrench asked of the thrusters [N m; N],
+    vehicle frame), ``v_ref`` (plant velocities) and ``landed`` (the ramp, in [0, 1]).
+    """
+
+    def __init__(
+        self,
+        dyn: DynamicUvms,
+        layout: ThrusterLayout,
+        gains: LowLevelGains,
+        time_step_s: float,
+        touching: Callable[[np.ndarray], bool],
+    ):
+        super().__init__()
+        self._dyn = dyn
+        plant = dyn.plant
+        self._plant = plant
+        self._ctx = plant.CreateDefaultContext()
+        self._forces = MultibodyForces(plant)
+        self._water = HullWater(dyn)
+        self._B = allocation_matrix(layout.positions_m, layout.directions, layout.moment_ratios_m)
+        self._u_max = np.asarray(layout.max_thrust_n, dtype=float)
+        self._gains = gains
+        self._h = float(time_step_s)
+        self._touching = touching
+        nq, nv = plant.num_positions(), plant.num_velocities()
+        self._nq = nq
+        self._arm_v = dyn.arm_velocity_indices
+        self._veh_v = dyn.vehicle_velocity_indices
+        kp, ki = np.zeros(nv), np.zeros(nv)
+        kp[self._arm_v], ki[self._arm_v] = gains.arm_kp_1_s, gains.arm_ki_1_s2
+        kp[self._veh_v], ki[self._veh_v] = gains.vehicle_kp_1_s, gains.vehicle_ki_1_s2
+        self._kp, self._ki = kp, ki
+        self._effort = dyn.effort_limit_n_m
+        # the actuation port orders the actuators as added: arm_joint1..7
+        self._arm_bodies = []
+        for body in dyn.arm_bodies:
+            M = body.CalcSpatialInertiaInBodyFrame(self._ctx)
+            self._arm_bodies.append((body, M.get_com(), ARM_BUOYANCY_RATIO * M.get_mass() * GRAVITY_M_S2))
+        self._state = self.DeclareVectorInputPort("state", plant.num_multibody_states())
+        self._ydot = self.DeclareVectorInputPort("ydot", 13)
+        self._integral = self.DeclareDiscreteState(nv)
+        self._landed = self.DeclareDiscreteState(1)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._h, 0.0, self._update)
+        self._memo: tuple = (None, None)
+        n_thr = self._B.shape[1]
+        self.DeclareVectorOutputPort("arm_torque", 7, lambda c, o: o.SetFromVector(self.compute(c)["tau_arm"]))
+        self.DeclareVectorOutputPort("thrust", n_thr, lambda c, o: o.SetFromVector(self.compute(c)["thrust"]))
+        self.DeclareVectorOutputPort(
+            "saturated", 2, lambda c, o: o.SetFromVector(self.compute(c)["saturated"])
+        )
+        self.DeclareVectorOutputPort(
+            "hull_wrench_B", 6, lambda c, o: o.SetFromVector(self.compute(c)["wrench_B"])
+        )
+        self.DeclareVectorOutputPort("v_ref", nv, lambda c, o: o.SetFromVector(self.compute(c)["v_ref"]))
+        self.DeclareStateOutputPort("landed", self._landed)
+
+    @property
+    def allocation_matrix(self) -> np.ndarray:
+        return self._B
+
+    def compute(self, context: Context) -> dict:
+        x = self._state.Eval(context)
+        ydot = self._ydot.Eval(context)
+        integral = context.get_discrete_state(self._integral).get_value()
+        landed = float(context.get_discrete_state(self._landed).get_value()[0])
+        key = (context.get_time(), x.tobytes(), ydot.tobytes(), integral.tobytes(), landed)
+        if self._memo[0] == key:
+            return self._memo[1]
+        plant, ctx = self._plant, self._ctx
+        q, v = x[: self._nq], x[self._nq :]
+        R, _, nu = hull_state(x, self._dyn)
+        v_ref = np.zeros_like(v)
+        v_ref[self._arm_v] = ydot[:7]
+        v_ref[self._veh_v] = np.concatenate([R @ ydot[7:10], R @ ydot[10:13]])
+        e = v_ref - v
+        a = self._kp * e + self._ki * integral
+        plant.SetPositionsAndVelocities(ctx, x)
+        forces = self._forces
+        forces.SetZero()
+        plant.CalcForceElementsContribution(ctx, forces)  # gravity
+        w_ff = self._water.wrench_B(R, nu, np.zeros(3), np.zeros(3))
+        world = plant.world_frame()
+        self._dyn.vehicle_body.AddInForce(ctx, np.zeros(3), SpatialForce(R @ w_ff[:3], R @ w_ff[3:]), world, forces)
+        for body, p_com, lift in self._arm_bodies:  # AddInForce takes the point and force in frame E = W
+            R_WL = body.EvalPoseInWorld(ctx).rotation().matrix()
+            body.AddInForce(ctx, R_WL @ p_com, SpatialForce(np.zeros(3), np.array([0.0, 0.0, lift])), world, forces)
+        tau = plant.CalcInverseDynamics(ctx, a, forces)
+        tau_v = tau[self._veh_v]
+        wrench_B = (1.0 - landed) * np.concatenate([R.T @ tau_v[:3], R.T @ tau_v[3:]])
+        thrust, thr_sat = allocate(self._B, wrench_B, self._u_max)
+        tau_arm_asked = tau[self._arm_v]
+        tau_arm = np.clip(tau_arm_asked, -self._effort, self._effort)
+        arm_sat = bool(np.any(tau_arm != tau_arm_asked))
+        out = {
+            "tau_arm": tau_arm,
+            "thrust": thrust,
+            "saturated": np.array([float(thr_sat), float(arm_sat)]),
+            "wrench_B": wrench_B,
+            "v_ref": v_ref,
+            "e": e,
+            "q": q,
+        }
+        self._memo = (key, out)
+        return out
+
+    def _update(self, context: Context, state: DiscreteValues) -> None:
+        out = self.compute(context)
+        g = self._gains
+        landed = float(context.get_discrete_state(self._landed).get_value()[0])
+        target = 1.0 if self._touching(out["q"]) else 0.0
+        step = self._h / g.landed_ramp_s
+        landed = min(landed + step, target) if target > landed else max(landed - step, target)
+        integral = context.get_discrete_state(self._integral).get_value().copy()
+        grow = np.ones_like(integral, dtype=bool)
+        if out["saturated"][0] > 0.5:
+            grow[self._veh_v] = False
+        if out["saturated"][1] > 0.5:
+            grow[self._arm_v] = False
+        integral[grow] += self._h * out["e"][grow]
+        if landed > 0.0:
+            integral[self._veh_v] = 0.0
+        np.clip(integral, -g.integral_limit, g.integral_limit, out=integral)
+        state.set_value(self._integral, integral)
+        state.set_value(self._landed, [landed])

@@ -1,0 +1,23 @@
+# Mission 1 (exercise 1) as a physical mission: the nominal ex1 on the dynamic UVMS (a hull of the
+# Girona 500's class with mass, added mass and drag in water, eight thrusters, the arm's actuators,
+# and the seabed as Drake contact). The 0.1 m/s current drags the hull at all times; the TPIK is the
+# same, its command tracked by the whole-body controller at the plant rate.
+# Two changes from ex1, both because the vehicle now has drag and finite thrust: the vehicle's
+# speeds are what eight T200 can push through the water (terminal speeds about 0.3-0.4 m/s), and
+# the drift observer is off: the low-level controller's integral rejects the current, and the
+# observer would read its tracking lag as a current.
+mission: uvms
+description: ex1 on the dynamic UVMS (thrusters, hydrodynamics, current, contact with the seabed).
+duration_s: 120.0
+uvms:
+  eta0: [8.5, 38.5, -36.0, 0.0, -0.06, 0.5]
+  navigation_goal: [10.5, 37.5, -38.0, 0.0, -0.06, 0.5]
+  navigation_tolerance: {position_m: 0.05, orientation_rad: 0.02}
+  current_m_s: [0.0, 0.1, 0.0]
+  alignment: {gain_1_s: 0.1, min_rate_rad_s: 0.05}
+  landing: {gated: true, max_speed_m_s: 0.1, hold_max_speed_m_s: 0.15}
+  workspace: {enabled: true, max_speed_m_s: 0.15}
+  vehicle_pose: {gain_1_s: 0.5, max_linear_m_s: 0.15, max_angular_rad_s: 0.15}
+  min_altitude: {h_min_m: 0.8, buffer_m: 0.3, gain_1_s: 0.5, max_speed_m_s: 0.15}
+  drift_observer: {enabled: false}
+  plant: {mode: dynamic}
