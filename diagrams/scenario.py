@@ -218,6 +218,9 @@ class LandingConfig:
     minus the descent gates' factor); false: the landing drops it at once."""
     hold_gain_1_s: float = 0.5
     """Horizontal position hold at the waypoint's x, y while descending [1/s]."""
+    attitude: str = "waypoint"
+    """What the landing holds the hull's tilt to: ``waypoint`` (the waypoint's roll and pitch, the lab's)
+    or ``seabed`` (parallel to the plane the range beams see: a hull with mass lands on its skids)."""
     hold_max_speed_m_s: float = 0.3
 
 
@@ -780,6 +783,11 @@ def _sanity_uvms(u: UvmsConfig, need, dt_s: float = 0.005) -> None:
     )
     need(la.aligned_tolerance_rad > 0.0, "uvms.landing.aligned_tolerance_rad", "must be > 0")
     need(la.hold_gain_1_s > 0.0, "uvms.landing.hold_gain_1_s", "must be > 0")
+    need(
+        la.attitude in ("waypoint", "seabed"),
+        "uvms.landing.attitude",
+        f"expected waypoint or seabed, got {la.attitude!r}",
+    )
     ws = u.workspace
     need(
         0.0 < ws.buffer_m < ws.max_distance_m, "uvms.workspace.buffer_m", "need 0 < buffer_m < max_distance_m"

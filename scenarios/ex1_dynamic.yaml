@@ -2,10 +2,12 @@
 # Girona 500's class with mass, added mass and drag in water, eight thrusters, the arm's actuators,
 # and the seabed as Drake contact). The 0.1 m/s current drags the hull at all times; the TPIK is the
 # same, its command tracked by the whole-body controller at the plant rate.
-# Two changes from ex1, both because the vehicle now has drag and finite thrust: the vehicle's
-# speeds are what eight T200 can push through the water (terminal speeds about 0.3-0.4 m/s), and
-# the drift observer is off: the low-level controller's integral rejects the current, and the
-# observer would read its tracking lag as a current.
+# Changes from ex1, because the vehicle now has mass, drag and finite thrust: the vehicle's speeds
+# are what eight T200 can push through the water (terminal speeds about 0.3-0.4 m/s); the drift
+# observer is off (the low-level controller's integral rejects the current, and the observer would
+# read its tracking lag as a current); the landing turns the hull parallel to the seabed the beams
+# see (8.5 deg under the landing spot: a hull held at the waypoint's pitch touches down on a corner
+# and tips about 12 deg onto its skids), so the horizontal-attitude limit is 0.3 rad.
 mission: uvms
 description: ex1 on the dynamic UVMS (thrusters, hydrodynamics, current, contact with the seabed).
 duration_s: 120.0
@@ -15,7 +17,8 @@ uvms:
   navigation_tolerance: {position_m: 0.05, orientation_rad: 0.02}
   current_m_s: [0.0, 0.1, 0.0]
   alignment: {gain_1_s: 0.1, min_rate_rad_s: 0.05}
-  landing: {gated: true, max_speed_m_s: 0.1, hold_max_speed_m_s: 0.15}
+  landing: {gated: true, attitude: seabed, max_speed_m_s: 0.1, hold_max_speed_m_s: 0.15}
+  horizontal_attitude: {max_rad: 0.3, buffer_rad: 0.1}
   workspace: {enabled: true, max_speed_m_s: 0.15}
   vehicle_pose: {gain_1_s: 0.5, max_linear_m_s: 0.15, max_angular_rad_s: 0.15}
   min_altitude: {h_min_m: 0.8, buffer_m: 0.3, gain_1_s: 0.5, max_speed_m_s: 0.15}

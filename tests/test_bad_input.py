@@ -45,6 +45,45 @@ CASES = [
         "unknown field",
     ),
     ("unknown_uvms_key", U + "uvms:\n  altimeter:\n    rate: 5.0\n", "uvms.altimeter.rate", "unknown field"),
+    # mission 1's dynamic mode
+    ("unknown_plant_mode", U + "uvms:\n  plant:\n    mode: wet\n", "uvms.plant.mode", "kinematic or dynamic"),
+    ("negative_hull_mass", U + "uvms:\n  plant:\n    hull:\n      mass_kg: -5.0\n", "uvms.plant.hull.mass_kg", "> 0"),
+    (
+        "negative_damping",
+        U + "uvms:\n  plant:\n    hull:\n      linear_damping: [20, 40, 40, -30, 50, 70]\n",
+        "uvms.plant.hull.linear_damping",
+        "must be >= 0",
+    ),
+    (
+        "negative_quadratic_damping",
+        U + "uvms:\n  plant:\n    hull:\n      quadratic_damping: [1, 1, 1, 1, -1, 1]\n",
+        "uvms.plant.hull.quadratic_damping",
+        "must be >= 0",
+    ),
+    ("zero_time_step", U + "uvms:\n  plant:\n    time_step_s: 0.0\n", "uvms.plant.time_step_s", "> 0"),
+    (
+        "time_step_not_dividing",
+        U + "uvms:\n  plant:\n    time_step_s: 0.003\n",
+        "uvms.plant.time_step_s",
+        "must divide the control period",
+    ),
+    (
+        "thrusters_cannot_heave",
+        U
+        + "uvms:\n  plant:\n    thrusters:\n"
+        + "".join(
+            f"      - {{position_m: [{x}, {y}, 0.0], direction: [{dx}, {dy}, 0.0]}}\n"
+            for x, y, dx, dy in [(0.5, 0.5, 1, 1), (0.5, -0.5, 1, -1), (-1, 0.5, 1, -1), (-1, -0.5, 1, 1), (0, 0.5, 1, 0), (0, -0.5, 0, 1)]
+        ),
+        "uvms.plant.thrusters",
+        "actuates only 3 of the hull's 6 DOF",
+    ),
+    (
+        "zero_thrust_limit",
+        U + "uvms:\n  plant:\n    thrusters:\n" + "      - {max_thrust_n: 0.0}\n" * 6,
+        "uvms.plant.thrusters[0].max_thrust_n",
+        "> 0",
+    ),
     # mission 1's world: contact, range beams, ridges
     (
         "negative_friction",

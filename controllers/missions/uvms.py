@@ -40,6 +40,7 @@ from controllers.tasks import (
     WorkspaceTask,
 )
 from controllers.tasks.hull_clearance import HullClearanceEstimate
+from controllers.tasks.seabed_attitude import SeabedAttitudeTask
 from controllers.tasks.vehicle_tasks import horizontal_distance_m, roll_pitch_rad, yaw_rad
 
 N_DOF = 13
@@ -84,6 +85,9 @@ class UvmsParams:
     landing_gain_1_s: float = 0.5
     landing_max_speed_m_s: float = 0.3
     landing_gated: bool = True
+    landing_attitude: str = "waypoint"
+    """``waypoint``: the landing holds the waypoint's roll and pitch; ``seabed``: the hull's z axis to the
+    normal of the plane the range beams see (:class:`SeabedAttitudeTask`)."""
     gate_open_rad: float = 0.00873
     gate_closed_rad: float = 0.0262
     aligned_tolerance_rad: float = 0.0349
@@ -278,6 +282,11 @@ def build_mission(
     landing_attitude = AttitudeTask(
         "landing_attitude", "vehicle", roll_goal, pitch_goal, p.vehicle_gain_1_s, p.vehicle_max_angular_rad_s
     )
+    if p.landing_attitude == "seabed" and clearance is not None:
+        # a hull with mass rests on its skids: touching down parallel to the seabed, it does not tip
+        landing_attitude = SeabedAttitudeTask(
+            "landing_attitude", "vehicle", clearance, p.vehicle_gain_1_s, p.vehicle_max_angular_rad_s
+        )
     frozen = VehicleFrozenTask("vehicle_frozen", N_DOF, VEHICLE_COLUMNS)
     tool_position = FramePositionTask("tool_position", "tool", p_WG, p.tool_gain_1_s, p.tool_max_linear_m_s)
     tool_axis = FrameAxisTask(

@@ -94,6 +94,7 @@ def uvms_params(scenario: Scenario, uvms: Uvms) -> UvmsParams:
         landing_gain_1_s=u.landing.gain_1_s,
         landing_max_speed_m_s=u.landing.max_speed_m_s,
         landing_gated=u.landing.gated,
+        landing_attitude=u.landing.attitude,
         gate_open_rad=u.landing.gate_open_rad,
         gate_closed_rad=u.landing.gate_closed_rad,
         aligned_tolerance_rad=u.landing.aligned_tolerance_rad,

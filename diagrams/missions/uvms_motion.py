@@ -18,7 +18,7 @@ from diagrams.plants.uvms_dynamics import (
     ThrusterLayout,
     add_dynamic_uvms,
 )
-from diagrams.scenario import Scenario, UvmsPlantConfig, uvms_terrain
+from diagrams.scenario import Scenario, UvmsPlantConfig
 from diagrams.systems.hydrodynamics import Hydrodynamics, hull_state
 from diagrams.systems.integrator import KinematicIntegrator
 from diagrams.systems.whole_body_controller import LowLevelGains, WholeBodyController
@@ -35,6 +35,9 @@ DYNAMIC_SIGNALS = (
     "landed",
 )
 """The dynamic UVMS's outputs every dynamic run logs (besides ``q`` and ``world``)."""
+RESTING_SETTLE_S = 1.0
+"""The hull rests on the seabed this long after the thrusters' ramp ends [s] (the skids' switch closes
+within the contact tolerance, a few mm above the pads' contact: the hull drops and settles first)."""
 
 
 def is_dynamic(scenario: Scenario) -> bool:
@@ -134,7 +137,7 @@ def make_uvms_dynamics(scenario: Scenario, kinematic: Uvms, contact: HullContact
     dyn = add_dynamic_uvms(
         builder,
         h,
-        uvms_terrain(u),
+        kinematic.terrain,  # one seabed: the kinematic model's (the sensors', the clearance's)
         hull_hydro(p),
         ContactGeometry(friction_coefficient=u.contact.friction_coefficient),
         q_trim=q0,
@@ -257,7 +260,7 @@ def dynamics_metrics(sim, log: dict, k_touch: int | None) -> dict | None:
     }
     landed = log["landed"] >= 1.0 - 1e-9
     if k_touch is not None and landed.any():
-        k_rest = int(np.flatnonzero(landed)[0])
+        k_rest = int(np.searchsorted(log["t"], log["t"][np.flatnonzero(landed)[0]] + RESTING_SETTLE_S))
         F = log["contact_force_n"][k_rest:]
         W = p.hull.net_weight_in_water_n
         dp, dr = _pose_change(log["X_WV"][k_touch:])

@@ -220,8 +220,10 @@ def dynamic_sdf_text(hull: HullHydro) -> str:
 class ContactGeometry:
     """The skids (compliant hydroelastic boxes under the hull) and the seabed (rigid hydroelastic mesh)."""
 
-    skid_points_xy_m: tuple = ((0.6, 0.5), (0.6, -0.5), (-0.3, 0.5), (-0.3, -0.5), (-1.2, 0.5), (-1.2, -0.5))
-    """Skid pads under the hull, (x, y) in V [m]: three along each side."""
+    skid_points_xy_m: tuple = tuple((x, y) for x in (0.65, 0.175, -0.3, -0.775, -1.25) for y in (0.55, 0.0, -0.55))
+    """Pads under the hull's bottom face, (x, y) in V [m]: a 5 x 3 grid from corner to corner (the seabed
+    under a 2 x 1.2 m hull is not flat: with pads along the sides only, a bump under the middle went
+    2 cm into the hull)."""
     skid_radius_m: float = 0.05
     """Each pad a sphere [m], its bottom flush with the hull's bottom face."""
     hydroelastic_modulus_pa: float = 5e6

@@ -1,0 +1,237 @@
+"""Mission 1's dynamic UVMS: Fossen's hull forces, the thruster allocation, and the plant in water
+(terminal speed, neutral buoyancy, added-mass stability, a landed hull held against the current)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from controllers.hydrodynamics import (
+    added_mass_split,
+    damping_wrench_B,
+    relative_twist_B,
+    restoring_wrench_B,
+    terminal_speed_m_s,
+)
+from controllers.thrust_allocation import actuated_rank, allocate, allocation_matrix
+from diagrams.missions.uvms_motion import RESTING_SETTLE_S, make_uvms_dynamics, thruster_layout
+from diagrams.plants.hull_contact import HullContact
+from diagrams.plants.terrain import Terrain
+from diagrams.plants.uvms import HULL_CENTRE_V, HULL_SIZE_M, make_uvms
+from diagrams.plants.uvms_dynamics import vectored_eight
+from diagrams.plants.uvms import rpy_to_rotation
+from diagrams.scenario import Scenario, UvmsConfig
+
+
+# ----- Fossen's math alone -------------------------------------------------------------------------
+def test_damping_opposes_the_relative_velocity_not_the_absolute_one():
+    R = rpy_to_rotation(0.0, 0.0, 0.5)
+    current = np.array([0.0, 0.1, 0.0])
+    nu = np.concatenate([np.zeros(3), R.T @ current])  # drifting with the water
+    nu_r = relative_twist_B(R, nu, current)
+    assert np.allclose(nu_r, 0.0, atol=1e-15)
+    w = damping_wrench_B(nu_r, np.ones(6), np.ones(6))
+    assert np.allclose(w, 0.0, atol=1e-15)
+    # held still in the current: the water pushes along the current
+    w = damping_wrench_B(relative_twist_B(R, np.zeros(6), current), np.ones(6), np.ones(6))
+    assert (R @ w[3:]) @ current > 0.0
+
+
+@pytest.mark.parametrize("axis", [0, 1])
+def test_restoring_moment_rights_a_tilted_hull(axis):
+    W = B = 2000.0
+    r_G, r_B = np.array([0.1, 0.0, -0.05]), np.array([0.1, 0.0, 0.05])
+    for angle in (0.2, -0.3):
+        rpy = [0.0, 0.0, 0.7]
+        rpy[axis] = angle
+        w = restoring_wrench_B(rpy_to_rotation(*rpy), W, B, r_G, r_B)
+        # the moment turns the tilt back: opposite sign to the angle, B * BG * sin(angle) for a pure roll/pitch
+        assert np.sign(w[axis]) == -np.sign(angle)
+        assert abs(w[axis]) == pytest.approx(B * 0.1 * abs(np.sin(angle)), rel=1e-9)
+        assert np.allclose(w[3:], 0.0, atol=1e-9)  # neutral: no net force
+
+
+def test_terminal_speed_balances_the_drag():
+    for F in (5.0, 113.0, -40.0):
+        v = terminal_speed_m_s(F, 30.0, 516.6)
+        assert 30.0 * v + 516.6 * v * abs(v) == pytest.approx(F, rel=1e-12)
+
+
+def test_lagged_added_mass_is_stable_below_ratio_one():
+    """The stated treatment's criterion: a 1-DOF hull under a constant force with the residual added
+    mass lagged a step converges to the exact response when residual / (m + iso) < 1, and diverges
+    above."""
+    def response(m, residual, steps=400, h=0.005, F=100.0, d=50.0):
+        v, a_prev, out = 0.0, 0.0, []
+        for _ in range(steps):
+            a = (F - d * v - residual * a_prev) / m
+            v += h * a
+            a_prev = a
+            out.append(a)
+        return np.array(out)
+
+    split = added_mass_split(np.array([15.0, 40.0, 35.0, 70.0, 150.0, 200.0]))
+    m = 180.0 + split.isotropic_kg
+    assert split.lag_ratio(180.0) < 1.0
+    a = response(m, float(split.residual_kg.max()))
+    exact = response(m + float(split.residual_kg.max()), 0.0)
+    assert np.max(np.abs(a[50:] - exact[50:])) < 1e-3
+    # the whole added mass lagged (nothing in the plant's inertia): ratio 200 / 180 > 1
+    assert np.max(np.abs(response(180.0, 200.0)[-10:])) > 1e3
+
+
+# ----- thruster allocation ----------------------------------------------------------------------------
+def _layout_B():
+    t = vectored_eight()
+    return allocation_matrix(t.positions_m, t.directions, t.moment_ratios_m), t.max_thrust_n
+
+
+def test_vectored_layout_actuates_six_dof_and_the_horizontal_four_do_not():
+    B, _ = _layout_B()
+    assert actuated_rank(B) == 6
+    assert actuated_rank(B[:, :4]) == 3  # surge, sway, yaw
+    assert actuated_rank(B[:, 4:]) < 6 and np.allclose(B[3:5, 4:], 0.0)  # no surge or sway
+
+
+def test_allocation_reproduces_a_feasible_wrench():
+    B, u_max = _layout_B()
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        w = rng.uniform(-1, 1, 6) * np.array([10, 10, 10, 30, 30, 30])
+        u, saturated = allocate(B, w, u_max)
+        assert not saturated
+        assert np.max(np.abs(B @ u - w)) <= 1e-9
+        assert np.all(np.abs(u) <= u_max)
+
+
+def test_allocation_reports_saturation_for_an_infeasible_wrench():
+    B, u_max = _layout_B()
+    w = np.array([0.0, 0.0, 0.0, 500.0, 0.0, 0.0])  # more surge than four T200 give (113 N)
+    u, saturated = allocate(B, w, u_max)
+    assert saturated
+    assert np.all(np.abs(u) <= u_max + 1e-12)
+    assert (B @ u)[3] == pytest.approx(4 * 40.0 / np.sqrt(2.0), rel=1e-9)  # all four at their limit
+    # a feasible wrench needing one thruster near its limit is not reported
+    u, saturated = allocate(B, np.array([0, 0, 0, 0, 0, 100.0]), u_max)  # front pair at 36 N
+    assert not saturated and np.max(np.abs(u)) <= 40.0
+
+
+# ----- the plant in water -----------------------------------------------------------------------------
+def _dynamic(eta, current=(0.0, 0.0, 0.0), duration_s=5.0, ydot=None, terrain=None, **plant_changes):
+    """Simulate the dynamic UVMS from rest at ``eta`` under a constant TPIK command ``ydot``; return
+    times, plant positions, measured twists, thrusts and contact forces every 5 ms."""
+    u = UvmsConfig(current_m_s=list(current))
+    u.plant.mode = "dynamic"
+    for key, value in plant_changes.items():
+        if key in ("net_weight_in_water_n", "mass_kg", "added_mass"):
+            setattr(u.plant.hull, key, value)
+        elif key == "friction_coefficient":
+            u.contact.friction_coefficient = value
+        else:
+            setattr(u.plant, key, value)
+    scenario = Scenario(mission="uvms", uvms=u)
+    kinematic = make_uvms(None, terrain)
+    contact = HullContact(kinematic.terrain, HULL_SIZE_M, hull_centre_V=HULL_CENTRE_V)
+    q0 = kinematic.positions(eta, u.q0_rad)
+    diagram = make_uvms_dynamics(scenario, kinematic, contact, q0)
+    simulator = Simulator(diagram)
+    ctx = simulator.get_mutable_context()
+    diagram.GetInputPort("ydot").FixValue(ctx, np.zeros(13) if ydot is None else np.asarray(ydot, float))
+    out = {k: [] for k in ("t", "q", "twist_V", "thrust", "contact_force_n", "landed", "saturated")}
+    simulator.Initialize()
+    for t in np.arange(0.0, duration_s + 1e-9, 0.005):
+        simulator.AdvanceTo(t)
+        out["t"].append(t)
+        for port in ("q", "twist_V", "thrust", "contact_force_n", "landed", "saturated"):
+            out[port].append(diagram.GetOutputPort(port).Eval(ctx).copy())
+    return {k: np.array(v) for k, v in out.items()}, diagram
+
+
+ETA_MIDWATER = [10.5, 37.5, -38.0, 0.0, 0.0, 0.5]
+
+
+def test_neutral_buoyancy_holds_depth_without_command():
+    """Weight and buoyancy balance: with no command and no current the hull holds its depth within
+    1 cm over 5 s, and the thrusters are not what holds it (their vertical force stays small)."""
+    out, diagram = _dynamic(ETA_MIDWATER, net_weight_in_water_n=0.0, duration_s=5.0)
+    z = out["q"][:, 6]
+    assert np.max(np.abs(z - z[0])) <= 0.01
+    B = diagram.allocation_matrix
+    heave = np.array([(B @ u)[5] for u in out["thrust"]])
+    assert np.max(np.abs(heave)) < 5.0
+
+
+def test_constant_thrust_reaches_the_terminal_speed_of_the_damping():
+    """A surge command beyond reach saturates the four horizontal thrusters (113 N of surge together):
+    the hull settles at the speed the surge damping predicts, to 2 %."""
+    ydot = np.zeros(13)
+    ydot[10] = 2.0  # surge [m/s], far beyond what the thrusters give
+    out, diagram = _dynamic(ETA_MIDWATER, net_weight_in_water_n=0.0, duration_s=8.0, ydot=ydot)
+    B = diagram.allocation_matrix
+    F = (B @ out["thrust"][-1])[3]
+    assert F == pytest.approx(4 * 40.0 / np.sqrt(2.0), rel=1e-6)
+    hull = UvmsConfig().plant.hull
+    v_terminal = terminal_speed_m_s(F, hull.linear_damping[3], hull.quadratic_damping[3])
+    assert out["twist_V"][-1][3] == pytest.approx(v_terminal, rel=0.02)
+    assert np.all(out["saturated"][-100:, 0] > 0.5)
+
+
+def test_added_mass_treatment_is_stable_at_the_plant_step():
+    """A heave step command: the measured heave speed rises without step-to-step oscillation (the
+    lagged residual added mass would ring, or grow, if its ratio were >= 1)."""
+    ydot = np.zeros(13)
+    ydot[12] = 0.1
+    out, _ = _dynamic(ETA_MIDWATER, net_weight_in_water_n=0.0, duration_s=3.0, ydot=ydot)
+    w = out["twist_V"][:, 5]
+    assert w[-1] == pytest.approx(0.1, abs=0.01)
+    dd = np.diff(w, 2)
+    assert np.max(np.abs(dd[20:])) < 2e-3  # no ringing at the plant step (5 ms)
+    assert np.all(np.isfinite(w))
+
+
+ETA_ON_SEABED_XY = (10.8, 37.5)
+SETTLE_S = RESTING_SETTLE_S
+
+
+def _resting_eta(terrain: Terrain, clearance_m=0.001):
+    """A level hull over a flat seabed, its bottom ``clearance_m`` above it, heading the nodule's way."""
+    x, y = ETA_ON_SEABED_XY
+    return [x, y, terrain.height_m(x, y) + 0.42 + clearance_m, 0.0, 0.0, -0.07]
+
+
+@pytest.mark.parametrize("friction", [0.5])
+def test_contact_holds_a_landed_hull_against_the_current(friction):
+    """A hull set down on a flat seabed with the 0.1 m/s current on and no command: it comes to rest on
+    its skids (thrusters ramped off), the contact carries its net weight in water (within 20 %), and
+    friction holds it: it moves under 1 cm and 0.5 deg over the 3 s after it rests."""
+    terrain = Terrain.flat(-39.7)
+    out, _ = _dynamic(
+        _resting_eta(terrain), current=(0.0, 0.1, 0.0), duration_s=6.0, terrain=terrain, friction_coefficient=friction
+    )
+    rest = np.flatnonzero(out["landed"][:, 0] >= 1.0)
+    assert rest.size and out["t"][rest[0]] < 2.0
+    k = int(np.searchsorted(out["t"], out["t"][rest[0]] + SETTLE_S))  # thrusters off, then settled
+    W = UvmsConfig().plant.hull.net_weight_in_water_n
+    F = out["contact_force_n"][k:, 0]
+    assert np.all(np.abs(F - W) <= 0.2 * W), (F.min(), F.max(), W)
+    p = out["q"][k:, 4:7]
+    assert np.max(np.linalg.norm(p - p[0], axis=1)) <= 0.01
+    quat = out["q"][k:, :4]
+    angle = 2 * np.arccos(np.clip(np.abs(quat @ quat[0]), -1, 1))
+    assert np.rad2deg(np.max(angle)) <= 0.5
+    # no hull point more than 1 cm inside the seabed
+    assert np.min(out["q"][k:, 6]) - 0.42 >= terrain.height_m(*ETA_ON_SEABED_XY) - 0.01
+
+
+def test_bad_dynamic_parameters_are_refused_by_the_scenario():
+    from diagrams.scenario import ScenarioError, check_sanity
+
+    s = Scenario(mission="uvms")
+    s.uvms.plant = dataclasses.replace(s.uvms.plant, time_step_s=0.002)  # 5 ms / 2 ms
+    with pytest.raises(ScenarioError, match="uvms.plant.time_step_s"):
+        check_sanity(s)
+    layout = thruster_layout(Scenario(mission="uvms").uvms.plant)
+    assert layout.positions_m.shape == (8, 3)
