@@ -80,7 +80,7 @@ class UvmsParams:
     align_max_rate_rad_s: float = 0.3
     align_min_rate_rad_s: float = 0.05
     align_floor_full_rad: float = 0.0175
-    landing_target_m: float = -0.02
+    landing_target_m: float = -0.04
     """The clearance the landing drives the hull's lowest point to [m] (below 0: pressed on the seabed)."""
     landing_gain_1_s: float = 0.5
     landing_max_speed_m_s: float = 0.3
@@ -226,7 +226,13 @@ def build_mission(
     clearance = None
     if len(p.beam_origins_V):
         clearance = HullClearanceEstimate(
-            "vehicle", "beam_range_m", "beam_age_s", p.beam_origins_V, p.hull_size_m, p.beam_max_age_s, p.hull_centre_V
+            "vehicle",
+            "beam_range_m",
+            "beam_age_s",
+            p.beam_origins_V,
+            p.hull_size_m,
+            p.beam_max_age_s,
+            p.hull_centre_V,
         )
     landing = LandingTask(
         "landing",

@@ -11,10 +11,9 @@ from pydrake.systems.primitives import Demultiplexer
 
 from controllers.missions.uvms import TOOL_DOWN_W, UvmsParams, build_mission
 from controllers.se3 import rotation_log
+from controllers.tasks.hull_clearance import HullClearanceEstimate
 from controllers.tasks.point_tasks import axis_angle_rad
 from controllers.tasks.vehicle_tasks import misalignment_rad, tilt_rad
-from controllers.snapshot import FrameState, Snapshot
-from controllers.tasks.hull_clearance import HullClearanceEstimate
 from diagrams.plants.hull_contact import ContactParams, HullContact, SeaWorld
 from diagrams.plants.hull_sensors import ContactSwitch, MultiBeamSensor
 from diagrams.plants.range_sensor import AltitudeSensor
@@ -26,9 +25,9 @@ from diagrams.plants.uvms import (
     VEHICLE_V_MAX_M_S,
     VEHICLE_W_MAX_RAD_S,
     Uvms,
-    p_VB,
     X_WV_from_eta,
     make_uvms,
+    p_VB,
 )
 from diagrams.results import goal_report, loop_log
 from diagrams.scenario import Scenario, ScenarioError, uvms_terrain
@@ -330,8 +329,8 @@ def assemble_uvms_log(
     log["hull_clearance_m"] = world[:, 4]
     log["beam_range_m"] = logs["beam_range"][1]
     log["beam_age_s"] = logs["beam_age"][1]
-    log["predicted_clearance_m"] = predicted_clearances(
-        sim.extra["clearance"], log["X_WV"], log["beam_range_m"], log["beam_age_s"]
+    log["predicted_clearance_m"] = sim.extra["clearance"].clearance_rows_m(
+        log["X_WV"], log["beam_range_m"], log["beam_age_s"]
     )
     bottom = np.einsum("nij,j->ni", log["X_WV"][:, :3, :3], uvms.hull_bottom_p_V) + log["X_WV"][:, :3, 3]
     log["true_altitude_m"] = bottom[:, 2] - uvms.terrain.height_m(bottom[:, 0], bottom[:, 1])
@@ -346,16 +345,6 @@ def assemble_uvms_log(
     log["workspace_distance_m"] = np.hypot(*(p_N[:2] - log["X_WB"][:, :2, 3]).T)
     assemble_dynamics_log(sim, logs, log)
     return log
-
-
-def predicted_clearances(estimate: HullClearanceEstimate, X_WV, ranges, ages) -> np.ndarray:
-    """The landing's predicted hull clearance [m] at each logged row (NaN without a plane)."""
-    J0 = np.zeros((6, 1))
-    out = np.empty(len(X_WV))
-    for k, X in enumerate(X_WV):
-        s = Snapshot(0.0, 1, np.zeros(0), {"vehicle": FrameState(X, J0)}, {"beam_range_m": ranges[k], "beam_age_s": ages[k]})
-        out[k] = estimate.clearance_m(s)
-    return out
 
 
 def _first(mask: np.ndarray) -> int | None:
@@ -485,9 +474,7 @@ def uvms_metrics(sim: Simulation, log: dict[str, np.ndarray]) -> dict:
         else bool(abs(log["misalignment_rad"][k_touch]) <= u.landing.aligned_tolerance_rad),
         "misalignment_at_landing_start_deg": None if not landing.any() else float(mis_deg[_first(landing)]),
         "misalignment_at_landing_end_deg": None if k_land_end is None else float(mis_deg[k_land_end]),
-        "max_landed_misalignment_deg": None
-        if k_touch is None
-        else float(np.max(np.abs(mis_deg[k_touch:]))),
+        "max_landed_misalignment_deg": None if k_touch is None else float(np.max(np.abs(mis_deg[k_touch:]))),
         "hull_clearance_at_landing_end_m": None
         if k_land_switch is None
         else float(log["hull_clearance_m"][k_land_switch]),
@@ -530,7 +517,9 @@ def uvms_metrics(sim: Simulation, log: dict[str, np.ndarray]) -> dict:
     else:
         metrics["manipulation"] = None
     if "fixed_base_manipulation" not in names:  # the landing plan: its goal is the touchdown
-        metrics["goal"] = goal_report(log, float(log["hull_clearance_m"][-1]), float(abs(log["misalignment_rad"][-1])))
+        metrics["goal"] = goal_report(
+            log, float(log["hull_clearance_m"][-1]), float(abs(log["misalignment_rad"][-1]))
+        )
         return metrics
     if is_dynamic(sim.scenario):
         metrics["dynamics"] = dynamics_metrics(sim, log, k_touch)
