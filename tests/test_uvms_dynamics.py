@@ -169,7 +169,7 @@ def test_constant_thrust_reaches_the_terminal_speed_of_the_damping():
     the hull settles at the speed the surge damping predicts, to 2 %."""
     ydot = np.zeros(13)
     ydot[10] = 2.0  # surge [m/s], far beyond what the thrusters give
-    out, diagram = _dynamic(ETA_MIDWATER, net_weight_in_water_n=0.0, duration_s=8.0, ydot=ydot)
+    out, diagram = _dynamic(ETA_MIDWATER, net_weight_in_water_n=0.0, duration_s=5.0, ydot=ydot)
     B = diagram.allocation_matrix
     F = (B @ out["thrust"][-1])[3]
     assert F == pytest.approx(4 * 40.0 / np.sqrt(2.0), rel=1e-6)
@@ -209,7 +209,7 @@ def test_contact_holds_a_landed_hull_against_the_current(friction):
     friction holds it: it moves under 1 cm and 0.5 deg over the 3 s after it rests."""
     terrain = Terrain.flat(-39.7)
     out, _ = _dynamic(
-        _resting_eta(terrain), current=(0.0, 0.1, 0.0), duration_s=6.0, terrain=terrain, friction_coefficient=friction
+        _resting_eta(terrain), current=(0.0, 0.1, 0.0), duration_s=5.0, terrain=terrain, friction_coefficient=friction
     )
     rest = np.flatnonzero(out["landed"][:, 0] >= 1.0)
     assert rest.size and out["t"][rest[0]] < 2.0
@@ -229,7 +229,7 @@ def test_contact_holds_a_landed_hull_against_the_current(friction):
 def test_bad_dynamic_parameters_are_refused_by_the_scenario():
     from diagrams.scenario import ScenarioError, check_sanity
 
-    s = Scenario(mission="uvms")
+    s = Scenario(mission="uvms", name="t")
     s.uvms.plant = dataclasses.replace(s.uvms.plant, time_step_s=0.002)  # 5 ms / 2 ms
     with pytest.raises(ScenarioError, match="uvms.plant.time_step_s"):
         check_sanity(s)
