@@ -346,7 +346,8 @@ class HullDynamicsConfig:
     quadratic_damping: list[float] = field(default_factory=_default_quadratic_damping)
     """Diagonal quadratic damping, same order [N m s^2/rad^2 x3, N s^2/m^2 x3], >= 0."""
     added_mass: list[float] = field(default_factory=lambda: [15.0, 40.0, 35.0, 70.0, 150.0, 200.0])
-    """Diagonal added mass ``[K_p, M_q, N_r, X_u, Y_v, Z_w]`` (dotted derivatives) [kg m^2 x3, kg x3], >= 0."""
+    """Diagonal added mass ``[K_p, M_q, N_r, X_u, Y_v, Z_w]`` (dotted derivatives), >= 0
+    [kg m^2 x3, kg x3]."""
     net_weight_in_water_n: float = 58.86
     """The whole UVMS's weight minus its buoyancy [N] (6 kg heavy): what a landed hull rests on."""
 
@@ -648,7 +649,9 @@ def _sanity_uvms_plant(p: UvmsPlantConfig, dt_s: float, need) -> None:
     from controllers.thrust_allocation import actuated_rank, allocation_matrix
 
     where = "uvms.plant"
-    need(p.mode in ("kinematic", "dynamic"), f"{where}.mode", f"expected kinematic or dynamic, got {p.mode!r}")
+    need(
+        p.mode in ("kinematic", "dynamic"), f"{where}.mode", f"expected kinematic or dynamic, got {p.mode!r}"
+    )
     need(p.time_step_s > 0.0, f"{where}.time_step_s", f"must be > 0, got {p.time_step_s}")
     ratio = dt_s / p.time_step_s
     need(
@@ -660,7 +663,9 @@ def _sanity_uvms_plant(p: UvmsPlantConfig, dt_s: float, need) -> None:
     need(h.mass_kg > 0.0, f"{where}.hull.mass_kg", f"must be > 0, got {h.mass_kg}")
     for name in ("linear_damping", "quadratic_damping", "added_mass"):
         values = getattr(h, name)
-        need(len(values) == 6, f"{where}.hull.{name}", f"expected 6 values (angular first), got {len(values)}")
+        need(
+            len(values) == 6, f"{where}.hull.{name}", f"expected 6 values (angular first), got {len(values)}"
+        )
         bad = [i for i, c in enumerate(values) if not c >= 0.0]
         need(not bad, f"{where}.hull.{name}", f"entries {bad} must be >= 0, got {values}")
     ratio_lag = added_mass_split(np.asarray(h.added_mass)).lag_ratio(h.mass_kg)
@@ -675,7 +680,8 @@ def _sanity_uvms_plant(p: UvmsPlantConfig, dt_s: float, need) -> None:
         f"{where}.hull.net_weight_in_water_n",
         f"a near-neutral vehicle: at most 20 % of the hull's weight, got {h.net_weight_in_water_n}",
     )
-    need(len(p.thrusters) >= 6, f"{where}.thrusters", f"need at least 6 thrusters for 6 DOF, got {len(p.thrusters)}")
+    n = len(p.thrusters)
+    need(n >= 6, f"{where}.thrusters", f"need at least 6 thrusters for 6 DOF, got {n}")
     for i, t in enumerate(p.thrusters):
         tw = f"{where}.thrusters[{i}]"
         need(len(t.position_m) == 3, f"{tw}.position_m", f"expected [x, y, z] [m], got {t.position_m}")
@@ -685,7 +691,9 @@ def _sanity_uvms_plant(p: UvmsPlantConfig, dt_s: float, need) -> None:
         )
         need(t.max_thrust_n > 0.0, f"{tw}.max_thrust_n", f"must be > 0, got {t.max_thrust_n}")
     B = allocation_matrix(
-        [t.position_m for t in p.thrusters], [t.direction for t in p.thrusters], [t.moment_ratio_m for t in p.thrusters]
+        [t.position_m for t in p.thrusters],
+        [t.direction for t in p.thrusters],
+        [t.moment_ratio_m for t in p.thrusters],
     )
     rank = actuated_rank(B)
     need(rank == 6, f"{where}.thrusters", f"the layout actuates only {rank} of the hull's 6 DOF")

@@ -104,9 +104,12 @@ def build_report(
         t = time.perf_counter()
         sections[key] = module.section(runs, book, links)
         timings[key] = time.perf_counter() - t
-    from report import robustness
+    from report import robustness, uvms_dynamics
 
     sections["robustness"] = robustness.section(results_dir)
+    t = time.perf_counter()
+    sections["uvms_dynamics"] = uvms_dynamics.section(runs, book)
+    timings["uvms_dynamics"] = time.perf_counter() - t
     t = time.perf_counter()
     book.render(out_dir)
     timings["svg"] = time.perf_counter() - t

@@ -38,6 +38,7 @@ Q4_RUNS = {
 
 EX1_RUNS = (
     "ex1",
+    "ex1_dynamic",
     "ex1_q5_lab",
     "ex1_q6_no_workspace",
     "ex1_q6_workspace",
@@ -98,6 +99,15 @@ def run_line(summary: dict) -> str:
             f"| current on {manip['current_on_fraction']:.0%} of manipulation"
             f" | nodule {'reachable' if manip['nodule_reachable'] else 'OUT OF REACH'}"
             f" | tool {_num(m.get('tool_final_distance_m'), '.4f', ' m')} from its goal"
+        )
+    dyn = m.get("dynamics")
+    if dyn:
+        rest = dyn.get("landed") or {}
+        parts.append(
+            f"| dynamic: thrust {dyn['max_thrust_use']:.0%} of limit"
+            f" ({dyn['thrust_saturated_steps']} saturated), torque {dyn['max_torque_use']:.0%},"
+            f" contact {_num(rest.get('contact_force_mean_n'), '.1f', ' N')}"
+            f" vs weight in water {dyn['net_weight_in_water_n']:.1f} N"
         )
     act = m.get("max_activation", {})
     parts.append(

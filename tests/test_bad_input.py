@@ -47,7 +47,12 @@ CASES = [
     ("unknown_uvms_key", U + "uvms:\n  altimeter:\n    rate: 5.0\n", "uvms.altimeter.rate", "unknown field"),
     # mission 1's dynamic mode
     ("unknown_plant_mode", U + "uvms:\n  plant:\n    mode: wet\n", "uvms.plant.mode", "kinematic or dynamic"),
-    ("negative_hull_mass", U + "uvms:\n  plant:\n    hull:\n      mass_kg: -5.0\n", "uvms.plant.hull.mass_kg", "> 0"),
+    (
+        "negative_hull_mass",
+        U + "uvms:\n  plant:\n    hull:\n      mass_kg: -5.0\n",
+        "uvms.plant.hull.mass_kg",
+        "> 0",
+    ),
     (
         "negative_damping",
         U + "uvms:\n  plant:\n    hull:\n      linear_damping: [20, 40, 40, -30, 50, 70]\n",
@@ -73,7 +78,14 @@ CASES = [
         + "uvms:\n  plant:\n    thrusters:\n"
         + "".join(
             f"      - {{position_m: [{x}, {y}, 0.0], direction: [{dx}, {dy}, 0.0]}}\n"
-            for x, y, dx, dy in [(0.5, 0.5, 1, 1), (0.5, -0.5, 1, -1), (-1, 0.5, 1, -1), (-1, -0.5, 1, 1), (0, 0.5, 1, 0), (0, -0.5, 0, 1)]
+            for x, y, dx, dy in [
+                (0.5, 0.5, 1, 1),
+                (0.5, -0.5, 1, -1),
+                (-1, 0.5, 1, -1),
+                (-1, -0.5, 1, 1),
+                (0, 0.5, 1, 0),
+                (0, -0.5, 0, 1),
+            ]
         ),
         "uvms.plant.thrusters",
         "actuates only 3 of the hull's 6 DOF",

@@ -46,7 +46,9 @@ def test_committed_scenario_loads_and_builds(path):
     assert s.dt_s > 0 and s.duration_s > 0
     s.recording.meshcat_recording = False
     sim = build(s)
-    assert sim.diagram.GetSubsystemByName("integrator") is not None
+    # what moves the robots: the kinematic integrator, or a dynamic plant's subsystem
+    names = {system.get_name() for system in sim.diagram.GetSystems()}
+    assert names & {"integrator", "uvms_dynamics", "cell_dynamics"}
 
 
 def test_ex2_values_come_from_the_file():

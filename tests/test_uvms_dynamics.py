@@ -20,9 +20,8 @@ from controllers.thrust_allocation import actuated_rank, allocate, allocation_ma
 from diagrams.missions.uvms_motion import RESTING_SETTLE_S, make_uvms_dynamics, thruster_layout
 from diagrams.plants.hull_contact import HullContact
 from diagrams.plants.terrain import Terrain
-from diagrams.plants.uvms import HULL_CENTRE_V, HULL_SIZE_M, make_uvms
+from diagrams.plants.uvms import HULL_CENTRE_V, HULL_SIZE_M, make_uvms, rpy_to_rotation
 from diagrams.plants.uvms_dynamics import vectored_eight
-from diagrams.plants.uvms import rpy_to_rotation
 from diagrams.scenario import Scenario, UvmsConfig
 
 
@@ -48,7 +47,7 @@ def test_restoring_moment_rights_a_tilted_hull(axis):
         rpy = [0.0, 0.0, 0.7]
         rpy[axis] = angle
         w = restoring_wrench_B(rpy_to_rotation(*rpy), W, B, r_G, r_B)
-        # the moment turns the tilt back: opposite sign to the angle, B * BG * sin(angle) for a pure roll/pitch
+        # the moment turns the tilt back: opposite to the angle, B BG sin(angle) for a pure roll or pitch
         assert np.sign(w[axis]) == -np.sign(angle)
         assert abs(w[axis]) == pytest.approx(B * 0.1 * abs(np.sin(angle)), rel=1e-9)
         assert np.allclose(w[3:], 0.0, atol=1e-9)  # neutral: no net force
@@ -64,6 +63,7 @@ def test_lagged_added_mass_is_stable_below_ratio_one():
     """The stated treatment's criterion: a 1-DOF hull under a constant force with the residual added
     mass lagged a step converges to the exact response when residual / (m + iso) < 1, and diverges
     above."""
+
     def response(m, residual, steps=400, h=0.005, F=100.0, d=50.0):
         v, a_prev, out = 0.0, 0.0, []
         for _ in range(steps):
@@ -209,7 +209,11 @@ def test_contact_holds_a_landed_hull_against_the_current(friction):
     friction holds it: it moves under 1 cm and 0.5 deg over the 3 s after it rests."""
     terrain = Terrain.flat(-39.7)
     out, _ = _dynamic(
-        _resting_eta(terrain), current=(0.0, 0.1, 0.0), duration_s=5.0, terrain=terrain, friction_coefficient=friction
+        _resting_eta(terrain),
+        current=(0.0, 0.1, 0.0),
+        duration_s=5.0,
+        terrain=terrain,
+        friction_coefficient=friction,
     )
     rest = np.flatnonzero(out["landed"][:, 0] >= 1.0)
     assert rest.size and out["t"][rest[0]] < 2.0

@@ -29,7 +29,9 @@ class SeabedAttitudeTask(Task):
 
     kind = TaskKind.EQUALITY
 
-    def __init__(self, name: str, frame: str, clearance: HullClearanceEstimate, gain_1_s: float, max_rate_rad_s: float):
+    def __init__(
+        self, name: str, frame: str, clearance: HullClearanceEstimate, gain_1_s: float, max_rate_rad_s: float
+    ):
         super().__init__(name, 2, ("wx", "wy"))
         self.frame = frame
         self.clearance = clearance

@@ -14,6 +14,13 @@ from controllers.se3 import rotation_log
 from controllers.tasks.hull_clearance import HullClearanceEstimate
 from controllers.tasks.point_tasks import axis_angle_rad
 from controllers.tasks.vehicle_tasks import misalignment_rad, tilt_rad
+from diagrams.missions.uvms_motion import (
+    add_uvms_motion,
+    assemble_dynamics_log,
+    dynamics_metrics,
+    is_dynamic,
+    log_dynamics,
+)
 from diagrams.plants.hull_contact import ContactParams, HullContact, SeaWorld
 from diagrams.plants.hull_sensors import ContactSwitch, MultiBeamSensor
 from diagrams.plants.range_sensor import AltitudeSensor
@@ -42,7 +49,6 @@ from diagrams.simulation import (
 from diagrams.systems.command_map import VehicleArmCommandMap
 from diagrams.systems.controller import TpikController
 from diagrams.systems.drift_observer import DriftObserver
-from diagrams.missions.uvms_motion import add_uvms_motion, assemble_dynamics_log, dynamics_metrics, is_dynamic, log_dynamics
 from diagrams.systems.kinematics import AgentView, KinematicsSystem
 from diagrams.systems.plant_view import PlantView
 from diagrams.systems.reading_watch import ReadingWatch

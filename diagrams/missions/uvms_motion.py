@@ -4,9 +4,9 @@ subsystem, and the dynamic mode's logs and numbers."""
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
-from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer, Propeller, PropellerInfo
 from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer, Propeller, PropellerInfo
+from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
 
 from controllers.se3 import rotation_log
 from diagrams.plants.hull_contact import HullContact, pose_from_floating
@@ -91,10 +91,16 @@ class MeasuredUvms(LeafSystem):
         self._results = self.DeclareAbstractInputPort(
             "contact_results", plant.get_contact_results_output_port().Allocate()
         )
-        self.DeclareVectorOutputPort("q", self._nq, lambda c, o: o.SetFromVector(self._state.Eval(c)[: self._nq]))
-        self.DeclareVectorOutputPort("twist_V", 6, lambda c, o: o.SetFromVector(hull_state(self._state.Eval(c), dyn)[2]))
+        self.DeclareVectorOutputPort(
+            "q", self._nq, lambda c, o: o.SetFromVector(self._state.Eval(c)[: self._nq])
+        )
+        self.DeclareVectorOutputPort(
+            "twist_V", 6, lambda c, o: o.SetFromVector(hull_state(self._state.Eval(c), dyn)[2])
+        )
         self.DeclareVectorOutputPort("world", 5, self._calc_world)
-        self.DeclareVectorOutputPort("contact_wrench_W", 6, lambda c, o: o.SetFromVector(self.contact_wrench_W(c)))
+        self.DeclareVectorOutputPort(
+            "contact_wrench_W", 6, lambda c, o: o.SetFromVector(self.contact_wrench_W(c))
+        )
         self.DeclareVectorOutputPort(
             "contact_force_n", 1, lambda c, o: o.SetFromVector([self.contact_wrench_W(c)[5]])
         )
@@ -196,7 +202,9 @@ def make_uvms_dynamics(scenario: Scenario, kinematic: Uvms, contact: HullContact
     return diagram
 
 
-def add_uvms_motion(builder: DiagramBuilder, scenario: Scenario, uvms: Uvms, command_map, q0, view, world, contact):
+def add_uvms_motion(
+    builder: DiagramBuilder, scenario: Scenario, uvms: Uvms, command_map, q0, view, world, contact
+):
     """The subsystem that moves the UVMS: input ``ydot``, outputs ``q`` and ``world``. ``kinematic``: the
     kinematic integrator with the sea world (named ``integrator``, as before this seam); ``dynamic``:
     :func:`make_uvms_dynamics` (named ``uvms_dynamics``)."""

@@ -59,11 +59,11 @@ from pydrake.geometry import (
     AddCompliantHydroelasticProperties,
     AddContactMaterial,
     AddRigidHydroelasticProperties,
-    Sphere,
     InMemoryMesh,
     Mesh,
     ProximityProperties,
     SceneGraph,
+    Sphere,
 )
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
@@ -135,8 +135,16 @@ def default_quadratic_damping() -> list[float]:
     A = _box_face_areas_m2()
     lin = 0.5 * WATER_DENSITY_KG_M3 * 1.0 * A
     # a face of area A at the lever r turning at omega: force rho A (omega r)^2 / 2 at r, lever r / 4
-    ang = 0.5 * WATER_DENSITY_KG_M3 * np.array(
-        [A[2] * (ly / 4) ** 3 + A[1] * (lz / 4) ** 3, A[2] * (lx / 4) ** 3, A[1] * (lx / 4) ** 3 + A[0] * (ly / 4) ** 3]
+    ang = (
+        0.5
+        * WATER_DENSITY_KG_M3
+        * np.array(
+            [
+                A[2] * (ly / 4) ** 3 + A[1] * (lz / 4) ** 3,
+                A[2] * (lx / 4) ** 3,
+                A[1] * (lx / 4) ** 3 + A[0] * (ly / 4) ** 3,
+            ]
+        )
     )
     return [*np.round(ang, 1).tolist(), *np.round(lin, 1).tolist()]
 
@@ -220,7 +228,9 @@ def dynamic_sdf_text(hull: HullHydro) -> str:
 class ContactGeometry:
     """The skids (compliant hydroelastic boxes under the hull) and the seabed (rigid hydroelastic mesh)."""
 
-    skid_points_xy_m: tuple = tuple((x, y) for x in (0.65, 0.175, -0.3, -0.775, -1.25) for y in (0.55, 0.0, -0.55))
+    skid_points_xy_m: tuple = tuple(
+        (x, y) for x in (0.65, 0.175, -0.3, -0.775, -1.25) for y in (0.55, 0.0, -0.55)
+    )
     """Pads under the hull's bottom face, (x, y) in V [m]: a 5 x 3 grid from corner to corner (the seabed
     under a 2 x 1.2 m hull is not flat: with pads along the sides only, a bump under the middle went
     2 cm into the hull)."""
@@ -284,7 +294,9 @@ def add_dynamic_uvms(
         r = contact.skid_radius_m
         for i, (x, y) in enumerate(contact.skid_points_xy_m):
             props = ProximityProperties()
-            AddCompliantHydroelasticProperties(contact.resolution_hint_m, contact.hydroelastic_modulus_pa, props)
+            AddCompliantHydroelasticProperties(
+                contact.resolution_hint_m, contact.hydroelastic_modulus_pa, props
+            )
             AddContactMaterial(
                 contact.dissipation_s_m,
                 None,
@@ -296,7 +308,9 @@ def add_dynamic_uvms(
         mesh = Mesh(
             InMemoryMesh(
                 mesh_file=MemoryFile(
-                    terrain.obj_text(SEABED_X_RANGE_M, SEABED_Y_RANGE_M, SEABED_RESOLUTION_M), ".obj", "seabed.obj"
+                    terrain.obj_text(SEABED_X_RANGE_M, SEABED_Y_RANGE_M, SEABED_RESOLUTION_M),
+                    ".obj",
+                    "seabed.obj",
                 )
             )
         )
@@ -367,7 +381,10 @@ def vectored_eight() -> ThrusterLayout:
         ((cx - 0.8, 0.5, 0.0), (s, s, 0.0)),
         ((cx - 0.8, -0.5, 0.0), (s, -s, 0.0)),
     ]
-    vertical = [((cx + x, y, 0.3), (0.0, 0.0, 1.0)) for x, y in ((0.7, 0.45), (0.7, -0.45), (-0.7, 0.45), (-0.7, -0.45))]
+    vertical = [
+        ((cx + x, y, 0.3), (0.0, 0.0, 1.0))
+        for x, y in ((0.7, 0.45), (0.7, -0.45), (-0.7, 0.45), (-0.7, -0.45))
+    ]
     p = np.array([h[0] for h in horizontal + vertical])
     d = np.array([h[1] for h in horizontal + vertical])
     k = THRUSTER_MOMENT_RATIO_M * np.array([1, -1, -1, 1, 1, -1, -1, 1], dtype=float)

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.common.value import AbstractValue
 from pydrake.common.eigen_geometry import Quaternion
+from pydrake.common.value import AbstractValue
 from pydrake.math import RotationMatrix
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
@@ -126,4 +126,3 @@ class Hydrodynamics(LeafSystem):
             f.F_Bq_W = SpatialForce(np.zeros(3), np.array([0.0, 0.0, lift]))
             forces.append(f)
         output.set_value(forces)
-

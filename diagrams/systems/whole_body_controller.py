@@ -92,7 +92,9 @@ class WholeBodyController(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(self._h, 0.0, self._update)
         self._memo: tuple = (None, None)
         n_thr = self._B.shape[1]
-        self.DeclareVectorOutputPort("arm_torque", 7, lambda c, o: o.SetFromVector(self.compute(c)["tau_arm"]))
+        self.DeclareVectorOutputPort(
+            "arm_torque", 7, lambda c, o: o.SetFromVector(self.compute(c)["tau_arm"])
+        )
         self.DeclareVectorOutputPort("thrust", n_thr, lambda c, o: o.SetFromVector(self.compute(c)["thrust"]))
         self.DeclareVectorOutputPort(
             "saturated", 2, lambda c, o: o.SetFromVector(self.compute(c)["saturated"])
@@ -129,10 +131,14 @@ class WholeBodyController(LeafSystem):
         plant.CalcForceElementsContribution(ctx, forces)  # gravity
         w_ff = self._water.wrench_B(R, nu, np.zeros(3), np.zeros(3))
         world = plant.world_frame()
-        self._dyn.vehicle_body.AddInForce(ctx, np.zeros(3), SpatialForce(R @ w_ff[:3], R @ w_ff[3:]), world, forces)
+        self._dyn.vehicle_body.AddInForce(
+            ctx, np.zeros(3), SpatialForce(R @ w_ff[:3], R @ w_ff[3:]), world, forces
+        )
         for body, p_com, lift in self._arm_bodies:  # AddInForce takes the point and force in frame E = W
             R_WL = body.EvalPoseInWorld(ctx).rotation().matrix()
-            body.AddInForce(ctx, R_WL @ p_com, SpatialForce(np.zeros(3), np.array([0.0, 0.0, lift])), world, forces)
+            body.AddInForce(
+                ctx, R_WL @ p_com, SpatialForce(np.zeros(3), np.array([0.0, 0.0, lift])), world, forces
+            )
         tau = plant.CalcInverseDynamics(ctx, a, forces)
         tau_v = tau[self._veh_v]
         wrench_B = (1.0 - landed) * np.concatenate([R.T @ tau_v[:3], R.T @ tau_v[3:]])

@@ -1,0 +1,227 @@
+"""Mission 1's "Kinematic vs dynamic" part: ex1 (the lab's kinematic world) beside ex1_dynamic (the hull
+with mass in water, thrusters, the current dragging it and the seabed holding it)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from report import figures as F
+from report.results import Run
+from report.tables import Table
+
+KINEMATIC, DYNAMIC = "ex1", "ex1_dynamic"
+
+
+def _since(run: Run, action: str):
+    log = run.plot_log
+    names = [str(n) for n in log["phase_names"]]
+    if action not in names:
+        return log, np.zeros(len(log["t"]), bool)
+    return log, log["phase"] >= names.index(action)
+
+
+def trajectories_figure(kin: Run, dyn: Run) -> F.Figure:
+    """The vehicle's horizontal path and depth in both worlds."""
+    fig, axes = F.new_figure(1, 2, 2.6, sharex=False)
+    for run, style in ((kin, "-"), (dyn, "--")):
+        log = run.plot_log
+        p = log["X_WV"][:, :3, 3]
+        axes[0].plot(p[:, 0], p[:, 1], linestyle=style, label=run.name)
+        axes[1].plot(log["t"], p[:, 2], linestyle=style, label=run.name)
+    p_N = kin.plot_log["p_nodule"][0]
+    axes[0].plot([p_N[0]], [p_N[1]], "k*", label="nodule")
+    axes[0].set_xlabel("x [m]")
+    axes[0].set_ylabel("y [m]")
+    axes[0].set_aspect("equal", adjustable="datalim")
+    axes[1].set_xlabel("time [s]")
+    axes[1].set_ylabel("vehicle depth z [m]")
+    for ax in axes:
+        F.finish(ax, loc="best")
+    return fig
+
+
+def landed_motion_figure(kin: Run, dyn: Run) -> F.Figure:
+    """From touchdown on: the vehicle's displacement and rotation, both worlds, with the 0.1 m/s
+    current on and the vehicle-frozen command at zero."""
+    fig, axes = F.new_figure(2, 1, 2.0)
+    from controllers.se3 import rotation_log
+
+    for run, style in ((kin, "-"), (dyn, "--")):
+        landed = run.metrics.get("landed") or {}
+        t0 = landed.get("from_t_s")
+        if t0 is None:
+            continue
+        log = run.plot_log
+        m = log["t"] >= t0
+        X = log["X_WV"][m]
+        t = log["t"][m]
+        axes[0].plot(
+            t, 1e3 * np.linalg.norm(X[:, :3, 3] - X[0, :3, 3], axis=1), linestyle=style, label=run.name
+        )
+        rot = [np.rad2deg(np.linalg.norm(rotation_log(X[0, :3, :3].T @ Xk[:3, :3]))) for Xk in X]
+        axes[1].plot(t, rot, linestyle=style, label=run.name)
+    axes[0].axhline(10.0, **F.THRESHOLD_STYLE, label="1 cm")
+    axes[1].axhline(0.5, **F.THRESHOLD_STYLE, label="0.5 deg")
+    F.time_axes(axes[0], "displacement [mm]", [], xlabel=False)
+    F.time_axes(axes[1], "rotation [deg]", [])
+    for ax in axes:
+        F.finish(ax, loc="best")
+    return fig
+
+
+def effort_figure(dyn: Run) -> F.Figure:
+    """The dynamic run's thrusts (against the T200's limit), arm torques (against their effort limits)
+    and the seabed's vertical force on the hull against its net weight in water."""
+    log = dyn.plot_log
+    d = dyn.metrics["dynamics"]
+    fig, axes = F.new_figure(3, 1, 1.9)
+    t = log["t"]
+    for i in range(log["thrust_n"].shape[1]):
+        axes[0].plot(t, log["thrust_n"][:, i], linewidth=0.8, label=f"thruster {i + 1}")
+    limit = d["thrust_limit_n"][0]
+    axes[0].axhline(limit, **F.THRESHOLD_STYLE, label=f"+-{limit:g} N")
+    axes[0].axhline(-limit, **F.THRESHOLD_STYLE)
+    F.time_axes(axes[0], "thrust [N]", dyn.switches, xlabel=False)
+    F.finish(axes[0], ncol=5)
+    use = np.abs(log["arm_torque_n_m"]) / np.asarray(d["effort_limit_n_m"])
+    for j in range(use.shape[1]):
+        axes[1].plot(t, use[:, j], linewidth=0.8, label=f"joint {j + 1}")
+    axes[1].axhline(1.0, **F.THRESHOLD_STYLE, label="limit")
+    F.time_axes(axes[1], "|torque| / limit [-]", dyn.switches, xlabel=False)
+    F.finish(axes[1], ncol=4)
+    axes[2].plot(t, log["contact_force_n"], label="seabed's vertical force on the hull")
+    W = d["net_weight_in_water_n"]
+    axes[2].axhline(W, **F.THRESHOLD_STYLE, label=f"net weight in water {W:.0f} N")
+    F.time_axes(axes[2], "force [N]", dyn.switches)
+    F.finish(axes[2], loc="upper left")
+    return fig
+
+
+def twist_figure(dyn: Run) -> F.Figure:
+    """The vehicle twist the TPIK commands against the one the hull has (vehicle frame)."""
+    log = dyn.plot_log
+    fig, axes = F.new_figure(2, 1, 2.0)
+    labels = ("wx", "wy", "wz", "vx", "vy", "vz")
+    for i in range(3):
+        axes[0].plot(log["t"], log["nu"][:, 3 + i], label=f"{labels[3 + i]} commanded")
+        axes[0].plot(
+            log["t"], log["nu_measured"][:, 3 + i], linestyle="--", label=f"{labels[3 + i]} measured"
+        )
+        axes[1].plot(log["t"], log["nu"][:, i], label=f"{labels[i]} commanded")
+        axes[1].plot(log["t"], log["nu_measured"][:, i], linestyle="--", label=f"{labels[i]} measured")
+    F.time_axes(axes[0], "linear [m/s]", dyn.switches, xlabel=False)
+    F.time_axes(axes[1], "angular [rad/s]", dyn.switches)
+    for ax in axes:
+        F.finish(ax, ncol=3)
+    return fig
+
+
+def _fmt(x, unit: str = "", digits: int = 3) -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    return f"{x:.{digits}g}{unit}"
+
+
+def comparison_table(kin: Run, dyn: Run) -> Table:
+    rows = []
+
+    def row(label, f, unit="", digits=3):
+        rows.append((label, *(_fmt(f(r), unit, digits) for r in (kin, dyn))))
+
+    def g(*keys):
+        def get(run):
+            v = run.metrics
+            for k in keys:
+                if not isinstance(v, dict) or k not in v:
+                    return None
+                v = v[k]
+            return v
+
+        return get
+
+    row("landing starts [s]", g("switch_times_s", "landing"))
+    row("touchdown [s]", g("landing", "touchdown_t_s"))
+    row("misalignment at touchdown [deg]", g("landing", "landed_misalignment_deg"))
+    row("hull clearance at the landing's end [m]", g("landing", "hull_clearance_at_landing_end_m"))
+    row("vehicle motion from touchdown [m]", g("landed", "vehicle_position_change_m"))
+    row("vehicle rotation from touchdown [deg]", g("landed", "vehicle_rotation_change_deg"))
+    row("vehicle motion in manipulation [m]", g("manipulation", "vehicle_position_change_m"))
+    row("vehicle rotation in manipulation [deg]", g("manipulation", "vehicle_rotation_change_deg"))
+    row("tool's final distance [m]", g("tool_final_distance_m"))
+    row("tool axis from down at the end [deg]", g("tool_final_axis_angle_deg"))
+    row("joints within limits", g("joint_limits_respected"))
+    row("largest thrust / limit", g("dynamics", "max_thrust_use"))
+    row("steps with a thruster saturated", g("dynamics", "thrust_saturated_steps"))
+    row("largest arm torque / limit", g("dynamics", "max_torque_use"))
+    row("contact force at rest, mean [N]", g("dynamics", "landed", "contact_force_mean_n"))
+    row("contact force at rest, min-max [N]", lambda r: None)
+    rows[-1] = (
+        rows[-1][0],
+        "-",
+        _range(
+            g("dynamics", "landed", "contact_force_min_n")(dyn),
+            g("dynamics", "landed", "contact_force_max_n")(dyn),
+        ),
+    )
+    row("deepest hull point in the seabed [m]", g("dynamics", "landed", "max_depth_in_terrain_m"))
+    row("real-time factor", lambda r: r.summary["run"]["real_time_factor"])
+    return Table(
+        ("", KINEMATIC + " (kinematic)", DYNAMIC + " (dynamic)"),
+        tuple(rows),
+        f"Mission 1 in both worlds: {KINEMATIC} integrates the TPIK's command (the current added, the seabed "
+        f"a friction rule); {DYNAMIC} tracks it with thrusters and arm motors on a hull with mass in water.",
+        "tab-ex1-kinematic-dynamic",
+    )
+
+
+def _range(a, b) -> str:
+    return "-" if a is None or b is None else f"{a:.3g}-{b:.3g}"
+
+
+def section(runs: dict[str, Run], book: F.FigureBook) -> dict:
+    """The context of the part; ``available`` False gives the "not run" note."""
+    if KINEMATIC not in runs or DYNAMIC not in runs:
+        return {"available": False, "missing": [n for n in (KINEMATIC, DYNAMIC) if n not in runs]}
+    kin, dyn = runs[KINEMATIC], runs[DYNAMIC]
+    try:
+        d = dyn.metrics["dynamics"]
+        scen = dyn.scenario.uvms.plant
+        ctx = {
+            "available": True,
+            "table": comparison_table(kin, dyn),
+            "dynamics": d,
+            "time_step_ms": 1e3 * scen.time_step_s,
+            "n_thrusters": len(scen.thrusters),
+            "figures": {
+                "trajectories": book.add(
+                    "fig-ex1-dyn-trajectories",
+                    trajectories_figure(kin, dyn),
+                    f"{KINEMATIC} and {DYNAMIC}: the vehicle's horizontal path and depth.",
+                ),
+                "landed": book.add(
+                    "fig-ex1-dyn-landed",
+                    landed_motion_figure(kin, dyn),
+                    "From touchdown to the end (the vehicle-frozen command at zero, the 0.1 m/s current on): "
+                    "how far the vehicle moves and turns in each world.",
+                ),
+                "effort": book.add(
+                    "fig-ex1-dyn-effort",
+                    effort_figure(dyn),
+                    f"{DYNAMIC}: thrusts against the T200's limit, arm torques against their effort limits, "
+                    "and "
+                    "the seabed's vertical force on the hull against its net weight in water.",
+                ),
+                "twist": book.add(
+                    "fig-ex1-dyn-twist",
+                    twist_figure(dyn),
+                    f"{DYNAMIC}: the vehicle twist the TPIK commands (solid) and the one the hull has "
+                    "(dashed), "
+                    "vehicle frame.",
+                ),
+            },
+        }
+        return ctx
+    except (KeyError, TypeError, ValueError) as e:  # a results folder of another version
+        return {"available": False, "error": f"{type(e).__name__}: {e}", "missing": []}
