@@ -17,8 +17,9 @@ import numpy as np
 from benchmarks.harness import machine, table, write_json
 
 SEGMENT_S = 8.0
-"""0-2 s: descend at 5 cm/s from 5 cm above the seabed; 2-4 s: rest (thrusters ramp off); 4-8 s: arm
-joints 1 and 2 at 0.3 rad/s for 2 s, then back."""
+"""0-2 s: descend at 5 cm/s from 5 cm above a flat seabed (the lab's slopes 8-12 deg under the hull: a level
+hull set down there tips onto it, which is the landing's business, not the step's); 2-4 s: rest (thrusters
+ramp off); 4-8 s: arm joints 1 and 2 at 0.3 rad/s for 2 s, then back, the 0.1 m/s current on."""
 
 
 def command(t: float) -> np.ndarray:
@@ -37,6 +38,7 @@ def segment(time_step_s: float) -> dict:
 
     from diagrams.missions.uvms_motion import make_uvms_dynamics
     from diagrams.plants.hull_contact import HullContact
+    from diagrams.plants.terrain import Terrain
     from diagrams.plants.uvms import HULL_CENTRE_V, HULL_SIZE_M, make_uvms
     from diagrams.scenario import Scenario, UvmsConfig
 
@@ -44,9 +46,9 @@ def segment(time_step_s: float) -> dict:
     u.plant.mode = "dynamic"
     u.plant.time_step_s = time_step_s
     scenario = Scenario(mission="uvms", name="time_step", uvms=u)
-    kinematic = make_uvms(None)
+    kinematic = make_uvms(None, Terrain.flat(-39.8))
     contact = HullContact(kinematic.terrain, HULL_SIZE_M, hull_centre_V=HULL_CENTRE_V)
-    x, y, yaw = 12.0, 37.4, 0.0  # near the nodule, where the seabed is nearly level under the hull
+    x, y, yaw = 11.0, 37.4, 0.0
     # level, 5 cm above the seabed's highest point under the hull
     xs, ys = x + np.linspace(-1.3, 0.7, 9)[:, None], y + np.linspace(-0.6, 0.6, 5)[None, :]
     z = 0.05 + 0.42 + float(np.max(kinematic.terrain.height_m(xs, ys)))
