@@ -36,18 +36,21 @@ class Allocation(NamedTuple):
     """The asked wrench needed more than a thruster gives: some thrust was clipped."""
 
 
-def allocate(B: np.ndarray, wrench: np.ndarray, max_thrust_n: np.ndarray) -> Allocation:
+def allocate(
+    B: np.ndarray, wrench: np.ndarray, max_thrust_n: np.ndarray, B_pinv: np.ndarray | None = None
+) -> Allocation:
     """Thrusts giving ``wrench`` (``B u = w``, least-norm) within ``|u_i| <= max_thrust_n[i]``.
 
     The pseudo-inverse first; if it asks too much of some thrusters, those are fixed at their limit
     (the sign asked) and the rest of the wrench goes to the others by their own pseudo-inverse,
     repeated until none exceeds its limit or none is left; what is still beyond is clipped. A
     feasible wrench the least-norm solution gives within limits comes back exactly; otherwise
-    ``saturated`` is set (the realised wrench is then ``B u``, not ``w``)."""
+    ``saturated`` is set (the realised wrench is then ``B u``, not ``w``). ``B_pinv``: ``B``'s
+    pseudo-inverse if the caller keeps it (a fixed layout: computed once)."""
     B = np.asarray(B, dtype=float)
     w = np.asarray(wrench, dtype=float)
     u_max = np.broadcast_to(np.asarray(max_thrust_n, dtype=float), (B.shape[1],))
-    u = np.linalg.pinv(B) @ w
+    u = (np.linalg.pinv(B) if B_pinv is None else B_pinv) @ w
     if np.all(np.abs(u) <= u_max):
         return Allocation(u, False)
     free = np.ones(B.shape[1], dtype=bool)

@@ -348,8 +348,8 @@ class HullDynamicsConfig:
     added_mass: list[float] = field(default_factory=lambda: [15.0, 40.0, 35.0, 70.0, 150.0, 200.0])
     """Diagonal added mass ``[K_p, M_q, N_r, X_u, Y_v, Z_w]`` (dotted derivatives), >= 0
     [kg m^2 x3, kg x3]."""
-    net_weight_in_water_n: float = 58.86
-    """The whole UVMS's weight minus its buoyancy [N] (6 kg heavy): what a landed hull rests on."""
+    net_weight_in_water_n: float = 98.1
+    """The whole UVMS's weight minus its buoyancy [N] (10 kg heavy): what a landed hull rests on."""
 
 
 @dataclass

@@ -115,7 +115,7 @@ def test_allocation_reports_saturation_for_an_infeasible_wrench():
     assert np.all(np.abs(u) <= u_max + 1e-12)
     assert (B @ u)[3] == pytest.approx(4 * 40.0 / np.sqrt(2.0), rel=1e-9)  # all four at their limit
     # a feasible wrench needing one thruster near its limit is not reported
-    u, saturated = allocate(B, np.array([0, 0, 0, 0, 0, 100.0]), u_max)  # front pair at 36 N
+    u, saturated = allocate(B, np.array([0, 0, 0, 0, 0, 150.0]), u_max)  # 37.5 N each
     assert not saturated and np.max(np.abs(u)) <= 40.0
 
 
@@ -180,16 +180,18 @@ def test_constant_thrust_reaches_the_terminal_speed_of_the_damping():
 
 
 def test_added_mass_treatment_is_stable_at_the_plant_step():
-    """A heave step command: the measured heave speed rises without step-to-step oscillation (the
-    lagged residual added mass would ring, or grow, if its ratio were >= 1)."""
+    """From rest, a heave command beyond reach: the hull's heave acceleration settles without the
+    step-to-step alternation of a lagged added mass too large for the plant's inertia (with all of
+    Z_w lagged, residual / inertia = 0.97: the acceleration alternates by 70 % of itself)."""
     ydot = np.zeros(13)
-    ydot[12] = 0.1
-    out, _ = _dynamic(ETA_MIDWATER, net_weight_in_water_n=0.0, duration_s=3.0, ydot=ydot)
-    w = out["twist_V"][:, 5]
-    assert w[-1] == pytest.approx(0.1, abs=0.01)
-    dd = np.diff(w, 2)
-    assert np.max(np.abs(dd[20:])) < 2e-3  # no ringing at the plant step (5 ms)
-    assert np.all(np.isfinite(w))
+    ydot[12] = 2.0
+    out, _ = _dynamic(ETA_MIDWATER, net_weight_in_water_n=0.0, duration_s=0.6, ydot=ydot)
+    a = np.diff(out["twist_V"][:, 5]) / 0.005  # heave acceleration [m/s^2]
+    window = a[10:100]
+    alternation = np.abs(window[1:-1] - 0.5 * (window[:-2] + window[2:]))
+    assert np.all(np.isfinite(a))
+    assert np.min(window) > 0.1  # it accelerates
+    assert np.max(alternation) < 0.05 * np.max(np.abs(window))
 
 
 ETA_ON_SEABED_XY = (10.8, 37.5)
@@ -205,10 +207,12 @@ def _resting_eta(terrain: Terrain, clearance_m=0.001):
 @pytest.mark.parametrize("friction", [0.5])
 def test_contact_holds_a_landed_hull_against_the_current(friction):
     """A hull set down on a flat seabed with the 0.1 m/s current on and no command: it comes to rest on
-    its skids (thrusters ramped off), the contact carries its net weight in water (within 20 %), and
-    friction holds it: it moves under 1 cm and 0.5 deg over the 3 s after it rests."""
+    its skids (heave, roll and pitch thrust ramped off), the contact carries its net weight in water
+    (within 20 %), and friction, not the thrusters, holds it: it moves under 1 cm and 0.5 deg over the
+    3 s after it rests while the thrusters push less than 2 N along the seabed (the current's drag on
+    the hull is about 14 N)."""
     terrain = Terrain.flat(-39.7)
-    out, _ = _dynamic(
+    out, diagram = _dynamic(
         _resting_eta(terrain),
         current=(0.0, 0.1, 0.0),
         duration_s=5.0,
@@ -226,6 +230,8 @@ def test_contact_holds_a_landed_hull_against_the_current(friction):
     quat = out["q"][k:, :4]
     angle = 2 * np.arccos(np.clip(np.abs(quat @ quat[0]), -1, 1))
     assert np.rad2deg(np.max(angle)) <= 0.5
+    thrust_W = np.array([diagram.allocation_matrix @ u for u in out["thrust"][k:]])
+    assert np.max(np.linalg.norm(thrust_W[:, 3:5], axis=1)) < 2.0
     # no hull point more than 1 cm inside the seabed
     assert np.min(out["q"][k:, 6]) - 0.42 >= terrain.height_m(*ETA_ON_SEABED_XY) - 0.01
 

@@ -21,9 +21,10 @@ Hull (body ``vehicle``, frame V):
   heavy parts below, making it passively stable in roll and pitch), and horizontally where it trims
   the whole vehicle level with the arm at its initial configuration (:func:`trimmed_centre_of_buoyancy`:
   a real I-AUV is trimmed so with its foam and ballast).
-- weight ``m g``, buoyancy: the vehicle with its arm is 6 kg heavy in water (``NET_WEIGHT_IN_WATER_N``,
-  estimate: near neutral, as [R12]'s trimmed vehicle, heavy enough that friction holds a landed hull
-  against a 0.1 m/s current).
+- weight ``m g``, buoyancy: the vehicle with its arm is 10 kg heavy in water (``NET_WEIGHT_IN_WATER_N``,
+  estimate: 3 % of its weight, near neutral; heavy enough that friction holds a landed hull on the
+  8.5 deg slope under the landing spot against the 0.1 m/s current and the arm's reaction: measured,
+  6 kg let it creep 8 cm during the manipulation).
 - damping: quadratic ``rho C_d A / 2`` with ``C_d = 1`` (a bluff box, estimate) and the box's face
   areas (surge 1.2 x 0.84, sway 2.0 x 0.84, heave 2.0 x 1.2 m^2); the angular ones from the same
   areas at a quarter of the hull's half lengths (estimate); linear terms a few percent of the
@@ -93,7 +94,7 @@ WATER_DENSITY_KG_M3 = 1025.0
 GRAVITY_M_S2 = 9.81
 HULL_MASS_KG = 180.0
 HULL_R_G_V = (-0.3, 0.0, -0.05)
-NET_WEIGHT_IN_WATER_N = 6.0 * GRAVITY_M_S2
+NET_WEIGHT_IN_WATER_N = 10.0 * GRAVITY_M_S2
 """The whole UVMS's weight minus its buoyancy [N] (estimate, module docstring)."""
 ARM_LINK_MASSES_KG = {
     "arm_base": 3.0,
@@ -281,6 +282,10 @@ def add_dynamic_uvms(
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step_s)
     plant.set_name("uvms_plant")
     plant.set_discrete_contact_approximation(DiscreteContactApproximation.kLagged)
+    # Live output ports: the state (and contact results) the plant outputs at t are its state at t.
+    # Drake's default samples them at the last step, so that the water's force, the controller and the
+    # lagged added mass (which differences two steps' velocities: it read zero) would act a step late.
+    plant.SetUseSampledOutputPorts(False)
     parser = Parser(plant)
     parser.package_map().Remove("drake_models")
     (instance,) = parser.AddModelsFromString(dynamic_sdf_text(hull), "sdf")
@@ -371,8 +376,8 @@ class ThrusterLayout:
 
 
 def vectored_eight() -> ThrusterLayout:
-    """Four horizontal thrusters at 45 deg at the hull's corners (z_V = 0) and four vertical ones
-    (z_V = 0.3 m), around the hull's centre (x_V = -0.3 m): the module docstring's layout."""
+    """Four horizontal thrusters at 45 deg at the hull's corners (z_V = 0, around the hull's centre
+    x_V = -0.3 m) and four vertical ones (z_V = 0.3 m, x_V = +-0.5 m): the module docstring's layout."""
     cx = float(HULL_CENTRE_V[0])
     s = 1.0 / math.sqrt(2.0)
     horizontal = [
@@ -381,9 +386,9 @@ def vectored_eight() -> ThrusterLayout:
         ((cx - 0.8, 0.5, 0.0), (s, s, 0.0)),
         ((cx - 0.8, -0.5, 0.0), (s, -s, 0.0)),
     ]
+    # symmetric about the vehicle origin, where the trimmed net weight acts: each carries a quarter
     vertical = [
-        ((cx + x, y, 0.3), (0.0, 0.0, 1.0))
-        for x, y in ((0.7, 0.45), (0.7, -0.45), (-0.7, 0.45), (-0.7, -0.45))
+        ((x, y, 0.3), (0.0, 0.0, 1.0)) for x, y in ((0.5, 0.45), (0.5, -0.45), (-0.5, 0.45), (-0.5, -0.45))
     ]
     p = np.array([h[0] for h in horizontal + vertical])
     d = np.array([h[1] for h in horizontal + vertical])

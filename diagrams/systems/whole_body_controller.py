@@ -24,8 +24,8 @@ class LowLevelGains:
     arm_kp_1_s: float = 20.0
     arm_ki_1_s2: float = 100.0
     landed_ramp_s: float = 1.0
-    """Once the skids' switch reads contact, the thrusters ramp off over this time [s] (and back on
-    when it opens): a landed hull rests on the seabed under its net weight."""
+    """Once the skids' switch reads contact, the hull's heave, roll and pitch rows ramp off over this
+    time [s] (and back on when it opens): a landed hull rests on the seabed under its net weight."""
     integral_limit: float = 0.5
     """Bound on each integrated velocity error [m, rad]."""
 
@@ -42,9 +42,11 @@ class WholeBodyController(LeafSystem):
     at the measured twist *in still water* (the controller does not know the current: its drag is
     the integral's to reject) and the arm links' buoyancy. The arm's rows go to its actuators
     (clipped at their effort limits), the hull's six rows, expressed in the vehicle frame, to the
-    thrusters by :func:`controllers.thrust_allocation.allocate`, scaled by ``1 - landed`` (the skids'
-    ramp, :class:`LowLevelGains`). The integral stops while a part saturates and the vehicle's
-    resets once landed.
+    thrusters by :func:`controllers.thrust_allocation.allocate`; the heave, roll and pitch rows scaled
+    by ``1 - landed`` (the skids' ramp, :class:`LowLevelGains`): once landed the seabed carries the
+    hull, while surge, sway and yaw keep holding it against the current and the arm's reaction (the
+    horizontal thrusters push along the seabed, not into it). The integral stops while a part
+    saturates; the vehicle's roll, pitch and heave integrals reset once landed.
 
     Outputs ``arm_torque`` (7) [N m], ``thrust`` (one per thruster) [N], ``saturated`` (2: thrusters,
     arm torques clipped this step), ``hull_wrench_B`` (the wrench asked of the thrusters [N m; N],
@@ -67,6 +69,9 @@ class WholeBodyController(LeafSystem):
         self._forces = MultibodyForces(plant)
         self._water = HullWater(dyn)
         self._B = allocation_matrix(layout.positions_m, layout.directions, layout.moment_ratios_m)
+        self._B_pinv = np.linalg.pinv(self._B)
+        # [roll, pitch, yaw, surge, sway, heave]: the rows the seabed takes over once landed
+        self._released = np.array([1.0, 1.0, 0.0, 0.0, 0.0, 1.0])
         self._u_max = np.asarray(layout.max_thrust_n, dtype=float)
         self._gains = gains
         self._h = float(time_step_s)
@@ -141,8 +146,8 @@ class WholeBodyController(LeafSystem):
             )
         tau = plant.CalcInverseDynamics(ctx, a, forces)
         tau_v = tau[self._veh_v]
-        wrench_B = (1.0 - landed) * np.concatenate([R.T @ tau_v[:3], R.T @ tau_v[3:]])
-        thrust, thr_sat = allocate(self._B, wrench_B, self._u_max)
+        wrench_B = np.concatenate([R.T @ tau_v[:3], R.T @ tau_v[3:]]) * (1.0 - landed * self._released)
+        thrust, thr_sat = allocate(self._B, wrench_B, self._u_max, self._B_pinv)
         tau_arm_asked = tau[self._arm_v]
         tau_arm = np.clip(tau_arm_asked, -self._effort, self._effort)
         arm_sat = bool(np.any(tau_arm != tau_arm_asked))
@@ -172,8 +177,8 @@ class WholeBodyController(LeafSystem):
         if out["saturated"][1] > 0.5:
             grow[self._arm_v] = False
         integral[grow] += self._h * out["e"][grow]
-        if landed > 0.0:
-            integral[self._veh_v] = 0.0
+        if landed > 0.0:  # the world-frame roll, pitch and heave rows (the hull is near level)
+            integral[self._veh_v[[0, 1, 5]]] = 0.0
         np.clip(integral, -g.integral_limit, g.integral_limit, out=integral)
         state.set_value(self._integral, integral)
         state.set_value(self._landed, [landed])
