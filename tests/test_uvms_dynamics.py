@@ -245,3 +245,35 @@ def test_bad_dynamic_parameters_are_refused_by_the_scenario():
         check_sanity(s)
     layout = thruster_layout(Scenario(mission="uvms").uvms.plant)
     assert layout.positions_m.shape == (8, 3)
+
+
+# ----- landing parallel to the seabed ---------------------------------------------------------------
+def test_seabed_attitude_turns_the_hull_towards_the_plane_the_beams_see():
+    from controllers.snapshot import FrameState, Snapshot
+    from controllers.tasks.hull_clearance import HullClearanceEstimate
+    from controllers.tasks.seabed_attitude import SeabedAttitudeTask, seabed_normal_W
+
+    origins = np.array([[0.7, 0.6, -0.42], [0.7, -0.6, -0.42], [-1.3, 0.6, -0.42], [-1.3, -0.6, -0.42], [0, 0, -0.42]])
+    b, c = -0.14, 0.05  # the seabed's slopes dz/dx, dz/dy
+    est = HullClearanceEstimate("vehicle", "r", None, origins, HULL_SIZE_M, hull_centre_V=HULL_CENTRE_V)
+    task = SeabedAttitudeTask("landing_attitude", "vehicle", est, 0.5, 0.15)
+    n = seabed_normal_W((b, c))
+    R = rpy_to_rotation(0.02, -0.03, 0.4)
+    for _ in range(400):  # follow the task's reference (omega_xy, yaw free), 0.05 s steps
+        X = np.eye(4)
+        X[:3, :3], X[:3, 3] = R, [10.0, 37.0, -38.0]
+        hits_z = X[2, 3] + (R @ origins.T)[2]
+        P = X[:3, 3][:, None] + R @ origins.T
+        plane = -39.0 + b * P[0] + c * P[1]
+        ranges = (P[2] - plane) / R[2, 2]  # along -z_V, nearly vertical
+        del hits_z
+        s = Snapshot(0.0, 1, np.zeros(0), {"vehicle": FrameState(X, np.eye(6))}, {"r": ranges})
+        v = task.evaluate(s)
+        assert np.allclose(v.J, np.eye(6)[:2])
+        omega = np.array([v.xdot[0], v.xdot[1], 0.0])
+        th = 0.05 * np.linalg.norm(omega)
+        if th > 0:
+            k = omega / np.linalg.norm(omega)
+            K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+            R = (np.eye(3) + np.sin(th) * K + (1 - np.cos(th)) * K @ K) @ R
+    assert np.degrees(np.arccos(np.clip(R[:, 2] @ n, -1, 1))) < 0.3
