@@ -91,11 +91,20 @@ class MeasuredUvms(LeafSystem):
         self._results = self.DeclareAbstractInputPort(
             "contact_results", plant.get_contact_results_output_port().Allocate()
         )
+        # q and the twist come from the state alone (the contact results of a live plant depend on its
+        # inputs: declared so, the TPIK's loop through q would read as an algebraic loop)
+        state_only = {self.input_port_ticket(self._state.get_index())}
         self.DeclareVectorOutputPort(
-            "q", self._nq, lambda c, o: o.SetFromVector(self._state.Eval(c)[: self._nq])
+            "q",
+            self._nq,
+            lambda c, o: o.SetFromVector(self._state.Eval(c)[: self._nq]),
+            prerequisites_of_calc=state_only,
         )
         self.DeclareVectorOutputPort(
-            "twist_V", 6, lambda c, o: o.SetFromVector(hull_state(self._state.Eval(c), dyn)[2])
+            "twist_V",
+            6,
+            lambda c, o: o.SetFromVector(hull_state(self._state.Eval(c), dyn)[2]),
+            prerequisites_of_calc=state_only,
         )
         self.DeclareVectorOutputPort("world", 5, self._calc_world)
         self.DeclareVectorOutputPort(
