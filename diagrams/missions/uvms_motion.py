@@ -281,8 +281,13 @@ def dynamics_metrics(sim, log: dict, k_touch: int | None) -> dict | None:
         F = log["contact_force_n"][k_rest:]
         W = p.hull.net_weight_in_water_n
         dp, dr = _pose_change(log["X_WV"][k_touch:])
+        dp_rest, dr_rest = _pose_change(log["X_WV"][k_rest:])
+        force = np.flatnonzero(log["contact_force_n"][k_touch:] > 0.0)
+        k_force = k_touch + int(force[0]) if force.size else k_touch
+        dp_force, dr_force = _pose_change(log["X_WV"][k_force:])
         m["landed"] = {
             "touchdown_t_s": float(log["t"][k_touch]),
+            "first_contact_force_t_s": float(log["t"][k_force]),
             "resting_from_t_s": float(log["t"][k_rest]),
             "contact_force_mean_n": float(np.mean(F)),
             "contact_force_min_n": float(np.min(F)),
@@ -292,6 +297,14 @@ def dynamics_metrics(sim, log: dict, k_touch: int | None) -> dict | None:
             "max_depth_in_terrain_m": float(max(0.0, -np.min(log["hull_clearance_m"][k_touch:]))),
             "vehicle_position_change_m": dp,
             "vehicle_rotation_change_deg": float(np.rad2deg(dr)),
+            "from_first_contact_force": {
+                "vehicle_position_change_m": dp_force,
+                "vehicle_rotation_change_deg": float(np.rad2deg(dr_force)),
+            },
+            "from_rest": {
+                "vehicle_position_change_m": dp_rest,
+                "vehicle_rotation_change_deg": float(np.rad2deg(dr_rest)),
+            },
         }
     else:
         m["landed"] = None
