@@ -147,6 +147,11 @@ def comparison_table(kin: Run, dyn: Run) -> Table:
     row("hull clearance at the landing's end [m]", g("landing", "hull_clearance_at_landing_end_m"))
     row("vehicle motion from touchdown [m]", g("landed", "vehicle_position_change_m"))
     row("vehicle rotation from touchdown [deg]", g("landed", "vehicle_rotation_change_deg"))
+    row("vehicle motion from rest [m]", g("dynamics", "landed", "from_rest", "vehicle_position_change_m"))
+    row(
+        "vehicle rotation from rest [deg]",
+        g("dynamics", "landed", "from_rest", "vehicle_rotation_change_deg"),
+    )
     row("vehicle motion in manipulation [m]", g("manipulation", "vehicle_position_change_m"))
     row("vehicle rotation in manipulation [deg]", g("manipulation", "vehicle_rotation_change_deg"))
     row("tool's final distance [m]", g("tool_final_distance_m"))
