@@ -237,7 +237,10 @@ class ContactGeometry:
     2 cm into the hull)."""
     skid_radius_m: float = 0.05
     """Each pad a sphere [m], its bottom flush with the hull's bottom face."""
-    hydroelastic_modulus_pa: float = 5e6
+    hydroelastic_modulus_pa: float = 2e7
+    """The pads' hydroelastic modulus [Pa] (hard rubber; estimate). Measured on ex1_dynamic: 5e6 Pa let the
+    seabed's force swing 73-119 N (net weight 98 N) as the arm started and the pads sank 5 mm; 2e7 Pa,
+    87-116 N and 2 mm."""
     resolution_hint_m: float = 0.05
     """The pads' tetrahedral mesh [m]: coarse (measured: 0.025 m costs 3x more per step for the same rest)."""
     dissipation_s_m: float = 5.0
