@@ -65,4 +65,4 @@ def test_problem_c_runs_what_the_main_command_runs():
     for session, names in _nox_runs().items():
         (argv,) = steps[session]
         assert [a for a in argv if a.startswith("scenarios/")] == [f"scenarios/{n}.yaml" for n in names]
-    assert "--run" in (ROOT / "noxfile.py").read_text() and len(EX1_RUNS) == 42
+    assert "--run" in (ROOT / "noxfile.py").read_text() and len(EX1_RUNS) == 43
