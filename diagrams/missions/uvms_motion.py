@@ -4,6 +4,7 @@ subsystem, and the dynamic mode's logs and numbers."""
 from __future__ import annotations
 
 import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer, Propeller, PropellerInfo
 from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
@@ -142,6 +143,16 @@ class MeasuredUvms(LeafSystem):
         output.SetFromVector([*self._current, touching, h])
 
 
+def _R_VP(d: np.ndarray) -> RotationMatrix:
+    """A propeller frame P whose z axis (Drake's ``Propeller`` pushes along it) is the thrust ``d``."""
+    e_z = np.array([0.0, 0.0, 1.0])
+    axis = np.cross(e_z, d)
+    s, c = float(np.linalg.norm(axis)), float(e_z @ d)
+    if s < 1e-12:
+        return RotationMatrix() if c > 0 else RotationMatrix.MakeXRotation(np.pi)
+    return RotationMatrix(AngleAxis(float(np.arctan2(s, c)), axis / s))
+
+
 def make_uvms_dynamics(scenario: Scenario, kinematic: Uvms, contact: HullContact, q0: np.ndarray) -> Diagram:
     """The dynamic UVMS started at rest at the kinematic positions ``q0``: input ``ydot`` (the TPIK's
     command); outputs ``q`` (measured positions), ``world`` and :data:`DYNAMIC_SIGNALS`."""
@@ -160,19 +171,11 @@ def make_uvms_dynamics(scenario: Scenario, kinematic: Uvms, contact: HullContact
     plant = dyn.plant
     plant.SetDefaultPositions(np.asarray(q0, dtype=float))
     layout = thruster_layout(p)
-    R_z = np.array([0.0, 0.0, 1.0])
-    infos = []
-    for pos, d, k in zip(layout.positions_m, layout.directions, layout.moment_ratios_m, strict=True):
-        # the propeller frame's z axis along the thrust direction
-        axis = np.cross(R_z, d)
-        s, c = np.linalg.norm(axis), float(R_z @ d)
-        if s < 1e-12:
-            R = RotationMatrix() if c > 0 else RotationMatrix.MakeXRotation(np.pi)
-        else:
-            from pydrake.common.eigen_geometry import AngleAxis
-
-            R = RotationMatrix(AngleAxis(float(np.arctan2(s, c)), axis / s))
-        infos.append(PropellerInfo(dyn.vehicle_body.index(), RigidTransform(R, pos), 1.0, float(k)))
+    infos = [
+        # thrust ratio 1: the command is the thrust [N]
+        PropellerInfo(dyn.vehicle_body.index(), RigidTransform(_R_VP(d), pos), 1.0, float(k))
+        for pos, d, k in zip(layout.positions_m, layout.directions, layout.moment_ratios_m, strict=True)
+    ]
     propellers = builder.AddNamedSystem("thrusters", Propeller(infos))
     water = builder.AddNamedSystem("hydrodynamics", Hydrodynamics(dyn, u.current_m_s, h))
     c = p.controller
