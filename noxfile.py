@@ -91,6 +91,7 @@ def ex1(session: nox.Session) -> None:
         "ex1_q6_workspace",
         "ex1_relief",
         "ex1_tilted",
+        "ex1_dynamic",
         *_q4_grid(),
         options=tuple(session.posargs),
     )

@@ -140,7 +140,7 @@ def build_report(
         t = time.perf_counter()
         sections[key] = module.section(runs, book, links)
         timings[key] = time.perf_counter() - t
-    from report import appendix, dynamics, robustness, summary
+    from report import appendix, dynamics, robustness, summary, uvms_dynamics
 
     t = time.perf_counter()
     sections["dynamics"] = dynamics.section(runs, book, links)
@@ -149,6 +149,9 @@ def build_report(
     sections["summary"] = summary.section(runs)
     sections["appendix"] = appendix.section(runs)
     links.prune()
+    t = time.perf_counter()
+    sections["uvms_dynamics"] = uvms_dynamics.section(runs, book)
+    timings["uvms_dynamics"] = time.perf_counter() - t
     t = time.perf_counter()
     book.render(out_dir)
     timings["svg"] = time.perf_counter() - t

@@ -73,6 +73,6 @@ def test_problem_c_runs_what_the_main_command_runs():
         (argv,) = steps[session]
         got = [a for a in argv if a.startswith("scenarios/")]
         assert sorted(got) == sorted(f"scenarios/{n}.yaml" for n in names), session
-    assert len(EX1_RUNS) == 42 and sorted(scenario_path(n).as_posix() for n in EX1_RUNS) == sorted(
+    assert len(EX1_RUNS) == 43 and sorted(scenario_path(n).as_posix() for n in EX1_RUNS) == sorted(
         f"scenarios/{n}.yaml" for n in runs["ex1"]
     )

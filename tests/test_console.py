@@ -166,9 +166,16 @@ def test_scenarios_that_fail_on_purpose_say_why():
         "ex3_stress",
     }
     assert all(expect[n].because for n in on_purpose)
-    assert {"ex1", "ex1_q6_workspace", "ex1_relief", "ex1_tilted", "ex2", "ex3", "ex3_lossy"} <= {
-        n for n, e in expect.items() if e.goal == "reached"
-    }
+    assert {
+        "ex1",
+        "ex1_dynamic",
+        "ex1_q6_workspace",
+        "ex1_relief",
+        "ex1_tilted",
+        "ex2",
+        "ex3",
+        "ex3_lossy",
+    } <= {n for n, e in expect.items() if e.goal == "reached"}
 
 
 def test_a_run_line_names_what_its_goal_measures():

@@ -46,8 +46,11 @@ def test_committed_scenario_loads_and_builds(path):
     assert s.dt_s > 0 and s.duration_s > 0
     s.recording.meshcat_recording = False
     sim = build(s)
-    # The cell's motion: the kinematic integrator, or the dynamic cell (cell.plant.mode: dynamic).
-    motion = "cell_dynamics" if s.mission != "uvms" and s.cell.plant.mode == "dynamic" else "integrator"
+    # The robots' motion: the kinematic integrator, or a dynamic plant's subsystem.
+    if s.mission == "uvms":
+        motion = "uvms_dynamics" if s.uvms.plant.mode == "dynamic" else "integrator"
+    else:
+        motion = "cell_dynamics" if s.cell.plant.mode == "dynamic" else "integrator"
     assert sim.diagram.GetSubsystemByName(motion) is not None
 
 
