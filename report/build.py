@@ -70,30 +70,29 @@ def _place_recording(source: Path, target: Path) -> None:
     os.replace(tmp, target)
 
 
-def _recording_link(out_dir: Path):
-    """``run -> href`` of its recording inside ``out_dir`` (``None`` when the run has none); stale
-    recordings of runs no longer in the results are removed."""
-    folder = out_dir / RECORDINGS_DIR
-    placed: set[str] = set()
+class _RecordingLinks:
+    """``run -> href`` of its recording inside ``out_dir`` (``None`` when the run has none), each
+    placed once; ``prune()`` removes the recordings of runs no longer in the results."""
 
-    def link(run: Run) -> str | None:
+    def __init__(self, out_dir: Path):
+        self._folder = out_dir / RECORDINGS_DIR
+        self._placed: set[str] = set()
+
+    def __call__(self, run: Run) -> str | None:
         rec = run.recording
         if rec is None:
             return None
-        folder.mkdir(parents=True, exist_ok=True)
         name = f"{run.name}.html"
-        if name not in placed:
-            _place_recording(rec, folder / name)
-            placed.add(name)
+        if name not in self._placed:
+            self._folder.mkdir(parents=True, exist_ok=True)
+            _place_recording(rec, self._folder / name)
+            self._placed.add(name)
         return f"{RECORDINGS_DIR}/{name}"
 
-    def prune() -> None:
-        for old in folder.glob("*.html") if folder.is_dir() else ():
-            if old.name not in placed:
+    def prune(self) -> None:
+        for old in self._folder.glob("*.html") if self._folder.is_dir() else ():
+            if old.name not in self._placed:
                 old.unlink()
-
-    link.prune = prune
-    return link
 
 
 def _start_screenshots(results_dir: Path, names: list[str], out_dir: Path, enabled: bool):
@@ -134,7 +133,7 @@ def build_report(
     wanted = [n for mod in (mission1, mission2, mission3) for n in mod.SCREENSHOTS if n in runs]
     job = _start_screenshots(results_dir, wanted, out_dir, screenshots)
     book = FigureBook()
-    links = _recording_link(out_dir)
+    links = _RecordingLinks(out_dir)
     sections = {}
     for key, module in (("mission1", mission1), ("mission2", mission2), ("mission3", mission3)):
         t = time.perf_counter()

@@ -127,6 +127,21 @@ class UvmsParams:
     """The depth hold ramps out over this time [s] once the reading is fresh again (0: a step)."""
 
 
+def _min_altitude(p: UvmsParams, name: str, **kwargs) -> MinAltitudeTask:
+    """The vehicle's minimum altitude above the seabed, from the altimeter's reading."""
+    return MinAltitudeTask(
+        name,
+        "vehicle",
+        p.h_min_m,
+        p.h_buffer_m,
+        0.0,
+        p.h_gain_1_s,
+        p.h_max_speed_m_s,
+        altitude_value="altitude_m",
+        **kwargs,
+    )
+
+
 def build_mission(
     p: UvmsParams, X_WV_goal: np.ndarray, p_WN: np.ndarray, p_WG: np.ndarray | None = None
 ) -> tuple[UnifiedHierarchy, MissionPlan]:
@@ -154,16 +169,7 @@ def build_mission(
         p.joint_gain_1_s,
         p.joint_max_rate_rad_s,
     )
-    min_altitude = MinAltitudeTask(
-        "min_altitude",
-        "vehicle",
-        p.h_min_m,
-        p.h_buffer_m,
-        0.0,
-        p.h_gain_1_s,
-        p.h_max_speed_m_s,
-        altitude_value="altitude_m",
-    )
+    min_altitude = _min_altitude(p, "min_altitude")
     depth_hold = StaleDepthHoldTask(
         "stale_depth_hold",
         "vehicle",
@@ -256,17 +262,7 @@ def build_mission(
     )
     # The landing keeps the minimum altitude while its descent is gated off (the workspace task
     # moves the vehicle first); it lets go as the gates open. Ungated (the lab's), it never acts.
-    landing_min_altitude = MinAltitudeTask(
-        "landing_min_altitude",
-        "vehicle",
-        p.h_min_m,
-        p.h_buffer_m,
-        0.0,
-        p.h_gain_1_s,
-        p.h_max_speed_m_s,
-        altitude_value="altitude_m",
-        release=landing.gate,
-    )
+    landing_min_altitude = _min_altitude(p, "landing_min_altitude", release=landing.gate)
     position = FramePositionTask(
         "vehicle_position",
         "vehicle",
