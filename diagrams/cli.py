@@ -119,10 +119,18 @@ def _run_captured(
     return lines
 
 
+def longest_first(titles: list[tuple[str, float]]) -> list[int]:
+    """The runs' indices, longest simulated duration first (ties in the given order): with workers
+    taking the next job as they free up, the long runs start first and the short ones fill in
+    behind them, so that no worker is left alone with a long run at the end."""
+    return sorted(range(len(titles)), key=lambda i: -titles[i][1])
+
+
 def run_many(paths: list[str], results: Path, workers: int, print_summary: bool = False) -> int:
     """Run several scenario files, each into ``results/<file stem>``, on ``workers`` processes;
     every file is validated first (one invalid file: exit 2, nothing runs). Each run has a progress
-    bar while it runs and prints its lines as it ends; the exit code is the worst of the runs'."""
+    bar while it runs and prints its lines as it ends (the longest runs are started first:
+    :func:`longest_first`); the exit code is the worst of the runs'."""
     from diagrams.scenario import ScenarioError, load_scenario
 
     invalid, titles = 0, []
@@ -156,7 +164,7 @@ def run_many(paths: list[str], results: Path, workers: int, print_summary: bool 
         try:
             with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as pool:
                 futures = {
-                    pool.submit(_run_captured, *job, i, queue, titles[i]): i for i, job in enumerate(jobs)
+                    pool.submit(_run_captured, *jobs[i], i, queue, titles[i]): i for i in longest_first(titles)
                 }
                 for future in as_completed(futures):
                     lines = future.result()

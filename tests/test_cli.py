@@ -279,3 +279,11 @@ def test_several_scenarios_sharing_a_name_exit_2(tmp_path, capsys):
     assert main(["run", str(a), str(a2), "--results", str(tmp_path / "res")]) == EXIT_INVALID
     assert "share a name" in capsys.readouterr().err
     assert not (tmp_path / "res").exists()
+
+
+def test_workers_start_the_longest_runs_first():
+    """Scheduling on workers: the longest simulated durations go first, ties keep the given order."""
+    from diagrams.cli import longest_first
+
+    titles = [("ex1_q4", 10.0), ("ex1_dynamic", 64.0), ("ex1_relief", 10.0), ("ex1", 45.0)]
+    assert longest_first(titles) == [1, 3, 0, 2]
