@@ -114,6 +114,7 @@ def bench(session: nox.Session) -> None:
     session.install("-e", ".")
     session.install(*BENCH_PACKAGES)
     session.run("python", "-m", "benchmarks", *session.posargs)
+    session.run("python", "-m", "benchmarks.compile_time")  # numba's optimisation level: compile vs call
 
 
 @nox.session
