@@ -414,7 +414,27 @@ class LowLevelConfig:
     arm_kp_1_s: float = 20.0
     arm_ki_1_s2: float = 100.0
     landed_ramp_s: float = 1.0
-    """The thrusters ramp off over this time once the skids' switch closes [s]."""
+    """The thrusters' heave (and, unless ``landed_hold_attitude``, roll and pitch) ramp off over this
+    time once the skids carry load [s]."""
+    landed_press_n: float = 0.0
+    """Once landed, the vertical thrusters push the hull down with this force [N] (ramped in with the
+    landing), so the seabed's friction holds it harder against the arm's reaction and the current."""
+    landed_hold_attitude: bool = False
+    """Once landed, the thrusters keep holding roll and pitch (only heave is left to the seabed): the
+    hull stays at the attitude it touched down in, its net weight still on the seabed."""
+
+
+@dataclass
+class SettleConfig:
+    """When the dynamic hull counts as settled on the seabed (the landing's end, from the measured state):
+    the skids carry at least ``min_load_fraction`` of the net weight in water, the hull's speed is at
+    most ``max_speed_m_s`` and its angular rate at most ``max_rate_rad_s``, all for ``dwell_s``."""
+
+    max_speed_m_s: float = 0.002
+    max_rate_rad_s: float = 0.0017
+    """[rad/s] (0.1 deg/s)."""
+    dwell_s: float = 1.0
+    min_load_fraction: float = 0.8
 
 
 @dataclass
@@ -429,6 +449,8 @@ class UvmsPlantConfig:
     thrusters: list[ThrusterConfig] = field(default_factory=_vectored_eight)
     """Default: eight Blue Robotics T200 in a vectored layout (four horizontal at 45 deg, four vertical)."""
     controller: LowLevelConfig = field(default_factory=LowLevelConfig)
+    settle: SettleConfig = field(default_factory=SettleConfig)
+    """Dynamic mode: the landing ends (landing -> fixed_base_manipulation) only once the hull is settled."""
 
 
 @dataclass
@@ -841,6 +863,17 @@ def _sanity_uvms_plant(p: UvmsPlantConfig, dt_s: float, need) -> None:
     c = p.controller
     for name in ("vehicle_kp_1_s", "vehicle_ki_1_s2", "arm_kp_1_s", "arm_ki_1_s2", "landed_ramp_s"):
         need(getattr(c, name) > 0.0, f"{where}.controller.{name}", f"must be > 0, got {getattr(c, name)}")
+    need(
+        c.landed_press_n >= 0.0, f"{where}.controller.landed_press_n", f"must be >= 0, got {c.landed_press_n}"
+    )
+    st = p.settle
+    for name in ("max_speed_m_s", "max_rate_rad_s", "dwell_s"):
+        need(getattr(st, name) > 0.0, f"{where}.settle.{name}", f"must be > 0, got {getattr(st, name)}")
+    need(
+        0.0 < st.min_load_fraction <= 1.0,
+        f"{where}.settle.min_load_fraction",
+        f"must be in (0, 1], got {st.min_load_fraction}",
+    )
     need(
         c.arm_kp_1_s * p.time_step_s < 0.5,
         f"{where}.controller.arm_kp_1_s",

@@ -16,6 +16,7 @@ from controllers.hydrodynamics import (
     restoring_wrench_B,
     terminal_speed_m_s,
 )
+from controllers.missions.uvms import build_mission
 from controllers.thrust_allocation import actuated_rank, allocate, allocation_matrix
 from diagrams.missions.uvms_motion import RESTING_SETTLE_S, make_uvms_dynamics, thruster_layout
 from diagrams.plants.hull_contact import HullContact
@@ -198,8 +199,9 @@ ETA_ON_SEABED_XY = (10.8, 37.5)
 SETTLE_S = RESTING_SETTLE_S
 
 
-def _resting_eta(terrain: Terrain, clearance_m=0.001):
-    """A level hull over a flat seabed, its bottom ``clearance_m`` above it, heading the nodule's way."""
+def _resting_eta(terrain: Terrain, clearance_m=-0.001):
+    """A level hull on a flat seabed, its bottom ``clearance_m`` above it (below 0: its pads loaded),
+    heading the nodule's way."""
     x, y = ETA_ON_SEABED_XY
     return [x, y, terrain.height_m(x, y) + 0.42 + clearance_m, 0.0, 0.0, -0.07]
 
@@ -279,3 +281,91 @@ def test_seabed_attitude_turns_the_hull_towards_the_plane_the_beams_see():
             K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
             R = (np.eye(3) + np.sin(th) * K + (1 - np.cos(th)) * K @ K) @ R
     assert np.degrees(np.arccos(np.clip(R[:, 2] @ n, -1, 1))) < 0.3
+
+
+# ----- the landing ends once the hull has settled ---------------------------------------------------
+def test_the_landing_switch_waits_for_the_settled_hull():
+    """With ``landing_settle`` (dynamic mode) the supervisor leaves the landing only when the settle
+    watch says so, whatever the skids' switch, the drift and the alignment say."""
+    import math
+
+    from tests.test_mission1 import NODULE_P_W, X_GOAL, aligned_pose, params, vehicle_snapshot
+
+    for settle in (True, False):
+        _, plan = build_mission(params(landing_settle=settle), X_GOAL, NODULE_P_W)
+        landing = next(sw for sw in plan.switches if sw.source == "landing")
+        for settled in (0.0, 1.0):
+            s = vehicle_snapshot(aligned_pose(math.radians(0.5)), altitude_m=0.0, touching=True)
+            s.values["hull_settled"] = np.array([settled])
+            assert landing.condition(s, {}) is (settled > 0.5 or not settle), (settle, settled)
+
+
+def test_settle_watch_needs_load_stillness_and_the_dwell():
+    from diagrams.missions.uvms_motion import SkidLoadWatch
+
+    watch = SkidLoadWatch(0.005, min_load_n=80.0, max_speed_m_s=0.002, max_rate_rad_s=0.0017, dwell_s=1.0)
+    ctx = watch.CreateDefaultContext()
+    still, moving, turning = np.zeros(6), np.r_[0, 0, 0, 0, 0.003, 0], np.r_[0.002, 0, 0, 0, 0, 0]
+    sim = Simulator(watch, ctx)
+    force, twist = watch.GetInputPort("contact_force_n"), watch.GetInputPort("twist_V")
+    settled = watch.GetOutputPort("hull_settled")
+    t = 0.0
+    for F, V, hold_s, expect in [
+        (98.0, moving, 2.0, 0.0),  # loaded but sliding
+        (98.0, turning, 2.0, 0.0),  # loaded but rocking
+        (50.0, still, 2.0, 0.0),  # still, but the skids carry too little (the thrusters hold it)
+        (98.0, still, 0.9, 0.0),  # still and loaded, not yet for the dwell
+        (98.0, still, 0.2, 1.0),
+        (98.0, turning, 0.05, 0.0),  # a rock resets it at once
+        (98.0, still, 0.5, 0.0),  # and the dwell starts again
+    ]:
+        force.FixValue(ctx, [F])
+        twist.FixValue(ctx, V)
+        t += hold_s
+        sim.AdvanceTo(t)
+        assert settled.Eval(ctx)[0] == expect, (F, V, hold_s)
+    assert watch.GetOutputPort("hull_touching").Eval(ctx)[0] == 1.0
+
+
+ETA_OVER_LANDING_SPOT = [10.7819, 37.4793, -39.2255, -0.0441, 0.1099, -0.073]
+"""ex1_dynamic's hull 5.7 cm above its landing spot, parallel to the seabed, aligned (its run at 48 s)."""
+
+
+@pytest.fixture(scope="module")
+def final_approach():
+    """ex1_dynamic from 5.7 cm above its landing spot (at rest, the 0.1 m/s current on) until 1 s into
+    the manipulation: the log."""
+    from diagrams.scenario import load_scenario
+    from tests.test_mission1 import ACTIONS, SCENARIOS, run_until
+
+    s = load_scenario(SCENARIOS / "ex1_dynamic.yaml")
+    s.recording.meshcat_recording = False
+    s.uvms.eta0 = list(ETA_OVER_LANDING_SPOT)
+    s.uvms.navigation_goal = list(ETA_OVER_LANDING_SPOT)
+    s.uvms.min_altitude.h_min_m, s.uvms.min_altitude.buffer_m = 0.02, 0.02
+    log = run_until(s, "fixed_base_manipulation", max_s=20.0)
+    assert log["phase"][-1] == ACTIONS.index("fixed_base_manipulation"), "the landing never ended"
+    return s, log
+
+
+def test_manipulation_starts_only_once_the_hull_has_settled(final_approach):
+    """The first row of fixed_base_manipulation comes after the skids' first load and a dwell in which
+    the measured hull was still and loaded (from the plant's state, not a timer)."""
+    s, log = final_approach
+    st = s.uvms.plant.settle
+    t, phase = log["t"], log["phase"]
+    k_end = int(np.flatnonzero(phase == 2)[0])
+    k_first = int(np.flatnonzero(log["contact_force_n"] > 0.0)[0])
+    assert t[k_end] - t[k_first] >= st.dwell_s
+    dwell = (t >= t[k_end] - st.dwell_s) & (t < t[k_end] - 0.01)
+    V = log["nu_measured"][dwell]
+    assert np.max(np.linalg.norm(V[:, 3:], axis=1)) <= st.max_speed_m_s
+    assert np.max(np.linalg.norm(V[:, :3], axis=1)) <= st.max_rate_rad_s
+    W = s.uvms.plant.hull.net_weight_in_water_n
+    assert np.min(log["contact_force_n"][dwell]) >= st.min_load_fraction * W
+    # the hull was not still at the skids' first load: the wait is real
+    after = log["nu_measured"][(t >= t[k_first]) & (t < t[k_end] - st.dwell_s)]
+    moving = (np.linalg.norm(after[:, 3:], axis=1) > st.max_speed_m_s) | (
+        np.linalg.norm(after[:, :3], axis=1) > st.max_rate_rad_s
+    )
+    assert moving.any()

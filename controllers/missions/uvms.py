@@ -125,6 +125,9 @@ class UvmsParams:
     """The depth hold ramps in over the last this-many seconds of the reading's age (0: a step)."""
     altitude_hold_ramp_out_s: float = 0.0
     """The depth hold ramps out over this time [s] once the reading is fresh again (0: a step)."""
+    landing_settle: bool = False
+    """The landing ends only once snapshot value ``hull_settled`` says the hull is settled on the seabed
+    (the dynamic mode's settle watch, from the measured state); false: the skids' switch is enough."""
 
 
 def _min_altitude(p: UvmsParams, name: str, **kwargs) -> MinAltitudeTask:
@@ -375,7 +378,14 @@ def build_mission(
         # settled: the observer no longer sees a drift, so the frozen vehicle's zero twist (a binary
         # constraint) replaces a command that is already about zero
         settled = drift is None or float(np.linalg.norm(s.value(drift))) <= p.settled_drift_m_s
-        return touching(s) and settled and abs(alignment.misalignment_rad(s)) <= p.aligned_tolerance_rad
+        # a hull with mass: the arm starts only once the hull has settled on its skids
+        hull_settled = not p.landing_settle or bool(s.value("hull_settled")[0] > 0.5)
+        return (
+            touching(s)
+            and settled
+            and hull_settled
+            and abs(alignment.misalignment_rad(s)) <= p.aligned_tolerance_rad
+        )
 
     def tool_at_nodule(s: Snapshot, memory) -> bool:
         return bool(

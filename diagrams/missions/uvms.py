@@ -129,6 +129,7 @@ def uvms_params(scenario: Scenario, uvms: Uvms) -> UvmsParams:
         altitude_max_age_s=u.altimeter.max_age_s,
         altitude_hold_ramp_in_s=u.altimeter.hold_ramp_in_s,
         altitude_hold_ramp_out_s=u.altimeter.hold_ramp_out_s,
+        landing_settle=is_dynamic(scenario),
     )
 
 
@@ -161,6 +162,7 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
             "beam_age_s": "beam_age",
             "hull_touching": "hull_touching",
             "hull_touching_s": "hull_touching_s",
+            **({"hull_settled": "hull_settled"} if is_dynamic(scenario) else {}),
         },
     )
     n_beams = len(u.range_beams.beams)
@@ -179,6 +181,7 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
                 "beam_age": n_beams,
                 "hull_touching": 1,
                 "hull_touching_s": 1,
+                **({"hull_settled": 1} if is_dynamic(scenario) else {}),
             },
             logged_frames=[("uvms", "vehicle"), ("uvms", "tool"), ("uvms", "arm_base")],
             plant_view=view,
@@ -235,8 +238,12 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
     builder.Connect(integrator.GetOutputPort("q"), switch.GetInputPort("q"))
     builder.Connect(beams.GetOutputPort("range_m"), kinematics.GetInputPort("beam_range"))
     builder.Connect(beams.GetOutputPort("age_s"), kinematics.GetInputPort("beam_age"))
-    builder.Connect(switch.GetOutputPort("touching"), kinematics.GetInputPort("hull_touching"))
-    builder.Connect(switch.GetOutputPort("closed_s"), kinematics.GetInputPort("hull_touching_s"))
+    if is_dynamic(scenario):  # the skids' switch: their load, and the settle watch, from the plant
+        for port in ("hull_touching", "hull_touching_s", "hull_settled"):
+            builder.Connect(integrator.GetOutputPort(port), kinematics.GetInputPort(port))
+    else:
+        builder.Connect(switch.GetOutputPort("touching"), kinematics.GetInputPort("hull_touching"))
+        builder.Connect(switch.GetOutputPort("closed_s"), kinematics.GetInputPort("hull_touching_s"))
     builder.Connect(sensor.GetOutputPort("altitude"), kinematics.GetInputPort("altitude"))
     builder.Connect(sensor.GetOutputPort("age_s"), kinematics.GetInputPort("altitude_age"))
     watch = builder.AddNamedSystem("altimeter_watch", ReadingWatch(alt.max_age_s, scenario.dt_s))

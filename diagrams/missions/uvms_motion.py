@@ -34,11 +34,21 @@ DYNAMIC_SIGNALS = (
     "contact_force_n",
     "twist_V",
     "landed",
+    "hull_touching",
+    "hull_settled",
 )
 """The dynamic UVMS's outputs every dynamic run logs (besides ``q`` and ``world``)."""
 RESTING_SETTLE_S = 1.0
-"""The hull rests on the seabed this long after the thrusters' ramp ends [s] (the skids' switch closes
-within the contact tolerance, a few mm above the pads' contact: the hull drops and settles first)."""
+"""The hull rests on the seabed this long after the thrusters' ramp ends [s] (the pads first take load,
+then the hull sinks onto them and rocks to rest)."""
+TOUCHDOWN_DEFINITION = (
+    "touchdown: the first instant the seabed's contact force on the hull's skids is positive "
+    "(the plant's hydroelastic contact results); landing end: the first row of fixed_base_manipulation, "
+    "which the supervisor enters only once the hull is settled (skids loaded with at least the "
+    "settle.min_load_fraction of the net weight, hull speed and angular rate below settle.max_speed_m_s "
+    "and settle.max_rate_rad_s, for settle.dwell_s, from the measured state)"
+)
+"""What the dynamic summary's ``touchdown`` and ``landing end`` mean (summary.json states it)."""
 
 
 def is_dynamic(scenario: Scenario) -> bool:
@@ -143,6 +153,73 @@ class MeasuredUvms(LeafSystem):
         output.SetFromVector([*self._current, touching, h])
 
 
+class SkidLoadWatch(LeafSystem):
+    """The skids' load switch and the settle watch of the dynamic hull, from the measured state.
+
+    Inputs ``contact_force_n`` (the seabed's vertical force on the hull [N]) and ``twist_V`` (the hull's
+    measured twist ``[omega_V; v_V]``). Every ``period_s`` it updates, and outputs (from its state: one
+    period behind, so its outputs never depend on the plant's inputs): ``hull_touching`` (1.0 while the
+    skids carry load), ``hull_touching_s`` (how long they have [s]) and ``hull_settled`` (1.0 once the
+    skids have carried at least ``min_load_n`` with ``|v_V| <= max_speed_m_s`` and ``|omega_V| <=
+    max_rate_rad_s`` for ``dwell_s`` without a break; 0.0 again as soon as one fails)."""
+
+    def __init__(
+        self, period_s: float, min_load_n: float, max_speed_m_s: float, max_rate_rad_s: float, dwell_s: float
+    ):
+        super().__init__()
+        self._limits = (float(min_load_n), float(max_speed_m_s), float(max_rate_rad_s), float(dwell_s))
+        self._force = self.DeclareVectorInputPort("contact_force_n", 1)
+        self._twist = self.DeclareVectorInputPort("twist_V", 6)
+        # [time the load came (-1: none), time the settle condition began (-1: not met)]
+        self._since = self.DeclareDiscreteState(BasicVector([-1.0, -1.0]))
+        self.DeclarePeriodicDiscreteUpdateEvent(float(period_s), 0.0, self._update)
+        deps = {self.time_ticket(), self.discrete_state_ticket(self._since)}
+        self.DeclareVectorOutputPort(
+            "hull_touching",
+            1,
+            lambda c, o: o.SetFromVector([1.0 if self._get(c)[0] >= 0.0 else 0.0]),
+            prerequisites_of_calc=deps,
+        )
+        self.DeclareVectorOutputPort(
+            "hull_touching_s",
+            1,
+            lambda c, o: o.SetFromVector([self._held_s(c, 0)]),
+            prerequisites_of_calc=deps,
+        )
+        self.DeclareVectorOutputPort(
+            "hull_settled",
+            1,
+            lambda c, o: o.SetFromVector(
+                [1.0 if self._get(c)[1] >= 0.0 and self._held_s(c, 1) >= self._limits[3] - 1e-9 else 0.0]
+            ),
+            prerequisites_of_calc=deps,
+        )
+
+    def _get(self, context: Context) -> np.ndarray:
+        return context.get_discrete_state(self._since).get_value()
+
+    def _held_s(self, context: Context, i: int) -> float:
+        since = self._get(context)[i]
+        return 0.0 if since < 0.0 else max(0.0, context.get_time() - since)
+
+    def settled_now(self, force_n: float, twist_V: np.ndarray) -> bool:
+        min_load, v_max, w_max, _ = self._limits
+        return bool(
+            force_n >= min_load
+            and np.linalg.norm(twist_V[3:]) <= v_max
+            and np.linalg.norm(twist_V[:3]) <= w_max
+        )
+
+    def _update(self, context: Context, state) -> None:
+        t = context.get_time()
+        since = self._get(context).copy()
+        F = float(self._force.Eval(context)[0])
+        since[0] = (since[0] if since[0] >= 0.0 else t) if F > 0.0 else -1.0
+        ok = self.settled_now(F, self._twist.Eval(context))
+        since[1] = (since[1] if since[1] >= 0.0 else t) if ok else -1.0
+        state.get_mutable_vector(self._since).SetFromVector(since)
+
+
 def _R_VP(d: np.ndarray) -> RotationMatrix:
     """A propeller frame P whose z axis (Drake's ``Propeller`` pushes along it) is the thrust ``d``."""
     e_z = np.array([0.0, 0.0, 1.0])
@@ -179,15 +256,27 @@ def make_uvms_dynamics(scenario: Scenario, kinematic: Uvms, contact: HullContact
     propellers = builder.AddNamedSystem("thrusters", Propeller(infos))
     water = builder.AddNamedSystem("hydrodynamics", Hydrodynamics(dyn, u.current_m_s, h))
     c = p.controller
-    gains = LowLevelGains(c.vehicle_kp_1_s, c.vehicle_ki_1_s2, c.arm_kp_1_s, c.arm_ki_1_s2, c.landed_ramp_s)
-    tol = u.contact.tolerance_m
-    vq = dyn.vehicle_position_indices
-
-    def touching(q: np.ndarray) -> bool:
-        R, pv = pose_from_floating(q[vq])
-        return contact.clearance(R, pv)[0] <= tol
-
-    controller = builder.AddNamedSystem("low_level", WholeBodyController(dyn, layout, gains, h, touching))
+    gains = LowLevelGains(
+        c.vehicle_kp_1_s,
+        c.vehicle_ki_1_s2,
+        c.arm_kp_1_s,
+        c.arm_ki_1_s2,
+        c.landed_ramp_s,
+        press_n=c.landed_press_n,
+        hold_attitude=c.landed_hold_attitude,
+    )
+    controller = builder.AddNamedSystem("low_level", WholeBodyController(dyn, layout, gains, h))
+    st = p.settle
+    watch = builder.AddNamedSystem(
+        "skid_load",
+        SkidLoadWatch(
+            scenario.dt_s,
+            st.min_load_fraction * p.hull.net_weight_in_water_n,
+            st.max_speed_m_s,
+            st.max_rate_rad_s,
+            st.dwell_s,
+        ),
+    )
     forces = builder.AddNamedSystem("spatial_forces", ExternallyAppliedSpatialForceMultiplexer(2))
     measured = builder.AddNamedSystem("measured", MeasuredUvms(dyn, kinematic, contact, u.current_m_s))
     builder.Connect(plant.get_state_output_port(), water.GetInputPort("state"))
@@ -200,6 +289,9 @@ def make_uvms_dynamics(scenario: Scenario, kinematic: Uvms, contact: HullContact
     builder.Connect(water.GetOutputPort("spatial_forces"), forces.get_input_port(1))
     builder.Connect(forces.get_output_port(), plant.get_applied_spatial_force_input_port())
     builder.Connect(controller.GetOutputPort("arm_torque"), plant.get_actuation_input_port(dyn.instance))
+    builder.Connect(measured.GetOutputPort("contact_force_n"), controller.GetInputPort("skid_load_n"))
+    builder.Connect(measured.GetOutputPort("contact_force_n"), watch.GetInputPort("contact_force_n"))
+    builder.Connect(measured.GetOutputPort("twist_V"), watch.GetInputPort("twist_V"))
     builder.ExportInput(controller.GetInputPort("ydot"), "ydot")
     for port in ("q", "world", "twist_V", "contact_wrench_W", "contact_force_n"):
         builder.ExportOutput(measured.GetOutputPort(port), port)
@@ -207,6 +299,8 @@ def make_uvms_dynamics(scenario: Scenario, kinematic: Uvms, contact: HullContact
         builder.ExportOutput(controller.GetOutputPort(port), port)
     builder.ExportOutput(plant.get_net_actuation_output_port(dyn.instance), "arm_torque")
     builder.ExportOutput(water.GetOutputPort("hull_wrench_B"), "hull_hydro_wrench_B")
+    for port in ("hull_touching", "hull_touching_s", "hull_settled"):
+        builder.ExportOutput(watch.GetOutputPort(port), port)
     diagram = builder.Build()
     diagram.set_name("uvms_dynamics")
     diagram.dynamic_uvms = dyn  # the controller holds a non-owning reference to the plant: keep it alive
@@ -250,6 +344,8 @@ def assemble_dynamics_log(sim, logs: dict, log: dict) -> None:
     log["contact_force_n"] = logs["contact_force_n"][1][:, 0]
     log["nu_measured"] = logs["twist_V"][1]
     log["landed"] = logs["landed"][1][:, 0]
+    log["skids_loaded"] = logs["hull_touching"][1][:, 0]
+    log["hull_settled"] = logs["hull_settled"][1][:, 0]
 
 
 def dynamics_metrics(sim, log: dict, k_touch: int | None) -> dict | None:
@@ -278,36 +374,64 @@ def dynamics_metrics(sim, log: dict, k_touch: int | None) -> dict | None:
         "within_saturation": bool(np.all(thrust_use <= 1.0 + 1e-9) and np.all(torque_use <= 1.0 + 1e-9)),
         "twist_tracking_rms": np.sqrt(np.mean((log["nu_measured"] - log["nu"]) ** 2, axis=0)).tolist(),
     }
-    landed = log["landed"] >= 1.0 - 1e-9
-    if k_touch is not None and landed.any():
+    names = list(log["phase_names"])
+    phase = log["phase"]
+    F_all = log["contact_force_n"]
+    contact = np.flatnonzero((F_all > 0.0) & (phase >= names.index("landing")))
+    manip = np.flatnonzero(phase >= names.index("fixed_base_manipulation"))
+    if k_touch is not None and contact.size and manip.size:
+        k_first = int(contact[0])  # touchdown: the skids' first load
+        k_end = int(manip[0])  # the landing's end: the hull settled
+        landed = log["landed"] >= 1.0 - 1e-9
         k_rest = int(np.searchsorted(log["t"], log["t"][np.flatnonzero(landed)[0]] + RESTING_SETTLE_S))
-        F = log["contact_force_n"][k_rest:]
+        F = F_all[k_end:]  # while landed: from the landing's end
         W = p.hull.net_weight_in_water_n
         dp, dr = _pose_change(log["X_WV"][k_touch:])
         dp_rest, dr_rest = _pose_change(log["X_WV"][k_rest:])
-        force = np.flatnonzero(log["contact_force_n"][k_touch:] > 0.0)
-        k_force = k_touch + int(force[0]) if force.size else k_touch
-        dp_force, dr_force = _pose_change(log["X_WV"][k_force:])
+        dp_first, dr_first = _pose_change(log["X_WV"][k_first:])
+        dp_end, dr_end = _pose_change(log["X_WV"][k_end:])
+        V = log["nu_measured"][k_first:k_end]
+        c = p.controller
         m["landed"] = {
+            "touchdown_definition": TOUCHDOWN_DEFINITION,
+            "bound_measured_from": "first_contact_force",
             "touchdown_t_s": float(log["t"][k_touch]),
-            "first_contact_force_t_s": float(log["t"][k_force]),
-            "resting_from_t_s": float(log["t"][k_rest]),
+            "first_contact_force_t_s": float(log["t"][k_first]),
+            "landing_end_t_s": float(log["t"][k_end]),
+            "settle_time_s": float(log["t"][k_end] - log["t"][k_first]),
+            "touchdown_speed_m_s": float(np.linalg.norm(log["nu_measured"][k_first, 3:])),
+            "max_speed_after_touchdown_m_s": float(np.max(np.linalg.norm(V[:, 3:], axis=1), initial=0.0)),
+            "max_rate_after_touchdown_rad_s": float(np.max(np.linalg.norm(V[:, :3], axis=1), initial=0.0)),
+            "settle": {
+                "max_speed_m_s": p.settle.max_speed_m_s,
+                "max_rate_rad_s": p.settle.max_rate_rad_s,
+                "dwell_s": p.settle.dwell_s,
+                "min_load_fraction": p.settle.min_load_fraction,
+            },
+            "press_n": c.landed_press_n,
+            "hold_attitude": c.landed_hold_attitude,
+            "resting_from_t_s": float(log["t"][k_end]),
             "contact_force_mean_n": float(np.mean(F)),
             "contact_force_min_n": float(np.min(F)),
             "contact_force_max_n": float(np.max(F)),
             "contact_force_max_error_fraction": float(np.max(np.abs(F - W)) / W),
             "contact_force_mean_error_fraction": float(abs(np.mean(F) - W) / W),
-            "max_depth_in_terrain_m": float(max(0.0, -np.min(log["hull_clearance_m"][k_touch:]))),
+            "max_depth_in_terrain_m": float(max(0.0, -np.min(log["hull_clearance_m"][k_first:]))),
             "vehicle_position_change_m": dp,
             "vehicle_rotation_change_deg": float(np.rad2deg(dr)),
             "from_first_contact_force": {
-                "vehicle_position_change_m": dp_force,
-                "vehicle_rotation_change_deg": float(np.rad2deg(dr_force)),
+                "vehicle_position_change_m": dp_first,
+                "vehicle_rotation_change_deg": float(np.rad2deg(dr_first)),
+            },
+            "from_landing_end": {
+                "vehicle_position_change_m": dp_end,
+                "vehicle_rotation_change_deg": float(np.rad2deg(dr_end)),
             },
             "from_rest": {
                 "vehicle_position_change_m": dp_rest,
                 "vehicle_rotation_change_deg": float(np.rad2deg(dr_rest)),
             },
+            "within_bound": bool(dp_first <= 0.01 and np.rad2deg(dr_first) <= 0.5),
         }
     else:
         m["landed"] = None

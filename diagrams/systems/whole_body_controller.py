@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,16 +23,22 @@ class LowLevelGains:
     arm_kp_1_s: float = 20.0
     arm_ki_1_s2: float = 100.0
     landed_ramp_s: float = 1.0
-    """Once the skids' switch reads contact, the hull's heave, roll and pitch rows ramp off over this
-    time [s] (and back on when it opens): a landed hull rests on the seabed under its net weight."""
+    """Once the skids carry load, the hull's heave (and, unless ``hold_attitude``, roll and pitch) rows
+    ramp off over this time [s] (and back on when the load goes): a landed hull rests on the seabed
+    under its net weight."""
+    press_n: float = 0.0
+    """Landed, the thrusters push the hull down along -z_V with this force [N], ramped with the landing."""
+    hold_attitude: bool = False
+    """Landed, roll and pitch stay the thrusters' (their integrals kept): only heave goes to the seabed."""
     integral_limit: float = 0.5
     """Bound on each integrated velocity error [m, rad]."""
 
 
 class WholeBodyController(LeafSystem):
-    """Inputs ``state`` (the dynamic plant's) and ``ydot`` (the TPIK's command ``[qdot (7); omega_V;
-    v_V]``, the vehicle twist in the vehicle frame, held over the 5 ms control period). Every plant
-    step (``time_step_s``) it computes
+    """Inputs ``state`` (the dynamic plant's), ``skid_load_n`` (the seabed's vertical force on the hull
+    [N], read by the update only: it starts the landing ramp) and ``ydot`` (the TPIK's command
+    ``[qdot (7); omega_V; v_V]``, the vehicle twist in the vehicle frame, held over the 5 ms control
+    period). Every plant step (``time_step_s``) it computes
 
         a = kp (v_ref - v) + ki int (v_ref - v)            (per generalized velocity)
         tau = M(q) a + C(q, v) v - tau_g(q) - J^T F_water,ff  (Drake's inverse dynamics)
@@ -42,11 +47,12 @@ class WholeBodyController(LeafSystem):
     at the measured twist *in still water* (the controller does not know the current: its drag is
     the integral's to reject) and the arm links' buoyancy. The arm's rows go to its actuators
     (clipped at their effort limits), the hull's six rows, expressed in the vehicle frame, to the
-    thrusters by :func:`controllers.thrust_allocation.allocate`; the heave, roll and pitch rows scaled
-    by ``1 - landed`` (the skids' ramp, :class:`LowLevelGains`): once landed the seabed carries the
-    hull, while surge, sway and yaw keep holding it against the current and the arm's reaction (the
+    thrusters by :func:`controllers.thrust_allocation.allocate`; the heave (and roll and pitch, unless
+    ``hold_attitude``) rows scaled by ``1 - landed`` (the skids' ramp, :class:`LowLevelGains`), and
+    ``- landed press_n`` added to heave: once landed the seabed carries the hull (and the press),
+    while surge, sway and yaw keep holding it against the current and the arm's reaction (the
     horizontal thrusters push along the seabed, not into it). The integral stops while a part
-    saturates; the vehicle's roll, pitch and heave integrals reset once landed.
+    saturates; the released rows' integrals reset once landed.
 
     Outputs ``arm_torque`` (7) [N m], ``thrust`` (one per thruster) [N], ``saturated`` (2: thrusters,
     arm torques clipped this step), ``hull_wrench_B`` (the wrench asked of the thrusters [N m; N],
@@ -59,7 +65,6 @@ class WholeBodyController(LeafSystem):
         layout: ThrusterLayout,
         gains: LowLevelGains,
         time_step_s: float,
-        touching: Callable[[np.ndarray], bool],
     ):
         super().__init__()
         self._dyn = dyn
@@ -71,11 +76,14 @@ class WholeBodyController(LeafSystem):
         self._B = allocation_matrix(layout.positions_m, layout.directions, layout.moment_ratios_m)
         self._B_pinv = np.linalg.pinv(self._B)
         # [roll, pitch, yaw, surge, sway, heave]: the rows the seabed takes over once landed
-        self._released = np.array([1.0, 1.0, 0.0, 0.0, 0.0, 1.0])
+        self._released = np.array(
+            [0.0, 0.0, 0.0, 0.0, 0.0, 1.0] if gains.hold_attitude else [1.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+        )
+        self._released_v = self._released.astype(bool)  # world-frame rows, the hull near level
+        self._press_B = np.array([0.0, 0.0, 0.0, 0.0, 0.0, -float(gains.press_n)])
         self._u_max = np.asarray(layout.max_thrust_n, dtype=float)
         self._gains = gains
         self._h = float(time_step_s)
-        self._touching = touching
         nq, nv = plant.num_positions(), plant.num_velocities()
         self._nq = nq
         self._arm_v = dyn.arm_velocity_indices
@@ -92,22 +100,30 @@ class WholeBodyController(LeafSystem):
             self._arm_bodies.append((body, M.get_com(), ARM_BUOYANCY_RATIO * M.get_mass() * GRAVITY_M_S2))
         self._state = self.DeclareVectorInputPort("state", plant.num_multibody_states())
         self._ydot = self.DeclareVectorInputPort("ydot", 13)
+        self._load = self.DeclareVectorInputPort("skid_load_n", 1)
         self._integral = self.DeclareDiscreteState(nv)
         self._landed = self.DeclareDiscreteState(1)
         self.DeclarePeriodicDiscreteUpdateEvent(self._h, 0.0, self._update)
         self._memo: tuple = (None, None)
         n_thr = self._B.shape[1]
-        self.DeclareVectorOutputPort(
-            "arm_torque", 7, lambda c, o: o.SetFromVector(self.compute(c)["tau_arm"])
-        )
-        self.DeclareVectorOutputPort("thrust", n_thr, lambda c, o: o.SetFromVector(self.compute(c)["thrust"]))
-        self.DeclareVectorOutputPort(
-            "saturated", 2, lambda c, o: o.SetFromVector(self.compute(c)["saturated"])
-        )
-        self.DeclareVectorOutputPort(
-            "hull_wrench_B", 6, lambda c, o: o.SetFromVector(self.compute(c)["wrench_B"])
-        )
-        self.DeclareVectorOutputPort("v_ref", nv, lambda c, o: o.SetFromVector(self.compute(c)["v_ref"]))
+        # the outputs do not read the skids' load (it depends on the thrust through the plant's contact)
+        deps = {
+            self.time_ticket(),
+            self.input_port_ticket(self._state.get_index()),
+            self.input_port_ticket(self._ydot.get_index()),
+            self.all_state_ticket(),
+        }
+
+        def out(name, size, key):
+            self.DeclareVectorOutputPort(
+                name, size, lambda c, o: o.SetFromVector(self.compute(c)[key]), prerequisites_of_calc=deps
+            )
+
+        out("arm_torque", 7, "tau_arm")
+        out("thrust", n_thr, "thrust")
+        out("saturated", 2, "saturated")
+        out("hull_wrench_B", 6, "wrench_B")
+        out("v_ref", nv, "v_ref")
         self.DeclareStateOutputPort("landed", self._landed)
 
     @property
@@ -147,6 +163,7 @@ class WholeBodyController(LeafSystem):
         tau = plant.CalcInverseDynamics(ctx, a, forces)
         tau_v = tau[self._veh_v]
         wrench_B = np.concatenate([R.T @ tau_v[:3], R.T @ tau_v[3:]]) * (1.0 - landed * self._released)
+        wrench_B = wrench_B + landed * self._press_B
         thrust, thr_sat = allocate(self._B, wrench_B, self._u_max, self._B_pinv)
         tau_arm_asked = tau[self._arm_v]
         tau_arm = np.clip(tau_arm_asked, -self._effort, self._effort)
@@ -167,7 +184,7 @@ class WholeBodyController(LeafSystem):
         out = self.compute(context)
         g = self._gains
         landed = float(context.get_discrete_state(self._landed).get_value()[0])
-        target = 1.0 if self._touching(out["q"]) else 0.0
+        target = 1.0 if float(self._load.Eval(context)[0]) > 0.0 else 0.0
         step = self._h / g.landed_ramp_s
         landed = min(landed + step, target) if target > landed else max(landed - step, target)
         integral = context.get_discrete_state(self._integral).get_value().copy()
@@ -177,8 +194,8 @@ class WholeBodyController(LeafSystem):
         if out["saturated"][1] > 0.5:
             grow[self._arm_v] = False
         integral[grow] += self._h * out["e"][grow]
-        if landed > 0.0:  # the world-frame roll, pitch and heave rows (the hull is near level)
-            integral[self._veh_v[[0, 1, 5]]] = 0.0
+        if landed > 0.0:
+            integral[self._veh_v[self._released_v]] = 0.0
         np.clip(integral, -g.integral_limit, g.integral_limit, out=integral)
         state.set_value(self._integral, integral)
         state.set_value(self._landed, [landed])
