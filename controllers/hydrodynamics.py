@@ -25,6 +25,14 @@ import numpy as np
 E_Z = np.array([0.0, 0.0, 1.0])
 
 
+def cross3(a, b) -> np.ndarray:
+    """``a x b`` of two 3-vectors (``np.cross`` costs about 20 us a call on 3-vectors: this runs every
+    plant step, several times)."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def relative_twist_B(R_WB: np.ndarray, nu_B: np.ndarray, current_W: np.ndarray) -> np.ndarray:
     """``nu_r = [omega_B; v_B - R_WB^T c_W]`` [rad/s; m/s]: the hull's twist relative to the water."""
     nu_r = np.array(nu_B, dtype=float)
@@ -50,7 +58,7 @@ def restoring_wrench_B(
     down_B = R_WB.T @ -E_Z
     f_G = weight_n * down_B
     f_B = -buoyancy_n * down_B
-    tau = np.cross(r_G_B, f_G) + np.cross(r_B_B, f_B)
+    tau = cross3(r_G_B, f_G) + cross3(r_B_B, f_B)
     return np.concatenate([tau, f_G + f_B])
 
 
@@ -112,4 +120,4 @@ def added_mass_current_force_B(split: AddedMassSplit, omega_B: np.ndarray, curre
     with ``nu_dot``, the water with ``nu_r_dot = nu_dot - d/dt(R_WB^T c_W) = nu_dot + omega x c_B``;
     the difference ``-m_iso (omega x c_B)``."""
     c_B = R_WB.T @ np.asarray(current_W, dtype=float)
-    return -split.isotropic_kg * np.cross(omega_B, c_B)
+    return -split.isotropic_kg * cross3(omega_B, c_B)

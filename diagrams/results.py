@@ -120,6 +120,8 @@ def write_results(
                 "sim_time_s": stats.sim_time_s,
                 "wall_time_s": stats.wall_time_s,
                 "real_time_factor": stats.real_time_factor,
+                "cpu_time_s": stats.cpu_time_s,
+                "cpu_real_time_factor": stats.cpu_real_time_factor,
                 "steps": stats.steps,
                 "ended_by": stats.ended_by,
             },

@@ -176,10 +176,18 @@ class RunStats:
     wall_time_s: float
     steps: int
     ended_by: str
+    cpu_time_s: float = float("nan")
+    """This process's CPU time in the simulator loop [s] (``time.process_time``: on a loaded machine the
+    wall time counts the other processes' share too)."""
 
     @property
     def real_time_factor(self) -> float:
         return self.sim_time_s / self.wall_time_s if self.wall_time_s > 0 else float("inf")
+
+    @property
+    def cpu_real_time_factor(self) -> float:
+        """Simulated seconds per CPU second of the loop."""
+        return self.sim_time_s / self.cpu_time_s if self.cpu_time_s > 0 else float("inf")
 
 
 def run_simulation(
@@ -211,6 +219,7 @@ def run_simulation(
     final_action = sim.plan.actions[-1]
     t_end = scenario.duration_s
     start = time.perf_counter()
+    cpu_start = time.process_time()
     ended_by = "duration"
     t = 0.0
     while t < t_end - 1e-12:
@@ -227,9 +236,10 @@ def run_simulation(
             ended_by = f"{final_action} held"
             break
     wall = time.perf_counter() - start
+    cpu = time.process_time() - cpu_start
     if sim.visualizer is not None and scenario.recording.meshcat_recording:
         sim.visualizer.StopRecording()
         sim.visualizer.PublishRecording()
     logs = sim.loggers.logs(context)
     steps = int(round(context.get_time() / scenario.dt_s))
-    return RunStats(context.get_time(), wall, steps, ended_by), logs, context
+    return RunStats(context.get_time(), wall, steps, ended_by, cpu), logs, context

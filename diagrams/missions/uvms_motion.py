@@ -9,6 +9,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer, Propeller, PropellerInfo
 from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
 
+from controllers.hydrodynamics import cross3
 from controllers.se3 import rotation_log
 from diagrams.plants.hull_contact import HullContact, pose_from_floating
 from diagrams.plants.uvms import Uvms
@@ -118,11 +119,12 @@ class MeasuredUvms(LeafSystem):
             prerequisites_of_calc=state_only,
         )
         self.DeclareVectorOutputPort("world", 5, self._calc_world)
-        self.DeclareVectorOutputPort(
+        # the contact wrench once a step: the other outputs read its (cached) port
+        self._wrench = self.DeclareVectorOutputPort(
             "contact_wrench_W", 6, lambda c, o: o.SetFromVector(self.contact_wrench_W(c))
         )
         self.DeclareVectorOutputPort(
-            "contact_force_n", 1, lambda c, o: o.SetFromVector([self.contact_wrench_W(c)[5]])
+            "contact_force_n", 1, lambda c, o: o.SetFromVector([self._wrench.Eval(c)[5]])
         )
 
     def contact_wrench_W(self, context: Context) -> np.ndarray:
@@ -136,20 +138,20 @@ class MeasuredUvms(LeafSystem):
             sign = 1.0 if surface.id_M() in self._skids else -1.0  # F_Ac_W acts on geometry M's body
             F = info.F_Ac_W()
             f = sign * F.translational()
-            tau = sign * F.rotational() + np.cross(surface.centroid() - p_WV, f)
+            tau = sign * F.rotational() + cross3(surface.centroid() - p_WV, f)
             w += np.concatenate([tau, f])
         for i in range(results.num_point_pair_contacts()):
             info = results.point_pair_contact_info(i)
             sign = 1.0 if info.bodyA_index() == self._vehicle.index() else -1.0
             f = sign * info.contact_force()
-            w += np.concatenate([np.cross(info.contact_point() - p_WV, f), f])
+            w += np.concatenate([cross3(info.contact_point() - p_WV, f), f])
         return w
 
     def _calc_world(self, context: Context, output: BasicVector) -> None:
         x = self._state.Eval(context)
         R, p = pose_from_floating(x[self._dyn.vehicle_position_indices])
         h, _ = self._contact.clearance(R, p)
-        touching = 1.0 if self.contact_wrench_W(context)[5] > 0.0 else 0.0
+        touching = 1.0 if self._wrench.Eval(context)[5] > 0.0 else 0.0
         output.SetFromVector([*self._current, touching, h])
 
 
@@ -264,6 +266,9 @@ def make_uvms_dynamics(scenario: Scenario, kinematic: Uvms, contact: HullContact
         c.landed_ramp_s,
         press_n=c.landed_press_n,
         hold_attitude=c.landed_hold_attitude,
+        attitude_kp_1_s2=c.landed_attitude_kp_1_s2,
+        attitude_kd_1_s=c.landed_attitude_kd_1_s,
+        landed_zero_twist=c.landed_zero_twist,
     )
     controller = builder.AddNamedSystem("low_level", WholeBodyController(dyn, layout, gains, h))
     st = p.settle

@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.common.eigen_geometry import Quaternion
 from pydrake.common.value import AbstractValue
-from pydrake.math import RotationMatrix
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
 
 from controllers.hydrodynamics import (
     added_mass_current_force_B,
+    cross3,
     damping_wrench_B,
     relative_twist_B,
     residual_added_mass_force_B,
@@ -24,7 +23,14 @@ def hull_state(x: np.ndarray, dyn: DynamicUvms) -> tuple[np.ndarray, np.ndarray,
     """``(R_WV, p_WV, nu_V = [omega_V; v_V])`` of the plant state ``x`` (twist in the vehicle frame)."""
     nq = dyn.plant.num_positions()
     qv = x[dyn.vehicle_position_indices]
-    R = RotationMatrix(Quaternion(qv[:4] / np.linalg.norm(qv[:4]))).matrix()
+    qw, qx, qy, qz = qv[:4] / np.linalg.norm(qv[:4])  # the unit quaternion's rotation matrix, in numpy
+    R = np.array(
+        [
+            [1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy)],
+            [2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx)],
+            [2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)],
+        ]
+    )
     V_W = x[nq + dyn.vehicle_velocity_indices]
     return R, qv[4:], np.concatenate([R.T @ V_W[:3], R.T @ V_W[3:]])
 
@@ -56,7 +62,7 @@ class HullWater:
             self.split, nu_V[:3], current_W, R_WV
         )
         w[3:] += f_added
-        w[:3] += np.cross(self.r_G, f_added)  # the added mass is carried at G
+        w[:3] += cross3(self.r_G, f_added)  # the added mass is carried at G
         return w
 
 
@@ -91,7 +97,7 @@ class Hydrodynamics(LeafSystem):
         self.DeclareAbstractOutputPort(
             "spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]), self._calc_forces
         )
-        self.DeclareVectorOutputPort("hull_wrench_B", 6, self._calc_wrench)
+        self._wrench_port = self.DeclareVectorOutputPort("hull_wrench_B", 6, self._calc_wrench)
 
     def _relative_linear(self, context: Context):
         R, _, nu = hull_state(self._state.Eval(context), self._dyn)
@@ -113,7 +119,9 @@ class Hydrodynamics(LeafSystem):
         output.SetFromVector(self.wrench_B(context)[1])
 
     def _calc_forces(self, context: Context, output) -> None:
-        R, w = self.wrench_B(context)
+        # the wrench from its (cached) output port: computed once a step for both outputs
+        w = self._wrench_port.Eval(context)
+        R = hull_state(self._state.Eval(context), self._dyn)[0]
         hull = ExternallyAppliedSpatialForce()
         hull.body_index = self._vehicle_index
         hull.p_BoBq_B = np.zeros(3)

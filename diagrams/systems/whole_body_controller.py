@@ -9,6 +9,7 @@ from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.tree import MultibodyForces
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
+from controllers.se3 import rotation_log
 from controllers.thrust_allocation import allocate, allocation_matrix
 from diagrams.plants.uvms_dynamics import ARM_BUOYANCY_RATIO, GRAVITY_M_S2, DynamicUvms, ThrusterLayout
 from diagrams.systems.hydrodynamics import HullWater, hull_state
@@ -30,6 +31,16 @@ class LowLevelGains:
     """Landed, the thrusters push the hull down along -z_V with this force [N], ramped with the landing."""
     hold_attitude: bool = False
     """Landed, roll and pitch stay the thrusters' (their integrals kept): only heave goes to the seabed."""
+    attitude_kp_1_s2: float = 0.0
+    """With ``hold_attitude``, landed: the roll and pitch rows add ``landed (attitude_kp e_W -
+    attitude_kd omega_W)`` [rad/s^2], ``e_W`` the rotation from the hull's attitude to the one it had
+    at its first load (world x, y): a stiff hold against the seabed's moment on the few pads that
+    carry it (the velocity PI alone holds it with the stiffness ``vehicle_ki`` only)."""
+    attitude_kd_1_s: float = 0.0
+    """The hold's rate gain [1/s] (see ``attitude_kp_1_s2``)."""
+    landed_zero_twist: bool = False
+    """Landed, the hull's twist reference is the TPIK's times ``1 - landed``: a hull on its skids is held
+    still by the thrusters whatever the TPIK's landing tasks still ask (the frozen vehicle's zero)."""
     integral_limit: float = 0.5
     """Bound on each integrated velocity error [m, rad]."""
 
@@ -103,6 +114,8 @@ class WholeBodyController(LeafSystem):
         self._load = self.DeclareVectorInputPort("skid_load_n", 1)
         self._integral = self.DeclareDiscreteState(nv)
         self._landed = self.DeclareDiscreteState(1)
+        # the hull's attitude R_WV at its first load (row-major), held once landed with hold_attitude
+        self._hold = self.DeclareDiscreteState(np.eye(3).reshape(9))
         self.DeclarePeriodicDiscreteUpdateEvent(self._h, 0.0, self._update)
         self._memo: tuple = (None, None)
         n_thr = self._B.shape[1]
@@ -135,7 +148,8 @@ class WholeBodyController(LeafSystem):
         ydot = self._ydot.Eval(context)
         integral = context.get_discrete_state(self._integral).get_value()
         landed = float(context.get_discrete_state(self._landed).get_value()[0])
-        key = (context.get_time(), x.tobytes(), ydot.tobytes(), integral.tobytes(), landed)
+        R_hold = context.get_discrete_state(self._hold).get_value()
+        key = (context.get_time(), x.tobytes(), ydot.tobytes(), integral.tobytes(), landed, R_hold.tobytes())
         if self._memo[0] == key:
             return self._memo[1]
         plant, ctx = self._plant, self._ctx
@@ -144,8 +158,15 @@ class WholeBodyController(LeafSystem):
         v_ref = np.zeros_like(v)
         v_ref[self._arm_v] = ydot[:7]
         v_ref[self._veh_v] = np.concatenate([R @ ydot[7:10], R @ ydot[10:13]])
+        g = self._gains
+        if g.landed_zero_twist:
+            v_ref[self._veh_v] *= 1.0 - landed
         e = v_ref - v
         a = self._kp * e + self._ki * integral
+        if g.hold_attitude and landed > 0.0:
+            e_W = rotation_log(R_hold.reshape(3, 3) @ R.T)  # from R to R_hold, world frame
+            rows = self._veh_v[:2]  # world-frame angular rates x, y: roll and pitch of a level hull
+            a[rows] += landed * (g.attitude_kp_1_s2 * e_W[:2] - g.attitude_kd_1_s * v[rows])
         plant.SetPositionsAndVelocities(ctx, x)
         forces = self._forces
         forces.SetZero()
@@ -183,10 +204,13 @@ class WholeBodyController(LeafSystem):
     def _update(self, context: Context, state: DiscreteValues) -> None:
         out = self.compute(context)
         g = self._gains
-        landed = float(context.get_discrete_state(self._landed).get_value()[0])
+        landed_before = float(context.get_discrete_state(self._landed).get_value()[0])
         target = 1.0 if float(self._load.Eval(context)[0]) > 0.0 else 0.0
         step = self._h / g.landed_ramp_s
-        landed = min(landed + step, target) if target > landed else max(landed - step, target)
+        landed = min(landed_before + step, target) if target > landed_before else max(landed_before - step, target)
+        if landed_before == 0.0 and landed > 0.0:  # the first load: the attitude to hold
+            R, _, _ = hull_state(self._state.Eval(context), self._dyn)
+            state.set_value(self._hold, R.reshape(9))
         integral = context.get_discrete_state(self._integral).get_value().copy()
         grow = np.ones_like(integral, dtype=bool)
         if out["saturated"][0] > 0.5:
