@@ -266,8 +266,8 @@ def make_uvms_dynamics(scenario: Scenario, kinematic: Uvms, contact: HullContact
         c.landed_ramp_s,
         press_n=c.landed_press_n,
         hold_attitude=c.landed_hold_attitude,
-        attitude_kp_1_s2=c.landed_attitude_kp_1_s2,
-        attitude_kd_1_s=c.landed_attitude_kd_1_s,
+        hold_kp_1_s2=c.landed_hold_kp_1_s2,
+        hold_kd_1_s=c.landed_hold_kd_1_s,
         landed_zero_twist=c.landed_zero_twist,
     )
     controller = builder.AddNamedSystem("low_level", WholeBodyController(dyn, layout, gains, h))

@@ -31,13 +31,16 @@ class LowLevelGains:
     """Landed, the thrusters push the hull down along -z_V with this force [N], ramped with the landing."""
     hold_attitude: bool = False
     """Landed, roll and pitch stay the thrusters' (their integrals kept): only heave goes to the seabed."""
-    attitude_kp_1_s2: float = 0.0
-    """With ``hold_attitude``, landed: the roll and pitch rows add ``landed (attitude_kp e_W -
-    attitude_kd omega_W)`` [rad/s^2], ``e_W`` the rotation from the hull's attitude to the one it had
-    at its first load (world x, y): a stiff hold against the seabed's moment on the few pads that
-    carry it (the velocity PI alone holds it with the stiffness ``vehicle_ki`` only)."""
-    attitude_kd_1_s: float = 0.0
-    """The hold's rate gain [1/s] (see ``attitude_kp_1_s2``)."""
+    hold_kp_1_s2: float = 0.0
+    """Landed, the hull's pose at its first load is held: the yaw, surge and sway rows (and roll and
+    pitch with ``hold_attitude``) add ``landed (hold_kp e - hold_kd v)`` [1/s^2 times m or rad],
+    ``e`` the world-frame rotation (x, y, z) and horizontal offset (x, y) from the hull's pose to the
+    held one, ``v`` the hull's world twist: a stiff hold against the seabed's moment on the few pads
+    that carry it, the current and the arm's reaction (the velocity PI alone holds a pose with the
+    stiffness ``vehicle_ki`` only, and the seabed's friction lets it creep at SAP's stiction
+    tolerance). Heave stays the seabed's. 0: off."""
+    hold_kd_1_s: float = 0.0
+    """The hold's rate gain [1/s] (see ``hold_kp_1_s2``)."""
     landed_zero_twist: bool = False
     """Landed, the hull's twist reference is the TPIK's times ``1 - landed``: a hull on its skids is held
     still by the thrusters whatever the TPIK's landing tasks still ask (the frozen vehicle's zero)."""
@@ -114,8 +117,11 @@ class WholeBodyController(LeafSystem):
         self._load = self.DeclareVectorInputPort("skid_load_n", 1)
         self._integral = self.DeclareDiscreteState(nv)
         self._landed = self.DeclareDiscreteState(1)
-        # the hull's attitude R_WV at its first load (row-major), held once landed with hold_attitude
-        self._hold = self.DeclareDiscreteState(np.eye(3).reshape(9))
+        # the hull's pose at its first load (R_WV row-major, p_WV), held once landed (hold_kp_1_s2)
+        self._hold = self.DeclareDiscreteState(np.concatenate([np.eye(3).reshape(9), np.zeros(3)]))
+        # the held rows: world angular x, y (with hold_attitude), z; linear x, y (never heave)
+        self._hold_e = [0, 1, 2, 3, 4] if gains.hold_attitude else [2, 3, 4]
+        self._hold_rows = self._veh_v[self._hold_e]
         self.DeclarePeriodicDiscreteUpdateEvent(self._h, 0.0, self._update)
         self._memo: tuple = (None, None)
         n_thr = self._B.shape[1]
@@ -148,13 +154,13 @@ class WholeBodyController(LeafSystem):
         ydot = self._ydot.Eval(context)
         integral = context.get_discrete_state(self._integral).get_value()
         landed = float(context.get_discrete_state(self._landed).get_value()[0])
-        R_hold = context.get_discrete_state(self._hold).get_value()
-        key = (context.get_time(), x.tobytes(), ydot.tobytes(), integral.tobytes(), landed, R_hold.tobytes())
+        X_hold = context.get_discrete_state(self._hold).get_value()
+        key = (context.get_time(), x.tobytes(), ydot.tobytes(), integral.tobytes(), landed, X_hold.tobytes())
         if self._memo[0] == key:
             return self._memo[1]
         plant, ctx = self._plant, self._ctx
         q, v = x[: self._nq], x[self._nq :]
-        R, _, nu = hull_state(x, self._dyn)
+        R, p_WV, nu = hull_state(x, self._dyn)
         v_ref = np.zeros_like(v)
         v_ref[self._arm_v] = ydot[:7]
         v_ref[self._veh_v] = np.concatenate([R @ ydot[7:10], R @ ydot[10:13]])
@@ -163,10 +169,12 @@ class WholeBodyController(LeafSystem):
             v_ref[self._veh_v] *= 1.0 - landed
         e = v_ref - v
         a = self._kp * e + self._ki * integral
-        if g.hold_attitude and landed > 0.0:
-            e_W = rotation_log(R_hold.reshape(3, 3) @ R.T)  # from R to R_hold, world frame
-            rows = self._veh_v[:2]  # world-frame angular rates x, y: roll and pitch of a level hull
-            a[rows] += landed * (g.attitude_kp_1_s2 * e_W[:2] - g.attitude_kd_1_s * v[rows])
+        if g.hold_kp_1_s2 > 0.0 and landed > 0.0:
+            e_W = np.concatenate(
+                [rotation_log(X_hold[:9].reshape(3, 3) @ R.T), X_hold[9:] - p_WV]  # to the held pose, W
+            )[self._hold_e]
+            rows = self._hold_rows
+            a[rows] += landed * (g.hold_kp_1_s2 * e_W - g.hold_kd_1_s * v[rows])
         plant.SetPositionsAndVelocities(ctx, x)
         forces = self._forces
         forces.SetZero()
@@ -209,8 +217,8 @@ class WholeBodyController(LeafSystem):
         step = self._h / g.landed_ramp_s
         landed = min(landed_before + step, target) if target > landed_before else max(landed_before - step, target)
         if landed_before == 0.0 and landed > 0.0:  # the first load: the attitude to hold
-            R, _, _ = hull_state(self._state.Eval(context), self._dyn)
-            state.set_value(self._hold, R.reshape(9))
+            R, p_WV, _ = hull_state(self._state.Eval(context), self._dyn)
+            state.set_value(self._hold, np.concatenate([R.reshape(9), p_WV]))
         integral = context.get_discrete_state(self._integral).get_value().copy()
         grow = np.ones_like(integral, dtype=bool)
         if out["saturated"][0] > 0.5:
