@@ -24,4 +24,14 @@ uvms:
   vehicle_pose: {gain_1_s: 0.5, max_linear_m_s: 0.15, max_angular_rad_s: 0.15}
   min_altitude: {h_min_m: 0.8, buffer_m: 0.3, gain_1_s: 0.5, max_speed_m_s: 0.15}
   drift_observer: {enabled: false}
-  plant: {mode: dynamic}
+  plant:
+    mode: dynamic
+    # Once the skids carry load the thrusters hold the hull's pose at that first load (roll, pitch,
+    # yaw, x, y; heave is the seabed's) and press it down with 10 N: the seabed under the hull is
+    # rough (the pads touch a ridge), and a hull left free pivots onto its pads and rocks.
+    controller:
+      landed_hold_attitude: true
+      landed_hold_kp_1_s2: 100.0
+      landed_hold_kd_1_s: 14.0
+      landed_zero_twist: true
+      landed_press_n: 10.0
