@@ -31,7 +31,7 @@ uvms:
     # rough (the pads touch a ridge), and a hull left free pivots onto its pads and rocks.
     controller:
       landed_hold_attitude: true
-      landed_hold_kp_1_s2: 100.0
-      landed_hold_kd_1_s: 14.0
+      landed_hold_kp_1_s2: 1000.0
+      landed_hold_kd_1_s: 44.0
       landed_zero_twist: true
       landed_press_n: 10.0

@@ -21,7 +21,7 @@ from controllers.thrust_allocation import actuated_rank, allocate, allocation_ma
 from diagrams.missions.uvms_motion import RESTING_SETTLE_S, make_uvms_dynamics, thruster_layout
 from diagrams.plants.hull_contact import HullContact
 from diagrams.plants.terrain import Terrain
-from diagrams.plants.uvms import HULL_CENTRE_V, HULL_SIZE_M, make_uvms, rpy_to_rotation
+from diagrams.plants.uvms import HULL_CENTRE_V, HULL_SIZE_M, X_WV_from_eta, make_uvms, rpy_to_rotation
 from diagrams.plants.uvms_dynamics import vectored_eight
 from diagrams.scenario import Scenario, UvmsConfig
 
@@ -369,3 +369,160 @@ def test_manipulation_starts_only_once_the_hull_has_settled(final_approach):
         np.linalg.norm(after[:, :3], axis=1) > st.max_rate_rad_s
     )
     assert moving.any()
+
+
+# ----- the landed pose hold ---------------------------------------------------------------------------
+SLOPE = 0.01
+"""A seabed rising 1 cm per metre along y (0.57 deg): a level hull touches it with one row of pads."""
+
+
+def _level_over_slope(terrain: Terrain, gap_m: float = 0.002):
+    """A level hull whose lowest bottom point is ``gap_m`` above the sloping seabed."""
+    eta = [10.8, 37.5, -39.0, 0.0, 0.0, -0.07]
+    X = X_WV_from_eta(eta)
+    h, _ = HullContact(terrain, HULL_SIZE_M, hull_centre_V=HULL_CENTRE_V).clearance(
+        X.rotation().matrix(), X.translation()
+    )
+    eta[2] += gap_m - h
+    return eta
+
+
+HOLD_KP_1_S2, HOLD_KD_1_S = 1000.0, 44.0
+"""ex1_dynamic's landed hold: about 31 rad/s, damping ratio 0.7."""
+
+
+def _pose_hold_run(hold: bool, duration_s: float = 3.0):
+    from diagrams.scenario import LowLevelConfig
+
+    terrain = Terrain.plane(-39.7, 0.0, SLOPE, reference_xy_m=(10.8, 37.5))
+    c = LowLevelConfig(landed_hold_attitude=hold, landed_zero_twist=True)
+    if hold:
+        c.landed_hold_kp_1_s2, c.landed_hold_kd_1_s = HOLD_KP_1_S2, HOLD_KD_1_S
+    out, _ = _dynamic(
+        _level_over_slope(terrain),
+        current=(0.0, 0.1, 0.0),
+        duration_s=duration_s,
+        terrain=terrain,
+        controller=c,
+        net_weight_in_water_n=40.0,  # a light hull: one row of pads carries it without saturating a thruster
+    )
+    k = int(np.flatnonzero(out["contact_force_n"][:, 0] > 0.0)[0])
+    quat = out["q"][k:, :4]
+    angle_deg = np.rad2deg(2 * np.arccos(np.clip(np.abs(quat @ quat[0]), -1, 1)))
+    p = out["q"][k:, 4:7]
+    horizontal = float(np.max(np.linalg.norm(p[:, :2] - p[0, :2], axis=1)))
+    return out, k, float(np.max(angle_deg)), (horizontal, float(np.max(np.abs(p[:, 2] - p[0, 2]))))
+
+
+def test_landed_pose_hold_keeps_the_hull_from_pivoting_onto_the_seabed():
+    """A level hull set down on a 0.57 deg slope touches it with one row of pads. Held (the pose at the
+    first load, roll and pitch included), it stays within 0.05 deg and 2.5 mm (horizontally; it sinks
+    under 5 mm into its pads) of that pose over 3 s with the current on, its net weight on the seabed
+    (within 20 %) and every thruster within its limit;
+    free, the same hull pivots onto the slope (more than 0.3 deg): the hold, not the seabed, keeps it."""
+    out, k, angle_deg, dp = _pose_hold_run(hold=True)
+    assert angle_deg <= 0.05 and dp[0] <= 0.0025 and dp[1] <= 0.005, (angle_deg, dp)
+    F = out["contact_force_n"][k + 300 :, 0]  # after the thrusters' 1 s ramp and a settle
+    assert np.all(np.abs(F - 40.0) <= 0.2 * 40.0), (F.min(), F.max())
+    assert np.max(np.abs(out["thrust"])) <= 40.0 + 1e-9
+    _, _, free_deg, _ = _pose_hold_run(hold=False)
+    assert free_deg > 0.3, free_deg
+
+
+# ----- the dynamic summary's numbers on a synthetic log --------------------------------------------------
+def _synthetic_log():
+    """A landing in numbers: the hull descends (phase 1) and moves 50 mm before its first skid load at
+    row 100, then sinks 3 mm and pitches 0.2 deg until the landing ends (row 200, phase 2), then moves
+    0.4 mm more. Contact force 98.1 N from the landing's end on, 10 % above in one row."""
+    from controllers.missions.uvms import ACTIONS
+
+    n = 300
+    t = 0.005 * np.arange(n)
+    phase = np.r_[np.zeros(20, int), np.ones(180, int), np.full(100, 2)]
+    X = np.tile(np.eye(4), (n, 1, 1))
+    X[:100, 2, 3] = np.linspace(0.05, 0.0, 100)  # the descent: before the first load
+    sink = np.r_[np.zeros(100), np.linspace(0.0, -0.003, 100), np.full(100, -0.003)]
+    X[:, 2, 3] += sink
+    X[200:, 0, 3] = np.linspace(0.0, 0.0004, 100)
+    pitch = np.r_[np.zeros(100), np.linspace(0.0, np.radians(0.2), 100), np.full(100, np.radians(0.2))]
+    for k, a in enumerate(pitch):
+        X[k, :3, :3] = rpy_to_rotation(0.0, a, 0.0)
+    F = np.r_[np.zeros(100), np.linspace(1.0, 98.1, 100), np.full(100, 98.1)]
+    F[250] = 1.1 * 98.1
+    nu_measured = np.zeros((n, 6))
+    nu_measured[100:200, 5] = -0.003 / 0.5  # the sink's speed
+    log = {
+        "t": t,
+        "phase": phase,
+        "phase_names": np.array(ACTIONS),
+        "X_WV": X,
+        "contact_force_n": F,
+        "landed": np.r_[np.zeros(100), np.ones(200)],
+        "hull_clearance_m": np.r_[np.full(100, 0.01), np.full(200, -0.004)],
+        "thrust_n": np.full((n, 8), 20.0),
+        "thrust_saturated": np.zeros(n),
+        "torque_saturated": np.zeros(n),
+        "arm_torque_n_m": np.ones((n, 7)),
+        "nu_measured": nu_measured,
+        "nu": np.zeros((n, 6)),
+    }
+    return log
+
+
+def test_dynamic_summary_measures_from_the_first_skid_load_and_from_the_landing_end():
+    from types import SimpleNamespace
+
+    from diagrams.missions.uvms_motion import dynamics_metrics
+
+    s = Scenario(mission="uvms")
+    s.uvms.plant.mode = "dynamic"
+    sim = SimpleNamespace(scenario=s, extra={"dynamic_uvms": SimpleNamespace(effort_limit_n_m=np.full(7, 10.0))})
+    log = _synthetic_log()
+    m = dynamics_metrics(sim, log, k_touch=90)["landed"]
+    assert m["first_contact_force_t_s"] == pytest.approx(0.5)
+    assert m["landing_end_t_s"] == pytest.approx(1.0)
+    assert m["settle_time_s"] == pytest.approx(0.5)
+    first, end = m["from_first_contact_force"], m["from_landing_end"]
+    assert first["vehicle_position_change_m"] == pytest.approx(np.hypot(0.003, 0.0004), rel=1e-9)
+    assert first["vehicle_rotation_change_deg"] == pytest.approx(0.2, rel=1e-9)
+    assert end["vehicle_position_change_m"] == pytest.approx(0.0004, rel=1e-9)
+    assert end["vehicle_rotation_change_deg"] == pytest.approx(0.0, abs=1e-9)
+    assert m["within_bound"] is True  # 3 mm and 0.2 deg from the first load: inside 1 cm and 0.5 deg
+    assert m["contact_force_max_error_fraction"] == pytest.approx(0.1, rel=1e-9)  # from the landing end
+    assert m["contact_force_min_n"] == pytest.approx(98.1)
+    assert m["max_depth_in_terrain_m"] == pytest.approx(0.004)
+    assert m["max_speed_after_touchdown_m_s"] == pytest.approx(0.006)
+    # the bound fails with a larger pivot after the first load
+    for k in range(100, 300):
+        a = np.radians(0.6) * min(1.0, (k - 100) / 100)
+        log["X_WV"][k, :3, :3] = rpy_to_rotation(0.0, a, 0.0)
+    m = dynamics_metrics(sim, log, k_touch=90)["landed"]
+    assert m["from_first_contact_force"]["vehicle_rotation_change_deg"] == pytest.approx(0.6, rel=1e-9)
+    assert m["within_bound"] is False
+
+
+# ----- the new fields refused ------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("section", "name", "value", "field"),
+    [
+        ("controller", "landed_press_n", -1.0, "uvms.plant.controller.landed_press_n"),
+        ("controller", "landed_hold_kp_1_s2", -1.0, "uvms.plant.controller.landed_hold_kp_1_s2"),
+        ("controller", "landed_hold_kd_1_s", -1.0, "uvms.plant.controller.landed_hold_kd_1_s"),
+        ("controller", "landed_hold_kp_1_s2", 1e5, "uvms.plant.controller.landed_hold_kp_1_s2"),
+        ("settle", "max_speed_m_s", 0.0, "uvms.plant.settle.max_speed_m_s"),
+        ("settle", "max_rate_rad_s", -0.1, "uvms.plant.settle.max_rate_rad_s"),
+        ("settle", "dwell_s", 0.0, "uvms.plant.settle.dwell_s"),
+        ("settle", "min_load_fraction", 1.5, "uvms.plant.settle.min_load_fraction"),
+    ],
+)
+def test_bad_landing_fields_exit_2_naming_the_field(tmp_path, capsys, section, name, value, field):
+    from diagrams.cli import EXIT_INVALID, main
+
+    path = tmp_path / "bad.yaml"
+    path.write_text(
+        f"mission: uvms\nrecording:\n  meshcat_recording: false\n"
+        f"uvms:\n  plant:\n    mode: dynamic\n    {section}:\n      {name}: {value}\n"
+    )
+    assert main(["run", str(path), "--out", str(tmp_path / "out")]) == EXIT_INVALID
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and field in err[0], err

@@ -389,6 +389,7 @@ def dynamics_metrics(sim, log: dict, k_touch: int | None) -> dict | None:
         k_end = int(manip[0])  # the landing's end: the hull settled
         landed = log["landed"] >= 1.0 - 1e-9
         k_rest = int(np.searchsorted(log["t"], log["t"][np.flatnonzero(landed)[0]] + RESTING_SETTLE_S))
+        k_rest = min(k_rest, len(log["t"]) - 1)  # a run that ends within the settle
         F = F_all[k_end:]  # while landed: from the landing's end
         W = p.hull.net_weight_in_water_n
         dp, dr = _pose_change(log["X_WV"][k_touch:])
