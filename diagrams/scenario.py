@@ -427,6 +427,9 @@ class LowLevelConfig:
     pull the hull back to its attitude at the first load; 0: the velocity PI alone)."""
     landed_hold_kd_1_s: float = 0.0
     """With ``landed_hold_attitude``: the hold's rate gain [1/s]."""
+    landed_heave_kd_1_s: float = 0.0
+    """Once landed, the thrusters damp heave (a damper: no load at rest, the seabed carries the net weight)
+    [1/s, times the UVMS's heave mass]: the hull does not bounce on its stiff pads. 0: off."""
     landed_zero_twist: bool = False
     """Once landed, the thrusters hold the hull still (its twist reference the TPIK's times 1 - landed)."""
 
@@ -870,10 +873,10 @@ def _sanity_uvms_plant(p: UvmsPlantConfig, dt_s: float, need) -> None:
     c = p.controller
     for name in ("vehicle_kp_1_s", "vehicle_ki_1_s2", "arm_kp_1_s", "arm_ki_1_s2", "landed_ramp_s"):
         need(getattr(c, name) > 0.0, f"{where}.controller.{name}", f"must be > 0, got {getattr(c, name)}")
-    for name in ("landed_press_n", "landed_hold_kp_1_s2", "landed_hold_kd_1_s"):
+    for name in ("landed_press_n", "landed_hold_kp_1_s2", "landed_hold_kd_1_s", "landed_heave_kd_1_s"):
         need(getattr(c, name) >= 0.0, f"{where}.controller.{name}", f"must be >= 0, got {getattr(c, name)}")
     need(
-        (c.landed_hold_kd_1_s + c.vehicle_kp_1_s) * p.time_step_s < 0.5
+        (max(c.landed_hold_kd_1_s, c.landed_heave_kd_1_s) + c.vehicle_kp_1_s) * p.time_step_s < 0.5
         and c.landed_hold_kp_1_s2 * p.time_step_s**2 < 0.1,
         f"{where}.controller.landed_hold_kp_1_s2",
         "the landed attitude hold is too stiff for the plant's time step (kd h < 0.5, kp h^2 < 0.1)",

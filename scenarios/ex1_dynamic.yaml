@@ -27,11 +27,13 @@ uvms:
   plant:
     mode: dynamic
     # Once the skids carry load the thrusters hold the hull's pose at that first load (roll, pitch,
-    # yaw, x, y; heave is the seabed's) and press it down with 10 N: the seabed under the hull is
-    # rough (the pads touch a ridge), and a hull left free pivots onto its pads and rocks.
+    # yaw, x, y), damp its heave (no load at rest: the seabed carries the net weight) and press it
+    # down with 10 N: the seabed under the hull is rough (its pads first touch a ridge), and a hull
+    # left free pivots onto its pads and rocks (0.9 deg, 16 mm from the first load).
     controller:
       landed_hold_attitude: true
       landed_hold_kp_1_s2: 1000.0
       landed_hold_kd_1_s: 44.0
+      landed_heave_kd_1_s: 10.0
       landed_zero_twist: true
       landed_press_n: 10.0

@@ -387,8 +387,8 @@ def _level_over_slope(terrain: Terrain, gap_m: float = 0.002):
     return eta
 
 
-HOLD_KP_1_S2, HOLD_KD_1_S = 1000.0, 44.0
-"""ex1_dynamic's landed hold: about 31 rad/s, damping ratio 0.7."""
+HOLD_KP_1_S2, HOLD_KD_1_S, HEAVE_KD_1_S = 1000.0, 44.0, 10.0
+"""ex1_dynamic's landed hold (about 31 rad/s, damping ratio 0.7) and heave damping."""
 
 
 def _pose_hold_run(hold: bool, duration_s: float = 3.0):
@@ -398,6 +398,7 @@ def _pose_hold_run(hold: bool, duration_s: float = 3.0):
     c = LowLevelConfig(landed_hold_attitude=hold, landed_zero_twist=True)
     if hold:
         c.landed_hold_kp_1_s2, c.landed_hold_kd_1_s = HOLD_KP_1_S2, HOLD_KD_1_S
+        c.landed_heave_kd_1_s = HEAVE_KD_1_S
     out, _ = _dynamic(
         _level_over_slope(terrain),
         current=(0.0, 0.1, 0.0),
@@ -509,6 +510,7 @@ def test_dynamic_summary_measures_from_the_first_skid_load_and_from_the_landing_
         ("controller", "landed_hold_kp_1_s2", -1.0, "uvms.plant.controller.landed_hold_kp_1_s2"),
         ("controller", "landed_hold_kd_1_s", -1.0, "uvms.plant.controller.landed_hold_kd_1_s"),
         ("controller", "landed_hold_kp_1_s2", 1e5, "uvms.plant.controller.landed_hold_kp_1_s2"),
+        ("controller", "landed_heave_kd_1_s", -1.0, "uvms.plant.controller.landed_heave_kd_1_s"),
         ("settle", "max_speed_m_s", 0.0, "uvms.plant.settle.max_speed_m_s"),
         ("settle", "max_rate_rad_s", -0.1, "uvms.plant.settle.max_rate_rad_s"),
         ("settle", "dwell_s", 0.0, "uvms.plant.settle.dwell_s"),

@@ -268,6 +268,7 @@ def make_uvms_dynamics(scenario: Scenario, kinematic: Uvms, contact: HullContact
         hold_attitude=c.landed_hold_attitude,
         hold_kp_1_s2=c.landed_hold_kp_1_s2,
         hold_kd_1_s=c.landed_hold_kd_1_s,
+        heave_kd_1_s=c.landed_heave_kd_1_s,
         landed_zero_twist=c.landed_zero_twist,
     )
     controller = builder.AddNamedSystem("low_level", WholeBodyController(dyn, layout, gains, h))

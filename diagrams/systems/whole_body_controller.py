@@ -41,6 +41,10 @@ class LowLevelGains:
     tolerance). Heave stays the seabed's. 0: off."""
     hold_kd_1_s: float = 0.0
     """The hold's rate gain [1/s] (see ``hold_kp_1_s2``)."""
+    heave_kd_1_s: float = 0.0
+    """Landed, the thrusters damp the hull's heave (along z_V) with ``landed heave_kd m v_z`` [N], ``m``
+    the UVMS's mass with its heave added mass: a damper carries no load at rest (the seabed still
+    carries the whole net weight) but stops the hull bouncing on its stiff pads. 0: off."""
     landed_zero_twist: bool = False
     """Landed, the hull's twist reference is the TPIK's times ``1 - landed``: a hull on its skids is held
     still by the thrusters whatever the TPIK's landing tasks still ask (the frozen vehicle's zero)."""
@@ -96,6 +100,8 @@ class WholeBodyController(LeafSystem):
         self._released_v = self._released.astype(bool)  # world-frame rows, the hull near level
         self._press_B = np.array([0.0, 0.0, 0.0, 0.0, 0.0, -float(gains.press_n)])
         self._u_max = np.asarray(layout.max_thrust_n, dtype=float)
+        split = dyn.hull.split()
+        self._m_heave_kg = float(plant.CalcTotalMass(plant.CreateDefaultContext())) + float(split.residual_kg[2])
         self._gains = gains
         self._h = float(time_step_s)
         nq, nv = plant.num_positions(), plant.num_velocities()
@@ -193,6 +199,8 @@ class WholeBodyController(LeafSystem):
         tau_v = tau[self._veh_v]
         wrench_B = np.concatenate([R.T @ tau_v[:3], R.T @ tau_v[3:]]) * (1.0 - landed * self._released)
         wrench_B = wrench_B + landed * self._press_B
+        if g.heave_kd_1_s > 0.0:  # after the release: the seabed carries the weight, the thrusters damp
+            wrench_B[5] -= landed * g.heave_kd_1_s * self._m_heave_kg * nu[5]
         thrust, thr_sat = allocate(self._B, wrench_B, self._u_max, self._B_pinv)
         tau_arm_asked = tau[self._arm_v]
         tau_arm = np.clip(tau_arm_asked, -self._effort, self._effort)
