@@ -331,21 +331,58 @@ ETA_OVER_LANDING_SPOT = [10.7819, 37.4793, -39.2255, -0.0441, 0.1099, -0.073]
 """ex1_dynamic's hull 5.7 cm above its landing spot, parallel to the seabed, aligned (its run at 48 s)."""
 
 
+MANIPULATING_S = 2.0
+"""How long the final approach runs on into the manipulation [s] (the arm moving, the hull held)."""
+
+
 @pytest.fixture(scope="module")
 def final_approach():
-    """ex1_dynamic from 5.7 cm above its landing spot (at rest, the 0.1 m/s current on) until 1 s into
-    the manipulation: the log."""
+    """ex1_dynamic from 5.7 cm above its landing spot (at rest, the 0.1 m/s current on) until
+    ``MANIPULATING_S`` into the manipulation: the log."""
+    from diagrams.run import build
     from diagrams.scenario import load_scenario
-    from tests.test_mission1 import ACTIONS, SCENARIOS, run_until
+    from tests.test_mission1 import ACTIONS, SCENARIOS
 
     s = load_scenario(SCENARIOS / "ex1_dynamic.yaml")
     s.recording.meshcat_recording = False
     s.uvms.eta0 = list(ETA_OVER_LANDING_SPOT)
     s.uvms.navigation_goal = list(ETA_OVER_LANDING_SPOT)
     s.uvms.min_altitude.h_min_m, s.uvms.min_altitude.buffer_m = 0.02, 0.02
-    log = run_until(s, "fixed_base_manipulation", max_s=20.0)
+    sim = build(s)
+    simulator = Simulator(sim.diagram)
+    context = simulator.get_mutable_context()
+    supervisor = sim.diagram.GetSubsystemByName("supervisor")
+    sup = supervisor.GetMyContextFromRoot(context)
+    simulator.Initialize()
+    t, t_stop = 0.0, 20.0
+    while t < t_stop:
+        t += 0.25
+        simulator.AdvanceTo(t)
+        action = supervisor.GetOutputPort("mission_state").Eval(sup).action.current
+        if action == "fixed_base_manipulation" and t_stop == 20.0:
+            t_stop = t + MANIPULATING_S
+    log = sim.assemble_log(sim, sim.loggers.logs(context))
     assert log["phase"][-1] == ACTIONS.index("fixed_base_manipulation"), "the landing never ended"
     return s, log
+
+
+def test_the_landed_hull_stays_put_from_its_first_skid_load_into_the_manipulation(final_approach):
+    """From the skids' first load on (the touchdown), through the settle and 2 s of the arm reaching
+    for the nodule with the current on, the hull moves at most 1 cm and 0.5 deg (the done-when bound;
+    measured 4.6 mm, its pads compressing after a 4 cm/s touchdown, and 0.08 deg); from the landing's
+    end at most 0.5 mm and 0.05 deg (measured 0.06 mm, 0.003 deg); no hull point more than 1 cm inside
+    the seabed."""
+    from diagrams.missions.uvms_motion import _pose_change
+
+    _, log = final_approach
+    k_first = int(np.flatnonzero(log["contact_force_n"] > 0.0)[0])
+    k_end = int(np.flatnonzero(log["phase"] == 2)[0])
+    dp, dr = _pose_change(log["X_WV"][k_first:])
+    assert dp <= 0.01 and np.rad2deg(dr) <= 0.5, (dp, np.rad2deg(dr))
+    dp, dr = _pose_change(log["X_WV"][k_end:])
+    assert dp <= 0.0005 and np.rad2deg(dr) <= 0.05, (dp, np.rad2deg(dr))
+    assert log["t"][-1] - log["t"][k_end] >= MANIPULATING_S - 0.3
+    assert np.min(log["hull_clearance_m"][k_first:]) >= -0.01
 
 
 def test_manipulation_starts_only_once_the_hull_has_settled(final_approach):
