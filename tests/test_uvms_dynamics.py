@@ -565,3 +565,32 @@ def test_bad_landing_fields_exit_2_naming_the_field(tmp_path, capsys, section, n
     assert main(["run", str(path), "--out", str(tmp_path / "out")]) == EXIT_INVALID
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and field in err[0], err
+
+
+def test_a_landed_hull_is_held_still_whatever_the_tpik_asks():
+    """With ``landed_zero_twist`` the vehicle rows of the controller's reference are the TPIK's times
+    ``1 - landed`` (the arm's rows untouched): landed, zero; half-way down the ramp, half."""
+    from diagrams.scenario import LowLevelConfig
+
+    u = UvmsConfig()
+    u.plant.mode = "dynamic"
+    u.plant.controller = LowLevelConfig(landed_zero_twist=True)
+    terrain = Terrain.flat(-39.7)
+    kinematic = make_uvms(None, terrain)
+    contact = HullContact(kinematic.terrain, HULL_SIZE_M, hull_centre_V=HULL_CENTRE_V)
+    diagram = make_uvms_dynamics(
+        Scenario(mission="uvms", uvms=u), kinematic, contact, kinematic.positions(ETA_MIDWATER, u.q0_rad)
+    )
+    ctx = diagram.CreateDefaultContext()
+    ydot = np.r_[0.1 * np.ones(7), 0.0, 0.0, 0.02, 0.05, 0.0, 0.0]  # joints, yaw and surge
+    diagram.GetInputPort("ydot").FixValue(ctx, ydot)
+    low = diagram.GetSubsystemByName("low_level")
+    lctx = low.GetMyMutableContextFromRoot(ctx)
+    dyn = diagram.dynamic_uvms
+    for landed, factor in ((0.0, 1.0), (0.5, 0.5), (1.0, 0.0)):
+        lctx.get_mutable_discrete_state(1).SetFromVector([landed])  # the landing ramp (group 1)
+        v_ref = low.GetOutputPort("v_ref").Eval(lctx)
+        assert np.allclose(v_ref[dyn.arm_velocity_indices], 0.1, atol=1e-12)
+        veh = v_ref[dyn.vehicle_velocity_indices]
+        assert np.linalg.norm(veh[3:]) == pytest.approx(factor * 0.05, abs=1e-12)
+        assert np.linalg.norm(veh[:3]) == pytest.approx(factor * 0.02, abs=1e-12)
