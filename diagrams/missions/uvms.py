@@ -472,6 +472,8 @@ def uvms_metrics(sim: Simulation, log: dict[str, np.ndarray]) -> dict:
         else np.zeros(len(t), bool)
     )
     touching = log["hull_clearance_m"] <= u.contact.tolerance_m
+    if "contact_force_n" in log:  # dynamic: touchdown is the skids' first load (one touchdown for all)
+        touching = log["contact_force_n"] > 0.0
     k_touch = _first(touching & (phase >= names.index("landing")))
     k_land_end = int(np.flatnonzero(landing)[-1]) if landing.any() else None
     k_land_switch = None if k_land_end is None or k_land_end + 1 >= len(t) else k_land_end + 1
