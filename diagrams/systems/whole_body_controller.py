@@ -69,7 +69,10 @@ class WholeBodyController(LeafSystem):
     ``hold_attitude``) rows scaled by ``1 - landed`` (the skids' ramp, :class:`LowLevelGains`), and
     ``- landed press_n`` added to heave: once landed the seabed carries the hull (and the press),
     while surge, sway and yaw keep holding it against the current and the arm's reaction (the
-    horizontal thrusters push along the seabed, not into it). The integral stops while a part
+    horizontal thrusters push along the seabed, not into it). Optionally, once landed (the gains'
+    docstrings): the pose at the first load held stiffly (``hold_kp_1_s2``, ``hold_kd_1_s``, added to
+    ``a``), heave damped after the release (``heave_kd_1_s``: no force at rest), and the vehicle's
+    reference scaled by ``1 - landed`` (``landed_zero_twist``). The integral stops while a part
     saturates; the released rows' integrals reset once landed.
 
     Outputs ``arm_torque`` (7) [N m], ``thrust`` (one per thruster) [N], ``saturated`` (2: thrusters,
