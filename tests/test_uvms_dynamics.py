@@ -514,7 +514,8 @@ def test_dynamic_summary_measures_from_the_first_skid_load_and_from_the_landing_
 
     s = Scenario(mission="uvms")
     s.uvms.plant.mode = "dynamic"
-    sim = SimpleNamespace(scenario=s, extra={"dynamic_uvms": SimpleNamespace(effort_limit_n_m=np.full(7, 10.0))})
+    dyn = SimpleNamespace(effort_limit_n_m=np.full(7, 10.0))
+    sim = SimpleNamespace(scenario=s, extra={"dynamic_uvms": dyn})
     log = _synthetic_log()
     m = dynamics_metrics(sim, log, k_touch=90)["landed"]
     assert m["first_contact_force_t_s"] == pytest.approx(0.5)

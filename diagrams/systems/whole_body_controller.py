@@ -104,7 +104,8 @@ class WholeBodyController(LeafSystem):
         self._press_B = np.array([0.0, 0.0, 0.0, 0.0, 0.0, -float(gains.press_n)])
         self._u_max = np.asarray(layout.max_thrust_n, dtype=float)
         split = dyn.hull.split()
-        self._m_heave_kg = float(plant.CalcTotalMass(plant.CreateDefaultContext())) + float(split.residual_kg[2])
+        total_kg = float(plant.CalcTotalMass(plant.CreateDefaultContext()))
+        self._m_heave_kg = total_kg + float(split.residual_kg[2])
         self._gains = gains
         self._h = float(time_step_s)
         nq, nv = plant.num_positions(), plant.num_velocities()
@@ -226,7 +227,10 @@ class WholeBodyController(LeafSystem):
         landed_before = float(context.get_discrete_state(self._landed).get_value()[0])
         target = 1.0 if float(self._load.Eval(context)[0]) > 0.0 else 0.0
         step = self._h / g.landed_ramp_s
-        landed = min(landed_before + step, target) if target > landed_before else max(landed_before - step, target)
+        if target > landed_before:
+            landed = min(landed_before + step, target)
+        else:
+            landed = max(landed_before - step, target)
         if landed_before == 0.0 and landed > 0.0:  # the first load: the attitude to hold
             R, p_WV, _ = hull_state(self._state.Eval(context), self._dyn)
             state.set_value(self._hold, np.concatenate([R.reshape(9), p_WV]))
