@@ -8,7 +8,7 @@ planned), into the Meshcat scene under ``/task`` and into the recording's animat
 from __future__ import annotations
 
 import numpy as np
-from pydrake.geometry import Box, Cylinder, Meshcat, Rgba, Sphere
+from pydrake.geometry import Box, Cylinder, Meshcat, Rgba
 from pydrake.math import RigidTransform, RotationMatrix
 
 ROOT = "/task"
@@ -73,9 +73,13 @@ def add_task_marks(sim, log: dict[str, np.ndarray]) -> bool:
         if X_goal is not None:
             set_triad(meshcat, f"{ROOT}/goal/waypoint", 0.6, 0.02, 0.6)
             meshcat.SetTransform(f"{ROOT}/goal/waypoint", X_goal)
-        if "p_nodule" in log:
-            meshcat.SetObject(f"{ROOT}/goal/nodule", Sphere(0.08), GOAL_COLOUR)
-            meshcat.SetTransform(f"{ROOT}/goal/nodule", RigidTransform(log["p_nodule"][-1]))
+        if "p_nodule" in log:  # the tool's goal: at the nodule's centre (inside the rock), z axis down
+            from diagrams.plants.uvms import TOOL_GOAL_R_W
+
+            set_triad(meshcat, f"{ROOT}/goal/nodule", 0.3, 0.008, 0.8)
+            meshcat.SetTransform(
+                f"{ROOT}/goal/nodule", RigidTransform(RotationMatrix(np.array(TOOL_GOAL_R_W)), log["p_nodule"][-1])
+            )
         if "X_WV" in log:
             _path_line(meshcat, "vehicle", log["X_WV"][:, :3, 3], PATH_COLOURS["vehicle"])
         length_m = 0.35

@@ -18,14 +18,13 @@ from diagrams.missions.cell_motion import (
     dynamics_metrics,
 )
 from diagrams.plants.panda_cell import (
-    CELL_CAMERA_EYE_M,
-    CELL_CAMERA_TARGET_M,
     PANDA_QDOT_MAX_RAD_S,
     PandaCell,
     make_panda_cell,
 )
 from diagrams.results import goal_report, loop_log
 from diagrams.scenario import Scenario, ScenarioError
+from diagrams.scene_views import cell_view, set_opening_view
 from diagrams.simulation import (
     SentSignals,
     Simulation,
@@ -154,7 +153,7 @@ def build_bimanual_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -
     diagram = builder.Build()
     diagram.set_name(f"mission_{scenario.mission}")
     if meshcat is not None:
-        meshcat.SetCameraPose(CELL_CAMERA_EYE_M, CELL_CAMERA_TARGET_M)
+        set_opening_view(meshcat, cell_view(cell, q0, "opening"))
     return Simulation(
         scenario=scenario,
         diagram=diagram,

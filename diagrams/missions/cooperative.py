@@ -28,6 +28,7 @@ from diagrams.missions.cell_motion import (
 from diagrams.plants.panda_cell import PANDA_QDOT_MAX_RAD_S
 from diagrams.results import goal_report, monitor_arrays
 from diagrams.scenario import Scenario
+from diagrams.scene_views import cell_view, set_opening_view
 from diagrams.simulation import SentSignals, Simulation, add_visualization, check_sampling, solver_params
 from diagrams.systems.broker import CooperationBroker, LinkParams
 from diagrams.systems.command_map import JointCommandMap
@@ -174,7 +175,7 @@ def build_cooperative_diagram(scenario: Scenario, meshcat: Meshcat | None = None
     diagram = builder.Build()
     diagram.set_name(f"mission_{scenario.mission}")
     if meshcat is not None:
-        meshcat.SetCameraPose([1.9, -1.7, 1.3], [0.55, 0.0, 0.35])
+        set_opening_view(meshcat, cell_view(cell, q0, "opening"))
     return Simulation(
         scenario=scenario,
         diagram=diagram,

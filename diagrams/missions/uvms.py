@@ -38,6 +38,7 @@ from diagrams.plants.uvms import (
 )
 from diagrams.results import goal_report, loop_log
 from diagrams.scenario import Scenario, ScenarioError, uvms_terrain
+from diagrams.scene_views import set_opening_view, uvms_view
 from diagrams.simulation import (
     SentSignals,
     Simulation,
@@ -278,8 +279,7 @@ def build_uvms_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> Si
     diagram = builder.Build()
     diagram.set_name(f"mission_{scenario.mission}")
     if meshcat is not None:
-        X_WV0 = X_WV_from_eta(u.eta0)
-        meshcat.SetCameraPose(X_WV0.multiply([-6.0, -6.0, 3.0]), X_WV0.multiply([2.0, 0.0, -2.0]))
+        set_opening_view(meshcat, uvms_view(uvms, q0, "opening"))
     return Simulation(
         scenario=scenario,
         diagram=diagram,
