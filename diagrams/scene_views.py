@@ -18,8 +18,9 @@ import numpy as np
 
 MESHCAT_FOV_Y_RAD = np.deg2rad(75.0)
 """Vertical field of view of Meshcat's default perspective camera."""
-OPENING_FILL = 0.5
-"""The opening view's robot spans this fraction of the image height (the issue asks for at least a third)."""
+OPENING_FILL = 0.62
+"""The opening view's robot (its hull box and link origins, padded) spans this fraction of the image height:
+the robot's own pixels then span about half of it (the issue asks for at least a third)."""
 MAX_WIDTH_FILL = 0.9
 """A view backs off until its points span at most this fraction of the width of a 4:3 image."""
 PAD_M = 0.08
@@ -147,15 +148,15 @@ def uvms_points_W(uvms, q) -> dict[str, np.ndarray]:
 
 
 UVMS_DIRECTIONS_V = {
-    "opening": np.array([-0.55, -1.0, 0.55]),
+    "opening": np.array([-0.4, -1.0, 1.1]),
     "navigation": np.array([-1.0, -0.35, 0.85]),
     "landing": np.array([0.1, -1.0, 0.12]),
-    "manipulation": np.array([0.9, -1.0, 0.6]),
+    "manipulation": np.array([0.5, -1.0, 0.55]),
 }
 """Where each of mission 1's views looks from, in the vehicle frame V (x forward, y left, z up):
 the opening from behind, the right and above; navigation from above and behind; landing from the
 right side, nearly level; manipulation from ahead and to the right."""
-UVMS_FILL = {"opening": OPENING_FILL, "navigation": 0.4, "landing": 0.45, "manipulation": 0.6}
+UVMS_FILL = {"opening": OPENING_FILL, "navigation": 0.4, "landing": 0.45, "manipulation": 0.5}
 """Fraction of the image height each view's points span."""
 
 
@@ -173,10 +174,11 @@ def uvms_view(uvms, q, phase: str, fov_y_rad: float = MESHCAT_FOV_Y_RAD) -> View
     return fit_view(points, p["R_WV"] @ UVMS_DIRECTIONS_V[phase], UVMS_FILL[phase], fov_y_rad)
 
 
-CELL_DIRECTIONS_W = {"opening": np.array([0.75, -1.0, 0.62]), "manipulation": np.array([0.35, -1.0, 0.55])}
-"""Where the cell's views look from (world): the opening from the front right and above (the table's
-long side), the manipulation from the front."""
-CELL_FILL = {"opening": 0.6, "manipulation": 0.5}
+CELL_DIRECTIONS_W = {"opening": np.array([1.0, -1.0, 0.75]), "manipulation": np.array([0.35, -1.0, 0.55])}
+"""Where the cell's views look from (world): the opening from the front right and above, obliquely
+along the line of the two bases (so the arms fill the height, not only the width), the manipulation
+from the front."""
+CELL_FILL = {"opening": 0.8, "manipulation": 0.5}
 
 
 def cell_view(cell, q, phase: str, fov_y_rad: float = MESHCAT_FOV_Y_RAD) -> View:

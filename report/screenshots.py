@@ -1,5 +1,9 @@
-"""Scene screenshots rendered by Drake (RenderEngineVtk, headless) from a run's logged positions:
-at the start, at each action switch and at the end."""
+"""Scene screenshots rendered by Drake (RenderEngineVtk, headless) from a run's logged positions: at the
+start, at each action switch and at the end (``run_screenshots``), each seen by the view of the phase
+then running; and one shot per phase (``navigation_shot``, ``landing_shot``, ``manipulation_shot``,
+``phase_shot``). The views are ``diagrams.scene_views``' (the recordings' opening views come from the
+same functions), fitted to this camera's field of view; the scene is the plant the runs use, so the
+models are the recordings' (the I-AUV, the textured seabed, the rock, the Panda meshes)."""
 
 from __future__ import annotations
 
@@ -9,8 +13,18 @@ from pathlib import Path
 
 import numpy as np
 
+from diagrams.scene_views import look_at  # noqa: F401  (part of this module's API)
+
 WIDTH_PX, HEIGHT_PX, FOV_Y_RAD = 640, 480, np.deg2rad(45.0)
 BACKGROUND_RGBA = (0.86, 0.89, 0.93, 1.0)
+LIGHTS = (
+    ("camera", (0.0, 0.0, 1.0), 1.2),
+    ("world", (0.35, 0.25, -1.0), 1.6),
+)
+"""The VTK scene's lights (frame, direction, intensity): a head light along the view and a light from
+above, both directional. The glTF models (the I-AUV, the seabed, the rock) render with VTK's
+physically based shading, which under its default single head light of intensity 1 shows them
+about half as bright as Meshcat does."""
 
 
 @dataclass(frozen=True)
@@ -22,18 +36,19 @@ class Shot:
     label: str
 
 
-def look_at(eye, target) -> np.ndarray:
-    """``X_WC`` of a camera at ``eye`` looking at ``target`` with world z up (Drake's camera frame:
-    +x right, +y down, +z forward)."""
-    eye, target = np.asarray(eye, float), np.asarray(target, float)
-    forward = target - eye
-    forward /= np.linalg.norm(forward)
-    right = np.cross(forward, [0.0, 0.0, 1.0])
-    right /= np.linalg.norm(right)
-    X = np.eye(4)
-    X[:3, :3] = np.column_stack([right, np.cross(forward, right), forward])
-    X[:3, 3] = eye
-    return X
+VIEWS_VERSION = "2"
+"""Bump when the views change (the cached screenshots are keyed by it)."""
+UVMS_PHASE_VIEWS = {
+    "safe_navigation": "navigation",
+    "landing": "landing",
+    "fixed_base_manipulation": "manipulation",
+    "end": "manipulation",
+}
+"""Mission 1's view of each phase: navigation from above and behind, landing from the side,
+manipulation close on the arm and the nodule."""
+CELL_PHASE_VIEWS = {"go_to": "opening"}
+"""The cell's view of each phase: both arms while they go to the grasp, then the object in the hands
+close (``manipulation``, every other phase)."""
 
 
 class SceneRenderer:
@@ -43,6 +58,7 @@ class SceneRenderer:
         from pydrake.geometry import (
             ClippingRange,
             ColorRenderCamera,
+            LightParameter,
             MakeRenderEngineVtk,
             RenderCameraCore,
             RenderEngineVtkParams,
@@ -57,6 +73,10 @@ class SceneRenderer:
         self._scene_graph = builder.AddSystem(SceneGraph())
         params = RenderEngineVtkParams()
         params.default_clear_color = np.array(BACKGROUND_RGBA[:3])
+        params.lights = [
+            LightParameter(type="directional", frame=frame, direction=np.array(d, float), intensity=i)
+            for frame, d, i in LIGHTS
+        ]
         self._scene_graph.AddRenderer("vtk", MakeRenderEngineVtk(params))
         self.mission = mission
         if mission in ("bimanual", "cooperative"):
@@ -99,16 +119,27 @@ class SceneRenderer:
             return self.uvms.positions(log["eta"][k], log["q"][k])
         return self.cell.positions(log["q_left"][k], log["q_right"][k], RigidTransform(log["X_WO"][k]))
 
-    def camera(self, log: dict, k: int) -> np.ndarray:
-        """The camera pose ``X_WC`` framing the robots at sample ``k``."""
+    def view_name(self, log: dict, k: int) -> str:
+        """The view of the phase running at log sample ``k``."""
+        phase = log.get("phase", log.get("phase_left"))
+        names = [str(n) for n in log.get("phase_names", ())]
+        name = names[int(phase[k])] if phase is not None and 0 <= int(phase[k]) < len(names) else ""
         if self.mission == "uvms":
-            from diagrams.plants.uvms import CAMERA_EYE_V_M, CAMERA_TARGET_V_M, X_WV_from_eta
+            return UVMS_PHASE_VIEWS.get(name, "navigation")
+        return CELL_PHASE_VIEWS.get(name, "manipulation")
 
-            X_WV = X_WV_from_eta(log["eta"][k])
-            return look_at(X_WV.multiply(CAMERA_EYE_V_M), X_WV.multiply(CAMERA_TARGET_V_M))
-        from diagrams.plants.panda_cell import CELL_CAMERA_EYE_M, CELL_CAMERA_TARGET_M
+    def view(self, log: dict, k: int, name: str) -> np.ndarray:
+        """The camera pose ``X_WC`` of view ``name`` (``diagrams.scene_views``) at sample ``k``."""
+        from diagrams.scene_views import cell_view, uvms_view
 
-        return look_at(CELL_CAMERA_EYE_M, CELL_CAMERA_TARGET_M)
+        q = self.positions(log, k)
+        if self.mission == "uvms":
+            return uvms_view(self.uvms, q, name, FOV_Y_RAD).X_WC()
+        return cell_view(self.cell, q, name, FOV_Y_RAD).X_WC()
+
+    def camera(self, log: dict, k: int) -> np.ndarray:
+        """The camera pose ``X_WC`` framing the work at sample ``k``: the view of the phase then."""
+        return self.view(log, k, self.view_name(log, k))
 
     def render(self, q: np.ndarray, X_WC: np.ndarray) -> np.ndarray:
         """An RGB image (H x W x 3, uint8) of the scene at plant positions ``q``."""
@@ -132,26 +163,41 @@ def key_instants(run) -> list[tuple[int, str]]:
 
 
 def _cache_key(run) -> str:
-    """What the images depend on: the run's summary and the camera poses."""
-    from diagrams.plants import panda_cell, uvms
+    """What the images depend on: the run's summary, the views and the scene's models."""
+    from diagrams import scene_views
+    from diagrams.plants import iauv_visual, seabed_visual
 
     h = hashlib.sha256((run.path / "summary.json").read_bytes())
-    for a in (
-        panda_cell.CELL_CAMERA_EYE_M,
-        panda_cell.CELL_CAMERA_TARGET_M,
-        uvms.CAMERA_EYE_V_M,
-        uvms.CAMERA_TARGET_V_M,
-    ):
-        h.update(np.asarray(a, dtype=float).tobytes())
-    h.update(f"{WIDTH_PX}x{HEIGHT_PX}".encode())
+    for table in (scene_views.UVMS_DIRECTIONS_V, scene_views.CELL_DIRECTIONS_W):
+        for a in table.values():
+            h.update(np.asarray(a, dtype=float).tobytes())
+    h.update(repr((scene_views.UVMS_FILL, scene_views.CELL_FILL, UVMS_PHASE_VIEWS, CELL_PHASE_VIEWS)).encode())
+    h.update(f"{WIDTH_PX}x{HEIGHT_PX} {LIGHTS} {VIEWS_VERSION} {iauv_visual.VERSION} {seabed_visual.VERSION}".encode())
     return h.hexdigest()
+
+
+def _renderer(run, renderers: dict | None) -> SceneRenderer:
+    """The run's scene renderer, shared through ``renderers`` by the runs of one scene."""
+    renderers = {} if renderers is None else renderers
+    scene = (
+        run.mission,
+        run.summary["scenario"]["cell"]["object_length_m"] if run.mission != "uvms" else None,
+    )
+    if scene not in renderers:
+        renderers[scene] = SceneRenderer(run.mission, run.scenario)
+    return renderers[scene]
+
+
+def _save(rgb: np.ndarray, path: Path) -> None:
+    from PIL import Image
+
+    # a 64-colour palette keeps the flat-shaded renders sharp at a fraction of the size
+    Image.fromarray(rgb).quantize(64).save(path, optimize=True)
 
 
 def run_screenshots(run, out_dir: Path, renderers: dict | None = None) -> list[Shot]:
     """Render and write ``out_dir/screenshots/<run>-<i>.png`` at the run's key instants (kept from a
     previous build when the run and the cameras are unchanged)."""
-    from PIL import Image
-
     folder = Path(out_dir) / "screenshots"
     folder.mkdir(parents=True, exist_ok=True)
     instants = key_instants(run)
@@ -162,23 +208,71 @@ def run_screenshots(run, out_dir: Path, renderers: dict | None = None) -> list[S
             Shot(f"screenshots/{n}", float(run.log["t"][k]), label)
             for n, (k, label) in zip(names, instants, strict=True)
         ]
-    renderers = {} if renderers is None else renderers
-    scene = (
-        run.mission,
-        run.summary["scenario"]["cell"]["object_length_m"] if run.mission != "uvms" else None,
-    )
-    if scene not in renderers:
-        renderers[scene] = SceneRenderer(run.mission, run.scenario)
-    renderer = renderers[scene]
+    renderer = _renderer(run, renderers)
     shots = []
     for i, (k, label) in enumerate(instants):
         rgb = renderer.render(renderer.positions(run.log, k), renderer.camera(run.log, k))
         name = f"{run.name}-{i}.png"
-        # a 64-colour palette keeps the flat-shaded renders sharp at a fraction of the size
-        Image.fromarray(rgb).quantize(64).save(folder / name, optimize=True)
+        _save(rgb, folder / name)
         shots.append(Shot(f"screenshots/{name}", float(run.log["t"][k]), label))
     stamp.write_text(key)
     return shots
+
+
+PHASE_SAMPLES = {
+    "navigation": ("safe_navigation", 0.5),
+    "landing": ("landing", 1.0),
+    "manipulation": ("fixed_base_manipulation", 1.0),
+}
+"""Mission 1's shot of each view: the phase it shows and where in that phase (0 its first sample, 1
+its last): navigation half-way, landing at touch-down, manipulation at the end."""
+CELL_PHASE_SAMPLES = {"opening": ("go_to", 0.0), "manipulation": ("carry", 1.0)}
+
+
+def phase_sample(run, view: str) -> int | None:
+    """The log sample shown by ``view`` (``PHASE_SAMPLES`` / ``CELL_PHASE_SAMPLES``), or None if the
+    run never ran that phase."""
+    table = PHASE_SAMPLES if run.mission == "uvms" else CELL_PHASE_SAMPLES
+    if view not in table:
+        raise ValueError(f"no {view!r} view for mission {run.mission!r} (views: {sorted(table)})")
+    phase_name, where = table[view]
+    log = run.log
+    phase = log.get("phase", log.get("phase_left"))
+    names = [str(n) for n in log.get("phase_names", run.summary.get("phase_names", ()))]
+    if phase is None or phase_name not in names:
+        return None
+    (ks,) = np.nonzero(np.asarray(phase) == names.index(phase_name))
+    return None if len(ks) == 0 else int(ks[int(round(where * (len(ks) - 1)))])
+
+
+def phase_shot(run, view: str, out_dir: Path, renderers: dict | None = None) -> Shot | None:
+    """Render and write ``out_dir/screenshots/<run>-<view>.png``: the scene seen by ``view`` at the
+    sample of ``phase_sample``; None if the run never ran that phase."""
+    k = phase_sample(run, view)
+    if k is None:
+        return None
+    renderer = _renderer(run, renderers)
+    folder = Path(out_dir) / "screenshots"
+    folder.mkdir(parents=True, exist_ok=True)
+    name = f"{run.name}-{view}.png"
+    _save(renderer.render(renderer.positions(run.log, k), renderer.view(run.log, k, view)), folder / name)
+    return Shot(f"screenshots/{name}", float(run.log["t"][k]), f"{view} ({float(run.log['t'][k]):.1f} s)")
+
+
+def navigation_shot(run, out_dir: Path, renderers: dict | None = None) -> Shot | None:
+    """Mission 1 navigating, seen from above and behind the vehicle (half-way through the phase)."""
+    return phase_shot(run, "navigation", out_dir, renderers)
+
+
+def landing_shot(run, out_dir: Path, renderers: dict | None = None) -> Shot | None:
+    """Mission 1 landing, seen from the side, the seabed under the hull (at touch-down)."""
+    return phase_shot(run, "landing", out_dir, renderers)
+
+
+def manipulation_shot(run, out_dir: Path, renderers: dict | None = None) -> Shot | None:
+    """The manipulation close: mission 1's arm at the nodule, or the cell's object in the hands (at
+    the phase's end)."""
+    return phase_shot(run, "manipulation", out_dir, renderers)
 
 
 def render_runs(results_dir: str, names: list[str], out_dir: str) -> dict[str, list[Shot] | str]:
