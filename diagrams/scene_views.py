@@ -88,6 +88,21 @@ def fit_view(
     target = 0.5 * (points.min(axis=0) + points.max(axis=0)) if target_W is None else np.asarray(target_W, float)
     d = np.asarray(direction_W, float)
     d = d / np.linalg.norm(d)
+    distance = _fit_distance(points, target, d, fill, fov_y_rad)
+    if target_W is None:  # centre the points' image (perspective moves the box centre's image off centre)
+        for _ in range(4):
+            X = look_at(target + distance * d, target)
+            p_C = (points - X[:3, 3]) @ X[:3, :3]
+            u, v = p_C[:, 0] / p_C[:, 2], p_C[:, 1] / p_C[:, 2]
+            shift_C = 0.5 * np.array([u.min() + u.max(), v.min() + v.max(), 0.0]) * distance
+            target = target + X[:3, :3] @ shift_C
+            distance = _fit_distance(points, target, d, fill, fov_y_rad)
+    return View(target + distance * d, target)
+
+
+def _fit_distance(points, target, d, fill: float, fov_y_rad: float) -> float:
+    """The distance along ``d`` from ``target`` at which ``points`` span ``fill`` of the height (or
+    ``MAX_WIDTH_FILL`` of the width)."""
 
     def too_big(distance: float) -> bool:
         h, w = image_extent(points, target + distance * d, target, fov_y_rad)
@@ -99,7 +114,7 @@ def fit_view(
     for _ in range(40):  # bisection: the extent shrinks as the camera backs off
         mid = 0.5 * (near + far)
         near, far = (mid, far) if too_big(mid) else (near, mid)
-    return View(target + far * d, target)
+    return far
 
 
 # ----- the scenes' points ------------------------------------------------------------------------
@@ -178,7 +193,9 @@ CELL_DIRECTIONS_W = {"opening": np.array([1.0, -1.0, 0.75]), "manipulation": np.
 """Where the cell's views look from (world): the opening from the front right and above, obliquely
 along the line of the two bases (so the arms fill the height, not only the width), the manipulation
 from the front."""
-CELL_FILL = {"opening": 0.8, "manipulation": 0.5}
+CELL_FILL = {"opening": 0.85, "manipulation": 0.5}
+CELL_PAD_M = 0.12
+"""The Panda's links reach about this far beyond their origins."""
 
 
 def cell_view(cell, q, phase: str, fov_y_rad: float = MESHCAT_FOV_Y_RAD) -> View:
@@ -194,7 +211,7 @@ def cell_view(cell, q, phase: str, fov_y_rad: float = MESHCAT_FOV_Y_RAD) -> View
             + [cell.plant.EvalBodyPoseInWorld(context, cell.object_body).translation()]
         )
         points = np.vstack([points, points + [0.0, 0.0, 0.25]])  # the hands above the tool points
-    return fit_view(points, CELL_DIRECTIONS_W[phase], CELL_FILL[phase], fov_y_rad)
+    return fit_view(points, CELL_DIRECTIONS_W[phase], CELL_FILL[phase], fov_y_rad, pad_m=CELL_PAD_M)
 
 
 def set_opening_view(meshcat, view: View) -> None:

@@ -84,7 +84,17 @@ def seabed_gltf(terrain, x_range, y_range, resolution_m: float) -> Path:
     import trimesh
     from PIL import Image
 
-    key = _key(repr(terrain), repr(terrain.ridges), list(x_range), list(y_range), resolution_m, TEXTURE_PX)
+    key = _key(
+        repr(terrain),
+        repr(terrain.ridges),
+        list(x_range),
+        list(y_range),
+        resolution_m,
+        TEXTURE_PX,
+        SEDIMENT_LOW_RGB.tolist(),
+        SEDIMENT_HIGH_RGB.tolist(),
+        SUN_DIRECTION_W.tolist(),
+    )
     path = cache_root() / "seabed" / f"seabed-{key}.gltf"
     if path.is_file():
         return path
@@ -134,7 +144,7 @@ def nodule_gltf(radius_m: float) -> Path:
     """The glTF file of :func:`nodule_rock` in ``NODULE_RGBA`` (rough, slightly glossy)."""
     import trimesh
 
-    path = cache_root() / "seabed" / f"nodule-{_key(float(radius_m), NODULE_RGBA)}.gltf"
+    path = cache_root() / "seabed" / f"nodule-{_key(float(radius_m), NODULE_RGBA, NODULE_ROUGHNESS)}.gltf"
     if path.is_file():
         return path
     rock = nodule_rock(radius_m)
