@@ -9,7 +9,8 @@ pixels that change are the robot's and the seabed's:
   weights on the displayed 0..1 values) is at least ``MIN_SEABED_LUMINANCE`` (the near-black seabed the
   issue reports measured about 0.1).
 
-Also checked without a browser: the report's per-phase screenshots (VTK) frame the work.
+Without a browser: a fitted view spans what it was asked to and centres it, and the report's per-phase
+shots (VTK) of the same run exist for the phases it ran and are not blank.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import pytest
 
 from diagrams.run import run_scenario
 from diagrams.scenario import load_scenario
+from diagrams.scene_views import MAX_WIDTH_FILL, fit_view, image_extent, look_at
 from tests.test_report import CHROMIUM, CHROMIUM_ARGS, _need
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -144,3 +146,36 @@ def test_opening_view_shows_the_robot_large_and_the_seabed_lit(page, recordings,
     if name in SEABED:
         assert m["seabed_fraction"] >= MIN_SEABED_FRACTION, m
         assert m["seabed_luminance"] >= MIN_SEABED_LUMINANCE, m
+
+
+def test_a_fitted_view_spans_its_fill_and_centres_the_points():
+    rng = np.random.default_rng(1)
+    points = rng.uniform([-1.0, -0.3, -0.2], [1.0, 0.3, 0.4], size=(30, 3)) + [10.0, 40.0, -38.0]
+    for direction, fill in (([-0.4, -1.0, 1.1], 0.6), ([1.0, -1.0, 0.75], 0.3), ([0.0, 0.0, 1.0], 0.5)):
+        view = fit_view(points, direction, fill, np.deg2rad(60.0), pad_m=0.0)
+        h, w = image_extent(points, view.eye_W, view.target_W, np.deg2rad(60.0))
+        assert (h == pytest.approx(fill, abs=1e-3) and w <= MAX_WIDTH_FILL + 1e-9) or (
+            w == pytest.approx(MAX_WIDTH_FILL, abs=1e-3) and h <= fill
+        ), (direction, h, w)
+        X = look_at(view.eye_W, view.target_W)
+        p_C = (points - X[:3, 3]) @ X[:3, :3]
+        u, v = p_C[:, 0] / p_C[:, 2], p_C[:, 1] / p_C[:, 2]
+        assert abs(u.min() + u.max()) < 1e-3 and abs(v.min() + v.max()) < 1e-3  # centred in the image
+
+
+def test_report_phase_shots_exist_for_the_phases_run(recordings, tmp_path):
+    from PIL import Image
+
+    from report.results import load_runs
+    from report.screenshots import landing_shot, navigation_shot, phase_shot
+
+    runs = load_runs(recordings["ex1"].parent.parent)
+    renderers: dict = {}
+    shot = navigation_shot(runs["ex1"], tmp_path, renderers)
+    assert shot is not None and shot.t_s <= SHORT_S
+    image = np.asarray(Image.open(tmp_path / shot.path).convert("RGB")).reshape(-1, 3)
+    assert len(np.unique(image, axis=0)) > 16  # a scene, not a blank
+    assert landing_shot(runs["ex1"], tmp_path, renderers) is None  # a 0.5 s run never lands
+    assert phase_shot(runs["ex2"], "opening", tmp_path, renderers) is not None
+    with pytest.raises(ValueError, match="landing"):
+        phase_shot(runs["ex2"], "landing", tmp_path, renderers)
