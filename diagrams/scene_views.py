@@ -189,11 +189,11 @@ def uvms_view(uvms, q, phase: str, fov_y_rad: float = MESHCAT_FOV_Y_RAD) -> View
     return fit_view(points, p["R_WV"] @ UVMS_DIRECTIONS_V[phase], UVMS_FILL[phase], fov_y_rad)
 
 
-CELL_DIRECTIONS_W = {"opening": np.array([1.0, -1.0, 0.75]), "manipulation": np.array([0.35, -1.0, 0.55])}
+CELL_DIRECTIONS_W = {"opening": np.array([1.0, -1.0, 0.75]), "manipulation": np.array([0.3, -1.0, 0.8])}
 """Where the cell's views look from (world): the opening from the front right and above, obliquely
 along the line of the two bases (so the arms fill the height, not only the width), the manipulation
 from the front."""
-CELL_FILL = {"opening": 0.85, "manipulation": 0.5}
+CELL_FILL = {"opening": 0.85, "manipulation": 0.7}
 CELL_PAD_M = 0.12
 """The Panda's links reach about this far beyond their origins."""
 

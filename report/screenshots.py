@@ -226,7 +226,9 @@ PHASE_SAMPLES = {
 }
 """Mission 1's shot of each view: the phase it shows and where in that phase (0 its first sample, 1
 its last): navigation half-way, landing at touch-down, manipulation at the end."""
-CELL_PHASE_SAMPLES = {"opening": ("go_to", 0.0), "manipulation": ("carry", 1.0)}
+CELL_PHASE_SAMPLES = {"opening": ("go_to", 0.0), "manipulation": (("carry", "cooperate"), 1.0)}
+"""The cell's: both arms at the start, the object in the hands at the end of the carry (mission 2's
+``carry``, mission 3's ``cooperate``)."""
 
 
 def phase_sample(run, view: str) -> int | None:
@@ -235,13 +237,15 @@ def phase_sample(run, view: str) -> int | None:
     table = PHASE_SAMPLES if run.mission == "uvms" else CELL_PHASE_SAMPLES
     if view not in table:
         raise ValueError(f"no {view!r} view for mission {run.mission!r} (views: {sorted(table)})")
-    phase_name, where = table[view]
+    phase_names, where = table[view]
+    phase_names = (phase_names,) if isinstance(phase_names, str) else phase_names
     log = run.log
     phase = log.get("phase", log.get("phase_left"))
     names = [str(n) for n in log.get("phase_names", run.summary.get("phase_names", ()))]
-    if phase is None or phase_name not in names:
+    found = [n for n in phase_names if n in names]
+    if phase is None or not found:
         return None
-    (ks,) = np.nonzero(np.asarray(phase) == names.index(phase_name))
+    (ks,) = np.nonzero(np.asarray(phase) == names.index(found[0]))
     return None if len(ks) == 0 else int(ks[int(round(where * (len(ks) - 1)))])
 
 
