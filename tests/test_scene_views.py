@@ -62,7 +62,7 @@ def recordings(tmp_path_factory) -> dict[str, Path]:
 
 
 @pytest.fixture(scope="module")
-def page():
+def chromium():
     missing = [] if CHROMIUM.is_file() else [str(CHROMIUM)]
     try:
         from playwright.sync_api import sync_playwright
@@ -110,12 +110,12 @@ def _changed(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.any(np.abs(a.astype(int) - b.astype(int)) > DIFFERS, axis=2)
 
 
-def opening_view_measures(page, recording: Path, name: str, out_png: Path) -> dict[str, float]:
+def opening_view_measures(chromium, recording: Path, name: str, out_png: Path) -> dict[str, float]:
     """The robot's and the seabed's shares of the opening view, the robot's height share and the
     seabed's mean luminance (0..1); the view is saved as ``out_png``."""
     from PIL import Image
 
-    view = page.new_page(viewport=VIEWPORT)
+    view = chromium.new_page(viewport=VIEWPORT)
     try:
         view.goto(recording.resolve().as_uri(), wait_until="load", timeout=120_000)
         _wait_until_loaded(view)
@@ -138,8 +138,8 @@ def opening_view_measures(page, recording: Path, name: str, out_png: Path) -> di
 
 
 @pytest.mark.parametrize("name", list(ROBOTS))
-def test_opening_view_shows_the_robot_large_and_the_seabed_lit(page, recordings, tmp_path, name):
-    m = opening_view_measures(page, recordings[name], name, tmp_path / f"{name}-opening.png")
+def test_opening_view_shows_the_robot_large_and_the_seabed_lit(chromium, recordings, tmp_path, name):
+    m = opening_view_measures(chromium, recordings[name], name, tmp_path / f"{name}-opening.png")
     print(name, {k: round(v, 3) for k, v in m.items()})
     assert m["robot_fraction"] >= MIN_ROBOT_FRACTION, m
     assert m["robot_height_fraction"] >= MIN_ROBOT_HEIGHT_FRACTION, m

@@ -43,11 +43,6 @@ RIGHT_BASE_POSE = RigidTransform(RotationMatrix.MakeZRotation(np.pi), [1.06, -0.
 X_EE_TOOL = RigidTransform(RotationMatrix.MakeZRotation(np.deg2rad(-44.9949)), [0.0, 0.0, 0.2104])
 """X_link7_tool: 0.2104 m along ``panda_link7`` z (the hand's TCP), rotated -44.9949 deg about z."""
 
-CELL_CAMERA_EYE_M = np.array([1.55, -1.35, 1.05])
-"""Opening camera of the cell (Meshcat and the report's screenshots): in front of and above both arms [m]."""
-CELL_CAMERA_TARGET_M = np.array([0.53, -0.05, 0.3])
-"""Where the cell camera looks: between the two bases, at the height of the carried bar [m]."""
-
 TABLE_SIZE_M = np.array([1.6, 1.2, 0.04])
 """Table box (visual only); its top face is the plane z = 0."""
 TABLE_CENTER_M = np.array([0.53, 0.0, -TABLE_SIZE_M[2] / 2])

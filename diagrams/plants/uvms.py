@@ -81,10 +81,6 @@ NODULE_P_W = _frozen([12.2025, 37.3748, -39.8860])
 """Nodule centre in W [m] (the tool goal); the nodule is a sphere of ``NODULE_RADIUS_M`` on the seabed."""
 TOOL_GOAL_R_W = _frozen([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 """Tool goal orientation in W: Rz(pi/2) Ry(pi) (tool z axis straight down)."""
-CAMERA_EYE_V_M = _frozen([3.4, -3.4, 0.9])
-"""Camera framing the vehicle and its arm, in the vehicle frame V [m]: ahead, to the right, above."""
-CAMERA_TARGET_V_M = _frozen([0.9, 0.0, -0.8])
-"""Where that camera looks, in V [m]: ahead of and below the hull, where the arm works."""
 ETA0 = _frozen([8.5, 38.5, -36.0, 0.0, -0.06, 0.5])
 """Mission 1 start pose of the vehicle, ``[x, y, z] [m]`` and ``[roll, pitch, yaw] [rad]``."""
 ETA_NAV_GOAL = _frozen([10.5, 37.5, -38.0, 0.0, -0.06, 0.5])
