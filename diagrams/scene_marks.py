@@ -77,9 +77,8 @@ def add_task_marks(sim, log: dict[str, np.ndarray]) -> bool:
             from diagrams.plants.uvms import TOOL_GOAL_R_W
 
             set_triad(meshcat, f"{ROOT}/goal/nodule", 0.3, 0.008, 0.8)
-            meshcat.SetTransform(
-                f"{ROOT}/goal/nodule", RigidTransform(RotationMatrix(np.array(TOOL_GOAL_R_W)), log["p_nodule"][-1])
-            )
+            X_goal_nodule = RigidTransform(RotationMatrix(np.array(TOOL_GOAL_R_W)), log["p_nodule"][-1])
+            meshcat.SetTransform(f"{ROOT}/goal/nodule", X_goal_nodule)
         if "X_WV" in log:
             _path_line(meshcat, "vehicle", log["X_WV"][:, :3, 3], PATH_COLOURS["vehicle"])
         length_m = 0.35

@@ -85,7 +85,10 @@ def fit_view(
     ``points_W`` span ``fill`` of the image height (or ``MAX_WIDTH_FILL`` of its width, whichever is
     reached first), looking at their bounding box's centre (or ``target_W``)."""
     points = _padded(np.atleast_2d(np.asarray(points_W, float)), pad_m)
-    target = 0.5 * (points.min(axis=0) + points.max(axis=0)) if target_W is None else np.asarray(target_W, float)
+    if target_W is None:
+        target = 0.5 * (points.min(axis=0) + points.max(axis=0))
+    else:
+        target = np.asarray(target_W, float)
     d = np.asarray(direction_W, float)
     d = d / np.linalg.norm(d)
     distance = _fit_distance(points, target, d, fill, fov_y_rad)
@@ -119,7 +122,8 @@ def _fit_distance(points, target, d, fill: float, fov_y_rad: float) -> float:
 
 # ----- the scenes' points ------------------------------------------------------------------------
 def body_origins_W(plant, q, instances) -> np.ndarray:
-    """World positions [m] of the origins of every body of the model ``instances`` at plant positions ``q``."""
+    """World positions [m] of the origins of every body of the model ``instances`` at plant positions
+    ``q``."""
     context = plant.CreateDefaultContext()
     plant.SetPositions(context, np.asarray(q, float))
     points = []
@@ -140,7 +144,12 @@ def uvms_points_W(uvms, q) -> dict[str, np.ndarray]:
     X_WV = uvms.plant.EvalBodyPoseInWorld(context, uvms.vehicle_body)
     half = np.asarray(HULL_SIZE_M) / 2
     corners_V = np.array(
-        [np.asarray(HULL_CENTRE_V) + half * [sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
+        [
+            np.asarray(HULL_CENTRE_V) + half * [sx, sy, sz]
+            for sx in (-1, 1)
+            for sy in (-1, 1)
+            for sz in (-1, 1)
+        ]
     )
     vehicle = np.array([X_WV.multiply(c) for c in corners_V])
     arm = [

@@ -171,8 +171,10 @@ def _cache_key(run) -> str:
     for table in (scene_views.UVMS_DIRECTIONS_V, scene_views.CELL_DIRECTIONS_W):
         for a in table.values():
             h.update(np.asarray(a, dtype=float).tobytes())
-    h.update(repr((scene_views.UVMS_FILL, scene_views.CELL_FILL, UVMS_PHASE_VIEWS, CELL_PHASE_VIEWS)).encode())
-    h.update(f"{WIDTH_PX}x{HEIGHT_PX} {LIGHTS} {VIEWS_VERSION} {iauv_visual.VERSION} {seabed_visual.VERSION}".encode())
+    views = (scene_views.UVMS_FILL, scene_views.CELL_FILL, UVMS_PHASE_VIEWS, CELL_PHASE_VIEWS)
+    h.update(repr(views).encode())
+    versions = f"{VIEWS_VERSION} {iauv_visual.VERSION} {seabed_visual.VERSION}"
+    h.update(f"{WIDTH_PX}x{HEIGHT_PX} {LIGHTS} {versions}".encode())
     return h.hexdigest()
 
 

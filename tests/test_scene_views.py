@@ -39,7 +39,11 @@ MIN_SEABED_LUMINANCE = 0.30
 """Mean luminance (0..1) of the seabed's pixels; the textured sediment measures about 0.7."""
 DIFFERS = 24
 """A pixel belongs to what was hidden when some channel changed by more than this (of 255)."""
-ROBOTS = {"ex1": ["drake/visualizer/uvms"], "ex2": ["drake/visualizer/panda_left", "drake/visualizer/panda_right"]}
+ROBOTS = {
+    "ex1": ["drake/visualizer/uvms"],
+    "ex2": ["drake/visualizer/panda_left", "drake/visualizer/panda_right"],
+}
+"""The Meshcat paths of each recording's robot (the scene's other paths stay drawn)."""
 SEABED = {"ex1": ["drake/visualizer/seabed"]}
 SETTLED_JS = """() => { let n = 0, maps = 0, ready = 0;
   viewer.scene.traverse(o => { if (o.isMesh) { n++; const m = o.material;

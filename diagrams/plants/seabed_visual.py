@@ -110,7 +110,10 @@ def seabed_gltf(terrain, x_range, y_range, resolution_m: float) -> Path:
     mesh.visual = trimesh.visual.TextureVisuals(
         uv=uv,
         material=trimesh.visual.material.PBRMaterial(
-            baseColorTexture=image, baseColorFactor=[255, 255, 255, 255], metallicFactor=0.0, roughnessFactor=0.95
+            baseColorTexture=image,
+            baseColorFactor=[255, 255, 255, 255],
+            metallicFactor=0.0,
+            roughnessFactor=0.95,
         ),
     )
     scene = trimesh.Scene()
@@ -150,7 +153,9 @@ def nodule_gltf(radius_m: float) -> Path:
     rock = nodule_rock(radius_m)
     rock.visual = trimesh.visual.TextureVisuals(
         material=trimesh.visual.material.PBRMaterial(
-            baseColorFactor=[int(round(255 * c)) for c in NODULE_RGBA], metallicFactor=0.0, roughnessFactor=0.7
+            baseColorFactor=[int(round(255 * c)) for c in NODULE_RGBA],
+            metallicFactor=0.0,
+            roughnessFactor=0.7,
         )
     )
     scene = trimesh.Scene()
