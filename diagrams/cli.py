@@ -25,11 +25,12 @@ def _goal_words(scenario) -> str:
 
 def _execute(path: str | Path, out_arg, print_summary: bool, meshcat=None, progress=None) -> RunLines:
     """Run one scenario file into its results folder; returns its exit code and its lines (printed
-    by the caller). A run whose goal status is not the one its ``expect:`` names exits 1 (its
-    results are written all the same: they show why)."""
+    by the caller). A run whose goal status is not the one its ``expect:`` names, or whose safety
+    rows of ``expect.safety_active`` stay below 0.5, exits 1 (its results are written all the same:
+    they show why)."""
     import dataclasses
 
-    from diagrams.expect import expectation
+    from diagrams.expect import expectation, safety_peaks
     from diagrams.scenario import ScenarioError, load_scenario
 
     try:
@@ -55,7 +56,7 @@ def _execute(path: str | Path, out_arg, print_summary: bool, meshcat=None, progr
             EXIT_FAILED, err=[f"tpik-lab: run failed: {path}: {type(e).__name__}: {e}".replace("\n", " ")]
         )
     s, goal = outcome.stats, outcome.metrics.get("goal")
-    expected = expectation(dataclasses.asdict(scenario.expect), goal)
+    expected = expectation(dataclasses.asdict(scenario.expect), goal, safety_peaks(outcome.metrics))
     words = {scenario.mission: _goal_words(scenario)}
     lines = RunLines(EXIT_FAILED if expected["met"] is False else EXIT_OK)
     lines.out.append(

@@ -17,7 +17,7 @@ from pathlib import Path
 import yaml
 from pydrake.common.yaml import yaml_load_typed
 
-from diagrams.expect import GOAL_EXPECTATIONS
+from diagrams.expect import GOAL_EXPECTATIONS, SAFETY_MISSIONS, safety_row_problem
 
 MISSIONS = ("bimanual", "cooperative", "uvms")
 AVAILABLE_MISSIONS = ("bimanual", "cooperative", "uvms")
@@ -525,6 +525,9 @@ class ExpectConfig:
     """``reached``, ``not_reached`` (a run that demonstrates a failure on purpose) or empty: either."""
     because: str = ""
     """Why: printed on the run's line and in the report (required with ``not_reached``)."""
+    safety_active: list[str] = field(default_factory=list)
+    """Safety rows that must reach activation 0.5 during the carry / cooperation (missions 2 and 3),
+    e.g. ``[right_q4, right_min_altitude]``: a stress run that stops stressing exits 1."""
 
 
 @dataclass
@@ -648,6 +651,20 @@ def _sanity(s: Scenario) -> None:
         "expect.because",
         'a run expected not to reach its goal says why (e.g. "the workspace task is off (Q6)")',
     )
+    if s.expect.safety_active:
+        need(
+            s.mission in SAFETY_MISSIONS,
+            "expect.safety_active",
+            f"only missions {list(SAFETY_MISSIONS)} report their safety rows, not {s.mission!r}",
+        )
+        for i, row in enumerate(s.expect.safety_active):
+            problem = safety_row_problem(row)
+            need(problem is None, f"expect.safety_active[{i}]", problem or "")
+        need(
+            len(set(s.expect.safety_active)) == len(s.expect.safety_active),
+            "expect.safety_active",
+            f"names a row twice: {s.expect.safety_active}",
+        )
     if s.mission in ("bimanual", "cooperative"):
         c = s.cell
         for name in ("q0_left_rad", "q0_right_rad"):

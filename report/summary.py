@@ -70,13 +70,19 @@ def expectation(run: Run) -> tuple[str | None, bool]:
     """The scenario's stated expectation as the summary prints it (``goal not reached: because``;
     ``None`` when the scenario states none) and whether the run met it (``diagrams.expect``, the
     rule the CLI's exit status follows: no expectation is always met)."""
+    from diagrams.expect import SAFETY_ACTIVE_AT, safety_peaks
     from diagrams.expect import expectation as expect_of
 
-    e = expect_of(run.summary["scenario"].get("expect") or {}, run.metrics.get("goal"))
-    if not e["goal"]:
+    expect = run.summary["scenario"].get("expect") or {}
+    e = expect_of(expect, run.metrics.get("goal"), safety_peaks(run.metrics))
+    if not e["goal"] and not e["safety_active"]:
         return None, True
-    text = f"goal {e['goal'].replace('_', ' ')}" + (f": {e['because']}" if e["because"] else "")
-    return text, bool(e["met"])
+    parts = []
+    if e["goal"]:
+        parts.append(f"goal {e['goal'].replace('_', ' ')}" + (f": {e['because']}" if e["because"] else ""))
+    if e["safety_active"]:
+        parts.append(f"{', '.join(e['safety_active'])} at >= {SAFETY_ACTIVE_AT}")
+    return "; ".join(parts), bool(e["met"])
 
 
 def summary_row(run: Run) -> SummaryRow:

@@ -61,7 +61,7 @@ def test_expectation_missed_exits_1_and_keeps_the_results(tmp_path, files, capsy
     (line,) = [x for x in capsys.readouterr().out.splitlines() if x.startswith("missed ")]
     assert "NOT MET, expected: reached" in line
     summary = json.loads((out / "summary.json").read_text())  # written: it shows why
-    assert summary["scenario"]["expect"] == {"goal": "reached", "because": ""}
+    assert summary["scenario"]["expect"] == {"goal": "reached", "because": "", "safety_active": []}
 
 
 def test_no_expectation_exits_0(tmp_path, capsys):
