@@ -105,12 +105,12 @@ def _stress_head(seconds: float, rows: str) -> str:
 
 
 def test_a_stress_run_that_stops_stressing_exits_1(tmp_path, capsys):
-    """The first seconds of ex2_stress's carry: its right elbow (q4) is past 0.5 within 4 s of the
-    grasp, its left q4 never is; expecting the right one is met (exit 0), the left one not (exit 1,
-    the results written all the same, the line naming the row and its peak)."""
+    """The first seconds of ex2_stress's carry: its right elbow (q4) is past 0.5 from 12.97 s (the
+    grasp is at 4.75 s), its left q4 never is; expecting the right one is met (exit 0), the left one
+    not (exit 1, the results written all the same, the line naming the row and its peak)."""
     good, bad = tmp_path / "good.yaml", tmp_path / "bad.yaml"
-    good.write_text(_stress_head(9.0, "right_q4"))
-    bad.write_text(_stress_head(9.0, "right_q4, left_q4"))
+    good.write_text(_stress_head(14.0, "right_q4"))
+    bad.write_text(_stress_head(14.0, "right_q4, left_q4"))
     assert main(["run", str(good), "--out", str(tmp_path / "good")]) == EXIT_OK
     assert "NOT MET" not in capsys.readouterr().out
     assert main(["run", str(bad), "--out", str(tmp_path / "bad")]) == EXIT_FAILED
