@@ -8,6 +8,9 @@
 # depart from the desired one, the broker weighs the more constrained agent more, and the pair's
 # cooperative twist departs from the desired one until the bar creeps to a stop short of the goal;
 # the stall detector ends the cooperation near 40 s (reported "goal not reached: stalled").
+# The bar comes down at 0.19 m/s into the tools' minimum-altitude buffers: the largest change of
+# the command between two steps is 0.115 rad/s there (right q3, 14.46 s; 0.054 rad/s with the
+# previous goal [0.82, 0.15, 0.08] and 20 deg).
 # With a 20 deg tilt, goals of this kind ([0.82, 0.15, 0.08], [0.72, -0.01, 0.01]) stall the pair
 # with the right elbow at 0.45-0.55 and the minimum altitude at 0.35-0.43: the bar stops before
 # both rows of one arm are half into their buffers.
