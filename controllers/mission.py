@@ -11,6 +11,10 @@ import numpy as np
 from controllers.hierarchy import ActionState
 from controllers.snapshot import Snapshot
 
+STALLED = "stalled"
+"""Snapshot value (0/1) a supervisor's stall watch adds: the object stopped short of its goal
+(its estimate moved less than the watch's distance over its time at full speed)."""
+
 
 @dataclass(frozen=True)
 class Switch:

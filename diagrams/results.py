@@ -45,21 +45,36 @@ def loop_log(sim: Simulation, logs: dict[str, tuple[np.ndarray, np.ndarray]]) ->
     return log
 
 
-def goal_report(log: dict[str, np.ndarray], distance_m: float, distance_rad: float | None = None) -> dict:
+def goal_report(
+    log: dict[str, np.ndarray],
+    distance_m: float,
+    distance_rad: float | None = None,
+    at_goal: bool | None = None,
+) -> dict:
     """Whether the run reached its goal (entered the plan's final action), when [s], and how far
     from the goal it ended (``distance_m`` [m], ``distance_rad`` [rad], the mission's measure).
 
     An unreachable goal is not a failure of the program: the run goes on to its duration and
-    this report says "goal not reached" and by how much."""
+    this report says "goal not reached" and by how much.
+
+    With ``at_goal`` (the object ended within the goal tolerance) the final action is entered
+    by a goal switch or by a stall watch: reached needs both the final action and ``at_goal``, and
+    a run that entered it short of the goal is "goal not reached: stalled" (``stalled`` true)."""
     entered = np.flatnonzero(log["phase"] == len(log["phase_names"]) - 1)
-    reached = entered.size > 0
-    return {
+    ended = entered.size > 0
+    reached = ended if at_goal is None else ended and at_goal
+    goal = {
         "reached": bool(reached),
         "status": "goal reached" if reached else "goal not reached",
         "time_to_reach_s": float(log["t"][entered[0]]) if reached else None,
         "final_distance_m": float(distance_m),
         "final_distance_rad": None if distance_rad is None else float(distance_rad),
     }
+    if at_goal is not None:
+        goal["stalled"] = bool(ended and not at_goal)
+        if goal["stalled"]:
+            goal["status"] = "goal not reached: stalled"
+    return goal
 
 
 def goal_line(goal: dict) -> str:

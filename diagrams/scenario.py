@@ -511,6 +511,17 @@ class CooperativeConfig:
 
 
 @dataclass
+class BimanualConfig:
+    """Mission 2's own settings (the cell, its tasks and tolerances are ``cell``'s)."""
+
+    stall_distance_m: float = 0.001
+    stall_time_s: float = 2.0
+    """The supervisor ends the carry (stalled) when the object moved less than
+    ``stall_distance_m`` [m] over ``stall_time_s`` [s] once the carry's transition is done, short
+    of the goal (mission 3's ``cooperative`` fields, with the same rule)."""
+
+
+@dataclass
 class RecordingConfig:
     meshcat_recording: bool = True
     """Write a self-contained Meshcat recording (recording.html)."""
@@ -550,6 +561,7 @@ class Scenario:
     solver: SolverConfig = field(default_factory=SolverConfig)
     cell: CellConfig = field(default_factory=CellConfig)
     uvms: UvmsConfig = field(default_factory=UvmsConfig)
+    bimanual: BimanualConfig = field(default_factory=BimanualConfig)
     cooperative: CooperativeConfig = field(default_factory=CooperativeConfig)
     recording: RecordingConfig = field(default_factory=RecordingConfig)
     expect: ExpectConfig = field(default_factory=ExpectConfig)
@@ -707,6 +719,10 @@ def _sanity(s: Scenario) -> None:
             p = getattr(c, name)
             reach = min(math.dist(p, shoulder) for shoulder in PANDA_SHOULDERS_M)
             need(reach < PANDA_REACH_M, f"cell.{name}", f"{p} is out of both arms' reach")
+    if s.mission == "bimanual":
+        b = s.bimanual
+        need(b.stall_distance_m > 0.0, "bimanual.stall_distance_m", f"must be > 0, got {b.stall_distance_m}")
+        need(b.stall_time_s > 0.0, "bimanual.stall_time_s", f"must be > 0, got {b.stall_time_s}")
     if s.mission == "cooperative":
         _sanity_cooperative(s.cooperative, s.dt_s, need)
     if s.mission == "uvms":

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.hierarchy import Action, UnifiedHierarchy
-from controllers.mission import MissionPlan, Switch
+from controllers.mission import STALLED, MissionPlan, Switch
 from controllers.missions.cell import GraspGeometry, grasp_offsets
 from controllers.se3 import pose_error
 from controllers.snapshot import Snapshot
@@ -28,6 +28,10 @@ from controllers.tasks import (
 
 ARMS = ("left", "right")
 ACTIONS = ("go_to", "carry", "end")
+STALL_ACTION = "carry"
+STALL_FRAME = "object_left"
+"""The supervisor's stall watch runs in ``carry`` on this frame (the one ``object_pose`` drives):
+the snapshot value :data:`~controllers.mission.STALLED` it adds ends the carry short of the goal."""
 
 
 @dataclass(frozen=True)
@@ -172,14 +176,19 @@ def build_bimanual(
 
     def object_at_goal(s: Snapshot, memory) -> bool:
         return within(
-            pose_error(s.frame("object_left").X_WF, X_WO_goal), p.goal_tolerance_m, p.goal_tolerance_rad
+            pose_error(s.frame(STALL_FRAME).X_WF, X_WO_goal), p.goal_tolerance_m, p.goal_tolerance_rad
         )
+
+    def stalled(s: Snapshot, memory) -> bool:
+        # Read strictly: a plan run without the supervisor's stall watch fails loudly in carry.
+        return bool(s.values[STALLED][0])
 
     plan = MissionPlan(
         ACTIONS,
         [
             Switch("go_to", "carry", tools_at_grasp, "both tools at their grasp poses", capture_grasp),
             Switch("carry", "end", object_at_goal, "object at its goal"),
+            Switch("carry", "end", stalled, "the object stalled short of its goal"),
         ],
     )
     return hierarchy, plan

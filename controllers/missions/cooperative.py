@@ -15,7 +15,7 @@ from collections.abc import Callable
 import numpy as np
 
 from controllers.hierarchy import Action, UnifiedHierarchy
-from controllers.mission import MissionPlan, MissionState, Switch
+from controllers.mission import STALLED, MissionPlan, MissionState, Switch
 from controllers.missions.bimanual import BimanualParams, within
 from controllers.missions.cell import GraspGeometry, grasp_offsets
 from controllers.se3 import pose_error
@@ -35,8 +35,7 @@ PARTNER_READY = "partner_ready"
 PARTNER_DONE = "partner_done"
 """The partner said its object estimate is at the goal, or that the object stalled."""
 PARTNER_STALLED = "partner_stalled"
-STALLED = "stalled"
-"""This agent's own stall watch fired: the object stopped short of its goal."""
+"""The partner said its stall watch fired (:data:`controllers.mission.STALLED` is this agent's own)."""
 COOP_TASK = "coop_twist"
 OBJECT_TASK = "object_pose"
 COOP_TWIST = "coop_twist"

@@ -7,7 +7,7 @@ from pydrake.geometry import Meshcat, SceneGraph
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
 
-from controllers.missions.bimanual import ARMS, BimanualParams, build_bimanual
+from controllers.missions.bimanual import ARMS, STALL_ACTION, STALL_FRAME, BimanualParams, build_bimanual
 from controllers.missions.cell import GraspGeometry
 from controllers.se3 import inverse, pose, rotation_log
 from diagrams.missions.cell_motion import (
@@ -38,7 +38,7 @@ from diagrams.systems.command_map import JointCommandMap
 from diagrams.systems.controller import TpikController
 from diagrams.systems.kinematics import AgentView, Attachment, KinematicsSystem
 from diagrams.systems.plant_view import PlantView
-from diagrams.systems.supervisor import MissionSupervisor
+from diagrams.systems.supervisor import MissionSupervisor, StallRule
 
 __all__ = ["build_bimanual_diagram", "bimanual_params"]
 
@@ -140,7 +140,12 @@ def build_bimanual_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -
     solver = solver_params(scenario)
     ydot_max = np.concatenate([PANDA_QDOT_MAX_RAD_S, PANDA_QDOT_MAX_RAD_S])
     controller = builder.AddNamedSystem("tpik", TpikController(hierarchy, 14, ydot_max, solver, TWIST_FRAMES))
-    supervisor = builder.AddNamedSystem("supervisor", MissionSupervisor(plan, scenario.dt_s))
+    stall = StallRule(
+        STALL_ACTION, STALL_FRAME, scenario.bimanual.stall_distance_m, scenario.bimanual.stall_time_s
+    )
+    supervisor = builder.AddNamedSystem(
+        "supervisor", MissionSupervisor(plan, scenario.dt_s, stall, scenario.transition_time_s)
+    )
     integrator = add_cell_motion(builder, scenario, cell, command_map, q0, X_WO, view)
 
     connect_tpik_loop(builder, integrator, kinematics, controller, supervisor, "bimanual")
@@ -307,6 +312,15 @@ def joint_limit_margins(log: dict[str, np.ndarray], cell) -> dict:
     return out
 
 
+def goal_verdict(scenario: Scenario, log: dict[str, np.ndarray], err_m: float, err_rad: float) -> dict:
+    """The goal verdict: reached when the run entered ``end`` with the object within the goal
+    tolerance; a run that entered ``end`` short of it (the stall watch ended the carry) is
+    "goal not reached: stalled", as in mission 3 (:func:`~diagrams.results.goal_report`)."""
+    tol = scenario.cell.goal_tolerance
+    at_goal = err_m <= tol.position_m and err_rad <= tol.orientation_rad
+    return goal_report(log, err_m, err_rad, at_goal=at_goal)
+
+
 def bimanual_metrics(sim: Simulation, log: dict[str, np.ndarray]) -> dict:
     """Mission 2's numbers: goal accuracy, rigid-grasp drift, limits, heights, continuity, stop, safety."""
     scenario = sim.scenario
@@ -321,7 +335,7 @@ def bimanual_metrics(sim: Simulation, log: dict[str, np.ndarray]) -> dict:
     m: dict = {"reached": {"carry": bool(carry.any()), "end": bool(end.any())}}
     m["object_final_error_m"] = float(np.linalg.norm(X_end[:3, 3] - X_goal[:3, 3]))
     m["object_final_error_rad"] = float(np.linalg.norm(rotation_log(X_goal[:3, :3] @ X_end[:3, :3].T)))
-    m["goal"] = goal_report(log, m["object_final_error_m"], m["object_final_error_rad"])
+    m["goal"] = goal_verdict(scenario, log, m["object_final_error_m"], m["object_final_error_rad"])
     grasped = ~np.isnan(log["rigid_error_m"])
     m["rigid_grasp"] = {
         "feedback_gain_1_s": scenario.cell.rigid_grasp_gain_1_s,

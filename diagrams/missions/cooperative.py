@@ -292,27 +292,20 @@ def pair_goal(scenario: Scenario, log: dict[str, np.ndarray], m: dict) -> dict:
     tol = scenario.cell.goal_tolerance
     err_m = max(m["object_final_error_m"], m["object_final_error_right_m"])
     err_rad = max(m["object_final_error_rad"], m["object_final_error_right_rad"])
-    goal = goal_report(log, err_m, err_rad)
+    at_goal = err_m <= tol.position_m and err_rad <= tol.orientation_rad
+    goal = goal_report(log, err_m, err_rad, at_goal=at_goal)
     drift_m = _max(log["rigid_error_m"])
     drift_rad = _max(log["rigid_error_rad"])
     lost = (drift_m is not None and drift_m > GRASP_LOST_M) or (
         drift_rad is not None and drift_rad > GRASP_LOST_RAD
     )
-    at_goal = err_m <= tol.position_m and err_rad <= tol.orientation_rad
-    ended = goal["reached"]
-    goal["reached"] = bool(ended and at_goal and not lost)
-    goal["stalled"] = bool(ended and not at_goal)
     goal["grasp_lost"] = bool(lost)
     goal["grasp_lost_tolerance_m"] = GRASP_LOST_M
     goal["grasp_lost_tolerance_rad"] = GRASP_LOST_RAD
     goal["measured_on"] = "both estimates of the object (the larger error)"
     if lost:
+        goal["reached"] = False
         goal["status"] = "grasp lost"
-    elif goal["stalled"]:
-        goal["status"] = "goal not reached: stalled"
-    else:
-        goal["status"] = "goal reached" if goal["reached"] else "goal not reached"
-    if not goal["reached"]:
         goal["time_to_reach_s"] = None
     return goal
 

@@ -1,20 +1,57 @@
 """The mission supervisor systems: hold the mission state and switch actions on conditions (one for
-a mission, or one per agent that hears its partner through the link)."""
+a mission, or one per agent that hears its partner through the link). Both may watch for a stall
+with the same :class:`StallRule`."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import NamedTuple
 
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, EventStatus, LeafSystem, State
 
-from controllers.mission import MissionPlan, MissionState
-from controllers.missions.cooperative import PARTNER_DONE, PARTNER_READY, PARTNER_STALLED, STALLED
+from controllers.mission import STALLED, MissionPlan, MissionState
+from controllers.missions.cooperative import PARTNER_DONE, PARTNER_READY, PARTNER_STALLED
 from controllers.snapshot import Snapshot
 from diagrams.systems.broker import AgentStatus, PartnerNews, Reception
+
+
+class StallWatch(NamedTuple):
+    """Where the object estimate was [m] when the current stall window started [s], and whether
+    the watch has fired."""
+
+    def __deepcopy__(self, memo):
+        return self
+
+    p_WO: np.ndarray | None
+    t_s: float
+    stalled: bool
+
+
+@dataclass(frozen=True)
+class StallRule:
+    """The stall rule both supervisors apply: in action ``action``, the object estimate (snapshot
+    frame ``frame``) moved less than ``distance_m`` [m] for ``time_s`` [s] while the mission ran at
+    full speed. Any tick not at full speed, or out of ``action``, restarts the window."""
+
+    action: str
+    frame: str
+    distance_m: float = 1e-3
+    time_s: float = 2.0
+
+    def next(self, watch: StallWatch, mission: MissionState, s: Snapshot, full_speed: bool) -> StallWatch:
+        """The stall window after this tick (a pure function of its inputs)."""
+        if mission.action.current != self.action or self.frame not in s.frames:
+            return StallWatch(None, s.t, False)
+        p = s.frame(self.frame).X_WF[:3, 3]
+        if watch.p_WO is None or not full_speed or np.linalg.norm(p - watch.p_WO) > self.distance_m:
+            return StallWatch(p.copy(), s.t, False)
+        return StallWatch(watch.p_WO, watch.t_s, s.t - watch.t_s >= self.time_s - 1e-9)
+
+
+NO_STALL = StallWatch(None, 0.0, False)
 
 
 class MissionSupervisor(LeafSystem):
@@ -23,43 +60,62 @@ class MissionSupervisor(LeafSystem):
     Every ``dt`` [s] it reads ``snapshot`` and applies the plan's first switch whose condition
     holds. Outputs ``mission_state`` (abstract) and ``phase`` (the current action's index in
     ``plan.actions``, for logs).
+
+    With a ``stall`` rule it also holds a :class:`StallWatch` and adds the value
+    :data:`~controllers.mission.STALLED` (the watch as it stood before this tick) to the snapshot
+    its plan reads. Without a link, "full speed" is the watched action's transition done:
+    ``full_speed_after_s`` [s] after the switch into it (the tasks' ramp, usually the scenario's
+    ``transition_time_s``).
     """
 
-    def __init__(self, plan: MissionPlan, dt: float):
+    def __init__(
+        self, plan: MissionPlan, dt: float, stall: StallRule | None = None, full_speed_after_s: float = 0.0
+    ):
         super().__init__()
         self.plan = plan
+        self.stall = stall
+        self._full_speed_after_s = float(full_speed_after_s)
         self._snapshot = self.DeclareAbstractInputPort(
             "snapshot", AbstractValue.Make(Snapshot(0.0, 0, np.zeros(0)))
         )
         index = self.DeclareAbstractState(AbstractValue.Make(plan.initial_state()))
+        self._watch = self.DeclareAbstractState(AbstractValue.Make(NO_STALL)) if stall is not None else None
         self.DeclarePeriodicUnrestrictedUpdateEvent(dt, 0.0, self.Update)
         self.DeclareStateOutputPort("mission_state", index)
         self._index = index
         self.DeclareVectorOutputPort("phase", 1, self.CalcPhase)
 
+    def full_speed(self, mission: MissionState, s: Snapshot) -> bool:
+        """The watched action's ramp is over (its switch ``full_speed_after_s`` or more ago)."""
+        return s.t - mission.action.t_switch_s >= self._full_speed_after_s - 1e-9
+
     def Update(self, context: Context, state: State) -> EventStatus:
         current = context.get_abstract_state(self._index).get_value()
-        new = self.plan.step(current, self._snapshot.Eval(context))
-        if new is current:
-            # Nothing to write: the state (and everything computed from it) stays valid.
-            return EventStatus.DidNothing()
-        state.get_mutable_abstract_state(self._index).set_value(new)
+        s = self._snapshot.Eval(context)
+        if self.stall is None:
+            new = self.plan.step(current, s)
+            if new is current:
+                # Nothing to write: the state (and everything computed from it) stays valid.
+                return EventStatus.DidNothing()
+            state.get_mutable_abstract_state(self._index).set_value(new)
+            return EventStatus.Succeeded()
+        watch = context.get_abstract_state(self._watch).get_value()
+        informed = replace(s, values={**s.values, STALLED: np.array([float(watch.stalled)])})
+        new = self.plan.step(current, informed)
+        state.get_mutable_abstract_state(self._watch).set_value(
+            self.stall.next(watch, current, s, self.full_speed(current, s))
+        )
+        if new is not current:
+            state.get_mutable_abstract_state(self._index).set_value(new)
         return EventStatus.Succeeded()
 
     def CalcPhase(self, context: Context, output: BasicVector) -> None:
         current = context.get_abstract_state(self._index).get_value()
         output.SetFromVector([self.plan.phase_index(current.action.current)])
 
-
-class StallWatch(NamedTuple):
-    """Where the agent's object estimate was [m] when the current stall window started [s]."""
-
-    def __deepcopy__(self, memo):
-        return self
-
-    p_WO: np.ndarray | None
-    t_s: float
-    stalled: bool
+    def stall_watch(self, context: Context) -> StallWatch:
+        """The watch's state in ``context`` (:data:`NO_STALL` without a stall rule)."""
+        return NO_STALL if self._watch is None else context.get_abstract_state(self._watch).get_value()
 
 
 class AgentSupervisor(LeafSystem):
@@ -88,9 +144,7 @@ class AgentSupervisor(LeafSystem):
         super().__init__()
         self.plan = plan
         self._status_of = status_of
-        self._stall_distance_m = float(stall_distance_m)
-        self._stall_time_s = float(stall_time_s)
-        self._watched = watched
+        self.stall = StallRule(watched, "object", float(stall_distance_m), float(stall_time_s))
         self._snapshot = self.DeclareAbstractInputPort(
             "snapshot", AbstractValue.Make(Snapshot(0.0, 0, np.zeros(0)))
         )
@@ -104,7 +158,7 @@ class AgentSupervisor(LeafSystem):
         # takes effect at the next one, so that the broker's update of that tick (which reads
         # the controllers' messages, like this one reads the snapshot) already sees it.
         self._index = self.DeclareAbstractState(AbstractValue.Make((initial, initial)))
-        self._watch = self.DeclareAbstractState(AbstractValue.Make(StallWatch(None, 0.0, False)))
+        self._watch = self.DeclareAbstractState(AbstractValue.Make(NO_STALL))
         self.DeclarePeriodicUnrestrictedUpdateEvent(dt, 0.0, self.Update)
         self.DeclareAbstractOutputPort(
             "mission_state",
@@ -123,17 +177,9 @@ class AgentSupervisor(LeafSystem):
     def watch(
         self, watch: StallWatch, mission: MissionState, s: Snapshot, reception: Reception
     ) -> StallWatch:
-        """The stall window after this tick (a pure function of its inputs)."""
-        if mission.action.current != self._watched or "object" not in s.frames:
-            return StallWatch(None, s.t, False)
-        p = s.frame("object").X_WF[:3, 3]
-        if (
-            watch.p_WO is None
-            or reception.speed < 1.0
-            or np.linalg.norm(p - watch.p_WO) > self._stall_distance_m
-        ):
-            return StallWatch(p.copy(), s.t, False)
-        return StallWatch(watch.p_WO, watch.t_s, s.t - watch.t_s >= self._stall_time_s - 1e-9)
+        """The stall window after this tick: :class:`StallRule`, at full speed when the link's
+        speed factor is 1 (a link stop or its ramp is no stall)."""
+        return self.stall.next(watch, mission, s, not reception.speed < 1.0)
 
     def visible(self, context: Context) -> MissionState:
         """The mission state in force at the context's time (a switch counts from its time)."""
