@@ -8,7 +8,7 @@ from report.tables import Table, _fmt, flatten, unit_of
 
 COMMON = ("dt_s", "duration_s", "hold_s", "transition_time_s", "seed", "solver")
 """Top-level fields every mission uses."""
-SECTIONS = {"uvms": ("uvms",), "bimanual": ("cell",), "cooperative": ("cell", "cooperative")}
+SECTIONS = {"uvms": ("uvms",), "bimanual": ("cell", "bimanual"), "cooperative": ("cell", "cooperative")}
 """The scenario sections each mission reads (the others are never used by its runs)."""
 TITLES = {
     "uvms": "mission 1 (UVMS)",
