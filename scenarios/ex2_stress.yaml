@@ -4,9 +4,10 @@
 # leaning back toward -1.76 rad) too: both rows are above activation 0.5 together from 16.5 s
 # while the rigid grasp holds (expect.safety_active: a run where either stays below 0.5 exits 1),
 # until the bar creeps to a stop 0.154 m short and the stall watch (bimanual.stall_*, 1 mm in 2 s)
-# ends the carry at 17.84 s: "goal not reached: stalled". A goal that pushes the shoulder in faster (e.g. [1.16, 0.15, 0.28]) drives both rows
-# higher but jolts the command by 0.066 rad/s in one step as q2 enters its buffer at 0.47 rad/s;
-# this one enters it slowly and keeps every step's change within 0.01 rad/s.
+# ends the carry at 17.84 s: "goal not reached: stalled". A goal that pushes the shoulder in
+# faster (e.g. [1.16, 0.15, 0.28]) drives both rows higher but jolts the command by 0.066 rad/s in
+# one step as q2 enters its buffer at 0.47 rad/s; this one enters it slowly and keeps every step's
+# change within 0.01 rad/s.
 mission: bimanual
 description: Carry to [1.05, 0.2, 0.35], beside the right base; the right arm's elbow (q4) and shoulder (q2) limits activate.
 expect: {goal: not_reached, because: "the right elbow and shoulder limits stop the bar short of its goal", safety_active: [right_q4, right_q2]}
