@@ -104,7 +104,9 @@ def build_bimanual(
     """The unified hierarchy and the plan of mission 2.
 
     ``X_WT0``: initial tool poses (the goal orientations derive from them); ``X_WO_goal``:
-    where the object must end.
+    where the object must end. The carry ends when the object is at its goal, or when the
+    supervisor's stall watch says it stopped short (the snapshot value
+    :data:`~controllers.mission.STALLED`, which the plan requires in ``carry``).
     """
     n = 14
     joint_limits = [
