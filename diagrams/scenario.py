@@ -17,7 +17,7 @@ from pathlib import Path
 import yaml
 from pydrake.common.yaml import yaml_load_typed
 
-from diagrams.expect import GOAL_EXPECTATIONS
+from diagrams.expect import GOAL_EXPECTATIONS, SAFETY_MISSIONS, safety_row_problem
 
 MISSIONS = ("bimanual", "cooperative", "uvms")
 AVAILABLE_MISSIONS = ("bimanual", "cooperative", "uvms")
@@ -543,6 +543,17 @@ class CooperativeConfig:
 
 
 @dataclass
+class BimanualConfig:
+    """Mission 2's own settings (the cell, its tasks and tolerances are ``cell``'s)."""
+
+    stall_distance_m: float = 0.001
+    stall_time_s: float = 2.0
+    """The supervisor ends the carry (stalled) when the object moved less than
+    ``stall_distance_m`` [m] over ``stall_time_s`` [s] once the carry's transition is done, short
+    of the goal (mission 3's ``cooperative`` fields, with the same rule)."""
+
+
+@dataclass
 class RecordingConfig:
     meshcat_recording: bool = True
     """Write a self-contained Meshcat recording (recording.html)."""
@@ -557,6 +568,9 @@ class ExpectConfig:
     """``reached``, ``not_reached`` (a run that demonstrates a failure on purpose) or empty: either."""
     because: str = ""
     """Why: printed on the run's line and in the report (required with ``not_reached``)."""
+    safety_active: list[str] = field(default_factory=list)
+    """Safety rows that must reach activation 0.5 during the carry / cooperation (missions 2 and 3),
+    e.g. ``[right_q4, right_min_altitude]``: a stress run that stops stressing exits 1."""
 
 
 @dataclass
@@ -579,6 +593,7 @@ class Scenario:
     solver: SolverConfig = field(default_factory=SolverConfig)
     cell: CellConfig = field(default_factory=CellConfig)
     uvms: UvmsConfig = field(default_factory=UvmsConfig)
+    bimanual: BimanualConfig = field(default_factory=BimanualConfig)
     cooperative: CooperativeConfig = field(default_factory=CooperativeConfig)
     recording: RecordingConfig = field(default_factory=RecordingConfig)
     expect: ExpectConfig = field(default_factory=ExpectConfig)
@@ -680,6 +695,20 @@ def _sanity(s: Scenario) -> None:
         "expect.because",
         'a run expected not to reach its goal says why (e.g. "the workspace task is off (Q6)")',
     )
+    if s.expect.safety_active:
+        need(
+            s.mission in SAFETY_MISSIONS,
+            "expect.safety_active",
+            f"only missions {list(SAFETY_MISSIONS)} report their safety rows, not {s.mission!r}",
+        )
+        for i, row in enumerate(s.expect.safety_active):
+            problem = safety_row_problem(row)
+            need(problem is None, f"expect.safety_active[{i}]", problem or "")
+        need(
+            len(set(s.expect.safety_active)) == len(s.expect.safety_active),
+            "expect.safety_active",
+            f"names a row twice: {s.expect.safety_active}",
+        )
     if s.mission in ("bimanual", "cooperative"):
         c = s.cell
         for name in ("q0_left_rad", "q0_right_rad"):
@@ -722,6 +751,10 @@ def _sanity(s: Scenario) -> None:
             p = getattr(c, name)
             reach = min(math.dist(p, shoulder) for shoulder in PANDA_SHOULDERS_M)
             need(reach < PANDA_REACH_M, f"cell.{name}", f"{p} is out of both arms' reach")
+    if s.mission == "bimanual":
+        b = s.bimanual
+        need(b.stall_distance_m > 0.0, "bimanual.stall_distance_m", f"must be > 0, got {b.stall_distance_m}")
+        need(b.stall_time_s > 0.0, "bimanual.stall_time_s", f"must be > 0, got {b.stall_time_s}")
     if s.mission == "cooperative":
         _sanity_cooperative(s.cooperative, s.dt_s, need)
     if s.mission == "uvms":
