@@ -120,11 +120,22 @@ def _run_captured(
     return lines
 
 
-def longest_first(titles: list[tuple[str, float]]) -> list[int]:
-    """The runs' indices, longest simulated duration first (ties in the given order): with workers
-    taking the next job as they free up, the long runs start first and the short ones fill in
-    behind them, so that no worker is left alone with a long run at the end."""
-    return sorted(range(len(titles)), key=lambda i: -titles[i][1])
+DYNAMIC_COST = 2.0
+"""How much more a simulated second of a dynamic plant costs than a kinematic one [-] (measured CPU
+per simulated second: ex2_dynamic 1.15 against ex2's 0.60, ex1_dynamic 0.77 against ex1's 0.47)."""
+
+
+def run_cost(scenario) -> float:
+    """A run's expected cost for scheduling: its simulated duration [s], weighted by its plant mode."""
+    section = scenario.uvms if scenario.mission == "uvms" else scenario.cell
+    return scenario.duration_s * (DYNAMIC_COST if section.plant.mode == "dynamic" else 1.0)
+
+
+def longest_first(costs: list[float]) -> list[int]:
+    """The runs' indices, largest expected cost (:func:`run_cost`) first, ties in the given order:
+    with workers taking the next job as they free up, the long runs start first and the short ones
+    fill in behind them, so that no worker is left alone with a long run at the end."""
+    return sorted(range(len(costs)), key=lambda i: -costs[i])
 
 
 def run_many(paths: list[str], results: Path, workers: int, print_summary: bool = False) -> int:
@@ -134,11 +145,12 @@ def run_many(paths: list[str], results: Path, workers: int, print_summary: bool 
     :func:`longest_first`); the exit code is the worst of the runs'."""
     from diagrams.scenario import ScenarioError, load_scenario
 
-    invalid, titles = 0, []
+    invalid, titles, costs = 0, [], []
     for path in paths:
         try:
             scenario = load_scenario(path)
             titles.append((scenario.name, scenario.duration_s))
+            costs.append(run_cost(scenario))
         except ScenarioError as e:
             print(f"tpik-lab: invalid scenario: {e}", file=sys.stderr)
             invalid += 1
@@ -165,7 +177,7 @@ def run_many(paths: list[str], results: Path, workers: int, print_summary: bool 
         try:
             with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as pool:
                 futures = {
-                    pool.submit(_run_captured, *jobs[i], i, queue, titles[i]): i for i in longest_first(titles)
+                    pool.submit(_run_captured, *jobs[i], i, queue, titles[i]): i for i in longest_first(costs)
                 }
                 for future in as_completed(futures):
                     lines = future.result()

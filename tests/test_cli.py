@@ -282,8 +282,15 @@ def test_several_scenarios_sharing_a_name_exit_2(tmp_path, capsys):
 
 
 def test_workers_start_the_longest_runs_first():
-    """Scheduling on workers: the longest simulated durations go first, ties keep the given order."""
-    from diagrams.cli import longest_first
+    """Scheduling on workers: the largest expected cost first (a dynamic run's simulated second
+    counts double), ties in the given order."""
+    from diagrams.cli import longest_first, run_cost
+    from diagrams.scenario import load_scenario
 
-    titles = [("ex1_q4", 10.0), ("ex1_dynamic", 64.0), ("ex1_relief", 10.0), ("ex1", 45.0)]
-    assert longest_first(titles) == [1, 3, 0, 2]
+    assert longest_first([10.0, 64.0, 10.0, 45.0]) == [1, 3, 0, 2]
+    root = Path(__file__).resolve().parents[1] / "scenarios"
+    kinematic, dynamic = load_scenario(root / "ex2.yaml"), load_scenario(root / "ex2_dynamic.yaml")
+    assert run_cost(kinematic) == kinematic.duration_s
+    assert run_cost(dynamic) == 2.0 * dynamic.duration_s
+    uvms = load_scenario(root / "ex1_dynamic.yaml")
+    assert run_cost(uvms) == 2.0 * uvms.duration_s
