@@ -28,13 +28,38 @@ NA = "n/a"
 
 @dataclass
 class Report:
-    """What a build produced: the files, the figures (matplotlib objects kept), the sections' contexts."""
+    """What a build produced: the files, the figures (matplotlib objects kept), the sections' contexts,
+    and the PDF's page counts (``pages``: total, main body before the appendix, appendix)."""
 
     html_path: Path
     pdf_path: Path | None
     book: FigureBook
     context: dict
     timings_s: dict[str, float] = field(default_factory=dict)
+    pages: dict[str, int] = field(default_factory=dict)
+
+
+APPENDIX_ANCHOR = "appendix"
+"""The id of the appendix's section: the main body is every page before the one holding it."""
+OPTIONAL = {
+    "ex1_dropout": "nox -s robustness",
+    "ex1_dropout_nan": "nox -s robustness",
+}
+"""Runs the main command (``nox -s ex1 ex2 ex3 report``) does not produce, and what does: the report
+shows their parts only when they exist, and says so once in the summary."""
+
+
+def optional_runs(runs: dict, robustness: dict) -> list[dict]:
+    """The optional parts: name, the command that produces it, whether it is in this report."""
+    out = [{"name": n, "command": c, "present": n in runs} for n, c in OPTIONAL.items()]
+    out.append(
+        {
+            "name": "the randomized sweeps (results/robustness/robustness.json)",
+            "command": "nox -s robustness",
+            "present": bool(robustness.get("available")),
+        }
+    )
+    return out
 
 
 def _environment() -> jinja2.Environment:
@@ -116,6 +141,15 @@ def _start_screenshots(results_dir: Path, names: list[str], out_dir: Path, enabl
     return wait
 
 
+def _shown(shots, which):
+    """The screenshots of a run the report shows: all (``which`` None), or those at the indices in
+    ``which`` (an int or a list of them; -1 the last), in that order."""
+    if isinstance(shots, str) or which is None:
+        return shots
+    picks = [which] if isinstance(which, int) else list(which)
+    return [shots[i] for i in picks if -len(shots) <= i < len(shots)]
+
+
 def build_report(
     results_dir: str | Path = "results",
     out_dir: str | Path = "report/build",
@@ -147,6 +181,10 @@ def build_report(
     sections["robustness"] = robustness.section(results_dir)
     sections["summary"] = summary.section(runs)
     sections["appendix"] = appendix.section(runs)
+    sections["appendix"]["tasks"] = [
+        sections[k]["tasks"] for k in ("mission1", "mission2", "mission3") if "tasks" in sections[k]
+    ]
+    sections["summary"]["optional"] = optional_runs(runs, sections["robustness"])
     links.prune()
     t = time.perf_counter()
     sections["uvms_dynamics"] = uvms_dynamics.section(runs, book)
@@ -156,6 +194,8 @@ def build_report(
     timings["svg"] = time.perf_counter() - t
     t = time.perf_counter()
     shots = job() if wanted else {}
+    shown = {n: sel for mod in (mission1, mission2, mission3) for n, sel in mod.SHOWN.items()}
+    shots = {n: _shown(v, shown.get(n)) for n, v in shots.items()}
     timings["screenshots_wait"] = time.perf_counter() - t
     context = {
         "screenshots": {n: v for n, v in shots.items() if not isinstance(v, str)},
@@ -179,18 +219,20 @@ def build_report(
     html_path = out_dir / "report.html"
     html_path.write_text(html)
     timings["html"] = time.perf_counter() - t
-    pdf_path = None
+    pdf_path, pages = None, {}
     if pdf:
         t = time.perf_counter()
-        pdf_path = write_pdf(html, out_dir)
+        pdf_path, pages = write_pdf(html, out_dir)
         timings["pdf"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
     timings["cpu_main"] = time.process_time() - cpu0  # the wall time on an idle machine, about
-    return Report(html_path, pdf_path, book, context, timings)
+    return Report(html_path, pdf_path, book, context, timings, pages)
 
 
-def write_pdf(html: str, out_dir: Path) -> Path:
-    """The PDF of the same HTML with weasyprint (local styles and fonts, no network)."""
+def write_pdf(html: str, out_dir: Path) -> tuple[Path, dict[str, int]]:
+    """The PDF of the same HTML with weasyprint (local styles and fonts, no network), and its page
+    counts: ``total``, ``main`` (the pages before the one holding ``APPENDIX_ANCHOR``; all of them if
+    there is no appendix) and ``appendix``."""
     import logging
 
     import weasyprint
@@ -212,7 +254,9 @@ def write_pdf(html: str, out_dir: Path) -> Path:
     tmp = path.with_name(f".{path.name}.tmp")
     document.write_pdf(tmp)
     os.replace(tmp, path)
-    return path
+    total = len(document.pages)
+    start = next((i for i, p in enumerate(document.pages) if APPENDIX_ANCHOR in p.anchors), total)
+    return path, {"total": total, "main": start, "appendix": total - start}
 
 
 def _relative_to(target: str, base: Path) -> str:
@@ -227,7 +271,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="report/build", help="output folder (default report/build/)")
     args = parser.parse_args(argv)
     report = build_report(args.results, args.out)
-    print(f"report: {report.html_path} and {report.pdf_path} in {report.timings_s['total']:.1f} s")
+    p = report.pages
+    print(
+        f"report: {report.html_path} and {report.pdf_path} in {report.timings_s['total']:.1f} s "
+        f"({p.get('main')} pages of main body, {p.get('appendix')} of appendix)"
+    )
     return 0
 
 

@@ -13,73 +13,30 @@ PAIRS = {"mission2": ("ex2", "ex2_dynamic", "carry"), "mission3": ("ex3", "ex3_d
 ARMS = ("left", "right")
 TRACKING_BOUND_RAD = 5e-3
 """The joint tracking error the dynamic runs must stay within [rad]."""
-MODE_STYLE = {"kinematic": "-", "dynamic": "--"}
 
 
-def paths_figure(kin: Run, dyn: Run) -> F.Figure:
-    """Both tools' paths in the top (x, y) and side (x, z) views, kinematic solid, dynamic dashed, and the
-    bar (kinematic: carried by the left tool; dynamic: the measured body)."""
-    fig, axes = F.new_figure(1, 2, 3.2, sharex=False)
-    for mode, run in (("kinematic", kin), ("dynamic", dyn)):
-        log = run.plot_log
-        for arm, colour in zip(ARMS, ("tab:blue", "tab:orange"), strict=True):
-            p = log[f"X_WT_{arm}"][:, :3, 3]
-            for ax, (i, j) in zip(axes, ((0, 1), (0, 2)), strict=True):
-                ax.plot(
-                    p[:, i], p[:, j], color=colour, linestyle=MODE_STYLE[mode], label=f"{arm} tool, {mode}"
-                )
-        bar = log["X_WB" if "X_WB" in log else "X_WO"][:, :3, 3]
-        for ax, (i, j) in zip(axes, ((0, 1), (0, 2)), strict=True):
-            ax.plot(bar[:, i], bar[:, j], color="0.3", linestyle=MODE_STYLE[mode], label=f"bar, {mode}")
-    for ax, ylabel in zip(axes, ("y [m]", "z [m]"), strict=True):
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel(ylabel)
-        ax.set_aspect("equal", adjustable="datalim")
-        ax.grid(True, linewidth=0.3)
-        F.finish(ax, ncol=1, loc="best")
-    return fig
-
-
-def tracking_figure(dyn: Run) -> F.Figure:
-    """Each arm's largest joint tracking error ``|q_ref - q|`` over its joints [rad], and the bound."""
-    log = dyn.plot_log
-    fig, (ax,) = F.new_figure(1, 1, 2.2)
-    for arm in ARMS:
-        ax.plot(log["t"], np.max(np.abs(log[f"tracking_error_{arm}_rad"]), axis=1), label=f"{arm} arm")
-    ax.axhline(TRACKING_BOUND_RAD, **F.THRESHOLD_STYLE, label=f"bound {TRACKING_BOUND_RAD:g} rad")
-    ax.set_yscale("log")
-    F.time_axes(ax, "max_j |q_ref - q| [rad]", dyn.switches)
-    F.finish(ax)
-    return fig
-
-
-def torque_figure(dyn: Run) -> F.Figure:
-    """Each joint's torque as a fraction of its effort limit [-], one panel per arm."""
+def dynamics_figure(dyn: Run) -> F.Figure:
+    """What the kinematic run cannot show, per arm: the largest joint tracking error ``|q_ref - q|``
+    [rad] against its bound, the largest torque as a fraction of its joint's effort limit [-], and the
+    bar's internal force [N] and torque [N m] (the left grip's part, object frame; zero before the grasp)."""
     log = dyn.plot_log
     limits = np.asarray(dyn.metrics["dynamics"]["effort_limit_N_m"])
-    fig, axes = F.new_figure(2, 1, 2.0)
-    for ax, arm in zip(axes, ARMS, strict=True):
-        use = log[f"tau_{arm}"] / limits
-        for j in range(use.shape[1]):
-            ax.plot(log["t"], use[:, j], linewidth=0.9, label=f"joint {j + 1} ({limits[j]:g} N m)")
-        for bound in (-1.0, 1.0):
-            ax.axhline(bound, **F.THRESHOLD_STYLE)
-        F.time_axes(ax, f"{arm}: tau / limit [-]", dyn.switches, xlabel=arm == "right")
-        F.finish(ax, ncol=4, loc="lower left")
-    return fig
-
-
-def internal_wrench_figure(dyn: Run, phase: str) -> F.Figure:
-    """The bar's internal wrench (the left grip's part, object frame): force [N] and torque [N m]."""
-    log = dyn.plot_log
-    fig, axes = F.new_figure(2, 1, 2.0)
+    fig, axes = F.new_figure(3, 1, 1.3)
+    for arm in ARMS:
+        err = np.max(np.abs(log[f"tracking_error_{arm}_rad"]), axis=1)
+        axes[0].semilogy(log["t"], np.maximum(err, 1e-9), color=F.colour(arm), label=f"{arm} arm")
+        use = np.max(np.abs(log[f"tau_{arm}"]) / limits, axis=1)
+        axes[1].plot(log["t"], use, color=F.colour(arm), label=f"{arm} arm")
+    axes[0].axhline(TRACKING_BOUND_RAD, **F.THRESHOLD_STYLE, label=f"bound {TRACKING_BOUND_RAD:g} rad")
+    axes[1].axhline(1.0, **F.THRESHOLD_STYLE, label="effort limit")
     W = log["F_internal"]
-    for row, (ax, label, unit) in enumerate(zip(axes, ("force", "torque"), ("N", "N m"), strict=True)):
-        cols = slice(3, 6) if row == 0 else slice(0, 3)
-        for c, colour, axis in zip(range(3), F.COMPONENT_COLOURS, "xyz", strict=True):
-            ax.plot(log["t"], W[:, cols][:, c], color=colour, label=f"{label} along O's {axis}")
-        F.time_axes(ax, f"internal {label} [{unit}]", dyn.switches, xlabel=row == 1)
-        F.finish(ax, ncol=3)
+    axes[2].plot(log["t"], np.linalg.norm(W[:, 3:], axis=1), color="tab:brown", label="|force| [N]")
+    axes[2].plot(log["t"], np.linalg.norm(W[:, :3], axis=1), color="tab:gray", label="|torque| [N m]")
+    F.time_axes(axes[0], "max_j |q_ref - q| [rad]", dyn.switches, xlabel=False)
+    F.time_axes(axes[1], "max_j |tau| / limit [-]", dyn.switches, xlabel=False)
+    F.time_axes(axes[2], "internal wrench [N], [N m]", dyn.switches)
+    for ax in axes:
+        F.finish(ax)
     F.annotate_actions(axes[0], log["t"], dyn.switches, str(log["phase_names"][0]))
     return fig
 
@@ -160,15 +117,10 @@ def section(runs: dict[str, Run], book: F.FigureBook, links) -> dict:
         try:
             p = dyn.summary["scenario"]["cell"]["plant"]
             figs = {
-                "paths": (
-                    paths_figure(kin, dyn),
-                    "tool and bar paths, kinematic (solid) and dynamic (dashed).",
-                ),
-                "tracking": (tracking_figure(dyn), "each arm's largest joint tracking error and its bound."),
-                "torques": (torque_figure(dyn), "joint torques against their effort limits (dashed)."),
-                "internal": (
-                    internal_wrench_figure(dyn, phase),
-                    "the bar's internal wrench (left grip's part, object frame O); zero before the grasp.",
+                "dynamics": (
+                    dynamics_figure(dyn),
+                    "per arm, the largest joint tracking error and torque use, and the bar's internal "
+                    "wrench (left grip's part, object frame O; zero before the grasp).",
                 ),
             }
             ctx["missions"][mission] = {

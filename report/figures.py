@@ -88,24 +88,73 @@ class ReportFigure:
     path: str = ""
 
 
-def new_figure(nrows: int = 1, ncols: int = 1, height_in: float = 2.6, sharex: bool = True):
-    """A figure (not registered with pyplot: no global state) and its axes, always a flat list."""
+def new_figure(
+    nrows: int = 1,
+    ncols: int = 1,
+    height_in: float = 2.6,
+    sharex: bool = True,
+    legends: bool = True,
+    sharey: bool = False,
+):
+    """A figure (not registered with pyplot: no global state) and its axes, always a flat list.
+    ``legends``: a column for a legend beside each column of axes (``False``: small multiples whose
+    panels carry their name as a title, no legend)."""
     height = height_in * nrows
     fig = Figure(figsize=(WIDTH_IN, height))
     # Fixed margins [in] instead of a layout engine: constrained layout doubles the rendering time.
     gap_in = 0.25 if sharex else 0.5
+    legend_in = LEGEND_IN if legends else 0.0
+    if not legends:
+        gap_in += 0.15  # room for each panel's title
+    plot_w = (WIDTH_IN - LEFT_IN - RIGHT_IN - legend_in) / ncols
+    col_gap = (0.35 if sharey else 0.75) + legend_in
     fig.subplots_adjust(
         left=LEFT_IN / WIDTH_IN,
-        right=1 - (RIGHT_IN + LEGEND_IN) / WIDTH_IN,
+        right=1 - (RIGHT_IN + legend_in) / WIDTH_IN,
         bottom=0.45 / height,
-        top=1 - 0.28 / height,
+        top=1 - (0.28 if legends else 0.4) / height,
         hspace=gap_in / ((height - 0.73) / nrows - gap_in) if nrows > 1 else 0.2,
-        wspace=0.3
-        if ncols == 1
-        else 0.35 + LEGEND_IN / ((WIDTH_IN - LEFT_IN - RIGHT_IN - LEGEND_IN) / ncols),
+        wspace=0.3 if ncols == 1 else col_gap / (plot_w - col_gap * (ncols - 1) / ncols),
     )
-    axes = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False)
+    axes = fig.subplots(nrows, ncols, sharex=sharex, sharey=sharey, squeeze=False)
     return fig, list(axes.flat)
+
+
+def small_multiples(
+    t: np.ndarray,
+    series: dict[str, np.ndarray],
+    ylabel: str,
+    switches: list[dict],
+    ncols: int = 3,
+    row_in: float = 0.75,
+    ylim: tuple[float, float] | None = (-0.05, 1.1),
+    colours: dict[str, str] | None = None,
+) -> Figure:
+    """One small panel per series (its name as the panel's title, its palette colour), shared time
+    axis, action switches marked: instead of many overlapping lines in one axes."""
+    names = list(series)
+    nrows = max(1, -(-len(names) // ncols))
+    fig, axes = new_figure(nrows, ncols, row_in + 0.25, legends=False, sharey=ylim is not None)
+    for i, ax in enumerate(axes):
+        if i >= len(names):
+            ax.set_visible(False)
+            continue
+        name = names[i]
+        y = np.asarray(series[name], dtype=float)
+        ax.plot(t, y, color=(colours or {}).get(name, colour(name)), linewidth=1.1, label=name)
+        ax.set_title(name, fontsize=7.5, loc="left", pad=2)
+        if ylim is not None:
+            ax.set_ylim(*ylim)
+        ax.tick_params(labelsize=7)
+        ax.grid(True, linewidth=0.3)
+        mark_switches(ax, switches, label=False)
+        if i % ncols == 0 or ylim is None:  # a shared y axis: its label once, on the left
+            ax.set_ylabel(ylabel, fontsize=7.5)
+        last_row = i + ncols >= len(names)
+        if last_row:
+            ax.set_xlabel("time t [s]", fontsize=7.5)
+            ax.tick_params(labelbottom=True)
+    return fig
 
 
 def to_svg(fig: Figure, salt: str) -> str:

@@ -7,7 +7,7 @@ import numpy as np
 from report import figures as F
 from report.ex1_runs import Q4_GAINS, Q4_HEADINGS, Q4_RUNS, Q4_VARIANTS
 from report.results import Run
-from report.tables import hierarchy_table, parameter_table, switch_table, task_table
+from report.tables import hierarchy_table, switch_table, task_table
 
 NOMINAL = "ex1"
 Q5_RUN = "ex1_q5_lab"
@@ -19,8 +19,11 @@ start) act."""
 DROPOUT_RUNS = ("ex1_dropout", "ex1_dropout_nan")
 """Altimeter outages during the descent (``nox -s robustness`` runs them: optional here)."""
 EXPECTED = (NOMINAL, Q5_RUN, *Q6_RUNS.values(), *SAFETY_RUNS.values(), *Q4_RUNS.values())
-SCREENSHOTS = [NOMINAL, Q6_RUNS["without"], SAFETY_RUNS["relief"]]
-"""Runs whose scene is rendered at the key instants."""
+SCREENSHOTS = [NOMINAL, Q5_RUN, Q6_RUNS["with"]]
+"""Runs whose scene is rendered at the key instants (the report shows a few of them: ``SHOWN``)."""
+SHOWN = {NOMINAL: None, Q5_RUN: -1, Q6_RUNS["with"]: -1}
+"""Which screenshots the report shows: every key instant of the nominal run (start, each switch,
+end), the end of Q5's and of Q6's run (where the arm stops short of, or reaches, the nodule)."""
 LANDING_NAMES = {
     "lab": "the lab's landing (no gate, no floor)",
     "floor": "the alignment-rate floor only (the reference report's trick)",
@@ -39,7 +42,7 @@ def navigation_figure(run: Run) -> F.Figure:
     log = run.plot_log
     goal = run.summary["scenario"]["uvms"]["navigation_goal"]
     t, eta = log["t"], log["eta"]
-    fig, axes = F.new_figure(3, 1, 2.0)
+    fig, axes = F.new_figure(3, 1, 1.45)
     for i, c in enumerate("xyz"):
         (line,) = axes[0].plot(
             t, eta[:, i] - goal[i], color=F.COMPONENT_COLOURS[i], label=f"{c} - {c}_waypoint"
@@ -68,39 +71,15 @@ def navigation_figure(run: Run) -> F.Figure:
 
 
 def activations_figure(run: Run) -> F.Figure:
-    """Total activations [-] of every task (max over its rows)."""
+    """Total activations [-] of every task of the hierarchy (max over its rows), one small panel
+    each: the tasks that stay at 0 (the safety tasks on the lab's route) are drawn too."""
     log = run.plot_log
-    fig, (ax,) = F.new_figure(1, 1, 3.0)
-    for name in run.sim.hierarchies["tpik"].tasks:
-        key = f"A/{name}"
-        if key in log and np.nanmax(log[key]) > 0.0:
-            ax.plot(log["t"], np.max(log[key], axis=1), label=name)
-    F.time_axes(ax, "activation [-]", run.switches)
-    ax.set_ylim(-0.05, 1.1)
-    F.finish(ax, ncol=4, loc="lower right")
-    F.annotate_actions(ax, log["t"], run.switches, str(log["phase_names"][0]))
-    return fig
-
-
-def velocities_figure(run: Run, action: str | None = None) -> F.Figure:
-    """The vehicle twist command (in V) and the arm's joint-rate commands."""
-    log = run.plot_log
-    mask = run.plot_mask(action) if action else np.ones(len(log["t"]), bool)
-    t = log["t"][mask]
-    fig, axes = F.new_figure(3, 1, 1.8)
-    labels = ("x", "y", "z")
-    for i in range(3):
-        axes[0].plot(t, log["nu"][mask, i], color=F.COMPONENT_COLOURS[i], label=f"omega_{labels[i]}")
-        axes[1].plot(t, log["nu"][mask, 3 + i], color=F.COMPONENT_COLOURS[i], label=f"v_{labels[i]}")
-    for j in range(log["qdot"].shape[1]):
-        axes[2].plot(t, log["qdot"][mask, j], linewidth=0.9, label=f"q{j + 1}")
-    switches = [sw for sw in run.switches if t.size and t[0] <= sw["t_s"] <= t[-1]]
-    F.time_axes(axes[0], "vehicle omega_V [rad/s]", switches, xlabel=False)
-    F.time_axes(axes[1], "vehicle v_V [m/s]", switches, xlabel=False)
-    F.time_axes(axes[2], "arm qdot [rad/s]", switches)
-    for ax in axes:
-        F.finish(ax, ncol=4)
-    return fig
+    series = {
+        name: np.max(log[f"A/{name}"], axis=1)
+        for name in run.sim.hierarchies["tpik"].tasks
+        if f"A/{name}" in log
+    }
+    return F.small_multiples(log["t"], series, "A [-]", run.switches, ncols=4, row_in=0.55)
 
 
 def _since_landing(run: Run):
@@ -111,26 +90,34 @@ def _since_landing(run: Run):
     return log["t"][mask] - t0, mask
 
 
-def q4_figure(runs: dict[str, Run], variant: str, heading: str = Q4_HEADINGS[0][0]) -> F.Figure:
-    """Misalignment [deg] and the hull's clearance above the landing's target [m] from the start of the
-    landing, three gains, one initial heading."""
-    fig, axes = F.new_figure(2, 1, 2.1)
-    for (_, gain), colour in zip(Q4_GAINS, GAIN_COLOURS, strict=True):
-        run = runs.get(Q4_RUNS[(variant, gain, heading)])
-        if run is None:
-            continue
-        t, mask = _since_landing(run)
-        log = run.plot_log
-        target = _tasks(run)["landing"].contact
-        axes[0].plot(t, np.rad2deg(log["misalignment_rad"][mask]), color=colour, label=f"gain {gain:g} 1/s")
-        axes[1].plot(t, log["predicted_clearance_m"][mask] - target, color=colour, label=f"gain {gain:g} 1/s")
-        axes[1].plot(t, log["hull_clearance_m"][mask] - target, color=colour, linestyle=":", linewidth=0.9)
-    for ax, ylabel in ((axes[0], "misalignment theta [deg]"), (axes[1], "clearance - target [m]")):
-        ax.set_ylabel(ylabel)
-        ax.grid(True, linewidth=0.3)
+def q4_figure(runs: dict[str, Run], heading: str = Q4_HEADINGS[0][0]) -> F.Figure:
+    """Small multiples, one column per landing variant: misalignment [deg] and the hull's clearance
+    above the landing's target [m] from the start of the landing, three gains, one initial heading."""
+    variants = list(Q4_VARIANTS)
+    fig, axes = F.new_figure(2, len(variants), 1.55, legends=False, sharey=False)
+    fig.subplots_adjust(right=1 - (F.RIGHT_IN + 1.05) / F.WIDTH_IN, wspace=0.45)
+    for col, variant in enumerate(variants):
+        top, bottom = axes[col], axes[len(variants) + col]
+        top.set_title(LANDING_NAMES[variant].split(" (")[0], fontsize=7.5, loc="left", pad=2)
+        for (_, gain), colour in zip(Q4_GAINS, GAIN_COLOURS, strict=True):
+            run = runs.get(Q4_RUNS[(variant, gain, heading)])
+            if run is None:
+                continue
+            t, mask = _since_landing(run)
+            log = run.plot_log
+            target = _tasks(run)["landing"].contact
+            label = f"gain {gain:g} 1/s"
+            top.plot(t, np.rad2deg(log["misalignment_rad"][mask]), color=colour, label=label)
+            bottom.plot(t, log["predicted_clearance_m"][mask] - target, color=colour, label=label)
+        top.axhline(0.0, color="0.3", linewidth=0.6)
+        for ax in (top, bottom):
+            ax.grid(True, linewidth=0.3)
+            ax.tick_params(labelsize=7)
+        top.set_ylabel("misalignment [deg]", fontsize=7.5)
+        bottom.set_ylabel("clearance - target [m]", fontsize=7.5)
+        bottom.set_xlabel("t - t_landing [s]", fontsize=7.5)
+    for ax in (axes[len(variants) - 1], axes[-1]):
         F.finish(ax)
-    axes[0].axhline(0.0, color="0.3", linewidth=0.6)
-    axes[1].set_xlabel("time since the landing started [s]")
     return fig
 
 
@@ -180,7 +167,7 @@ def q4_summary(rows: list[dict]) -> dict:
 def safety_figure(relief: Run | None, tilted: Run | None) -> F.Figure:
     """The safety tasks acting: minimum altitude over the ridge (activation, true altitude and the
     altimeter against the threshold) and horizontal attitude from the tilted start (activation, tilt)."""
-    fig, axes = F.new_figure(2, 1, 2.3)
+    fig, axes = F.new_figure(2, 1, 1.6)
     if relief is not None:
         log, ma = relief.plot_log, _tasks(relief)["min_altitude"]
         ax = axes[0]
@@ -220,7 +207,7 @@ def landing_figure(run: Run) -> F.Figure:
     mask = log["t"] >= t0
     t = log["t"][mask]
     switches = [sw for sw in run.switches if sw["t_s"] >= t0]
-    fig, axes = F.new_figure(2, 1, 2.1)
+    fig, axes = F.new_figure(2, 1, 1.5)
     ax = axes[0]
     ax.plot(t, log["hull_clearance_m"][mask], label="hull clearance (true: lowest bottom point)")
     ax.plot(t, log["predicted_clearance_m"][mask], linestyle="--", label="predicted from the beams")
@@ -237,44 +224,52 @@ def landing_figure(run: Run) -> F.Figure:
     return fig
 
 
-def manipulation_figure(run: Run) -> F.Figure:
-    """During fixed-base manipulation: tool-to-nodule distance, tool axis angle from down."""
+Q5_Q6_RUNS = (
+    (Q5_RUN, "lab's waypoint, without", "tab:red", "--"),
+    (NOMINAL, "lab's waypoint, with", "tab:red", "-"),
+    (Q6_RUNS["without"], "far waypoint, without", "tab:blue", "--"),
+    (Q6_RUNS["with"], "far waypoint, with", "tab:blue", "-"),
+)
+"""Q5 and Q6's runs in one figure: name, legend (waypoint, workspace task), colour, style."""
+
+
+def q5_figure(run: Run) -> F.Figure:
+    """Q5 in fixed-base manipulation: the tool's distance to its goal [m] and the arm's joint rates."""
     log = run.plot_log
-    mask = log["phase"] >= [str(n) for n in log["phase_names"]].index("fixed_base_manipulation")
+    mask = run.plot_mask("fixed_base_manipulation")
     t = log["t"][mask]
-    fig, axes = F.new_figure(2, 1, 1.9)
-    axes[0].semilogy(
-        t, np.maximum(log["tool_goal_distance_m"][mask], 1e-6), label="tool to its goal (the nodule's top)"
-    )
+    fig, axes = F.new_figure(2, 1, 1.45)
+    axes[0].plot(t, log["tool_goal_distance_m"][mask], color="tab:red", label="tool to its goal")
     axes[0].axhline(0.01, **F.THRESHOLD_STYLE, label="1 cm")
     F.time_axes(axes[0], "distance [m]", [], xlabel=False)
-    axes[1].plot(t, np.rad2deg(log["tool_axis_angle_rad"][mask]), label="tool z axis from down")
-    F.time_axes(axes[1], "angle [deg]", [])
+    for j in range(log["qdot"].shape[1]):
+        axes[1].plot(t, log["qdot"][mask, j], linewidth=0.9, label=f"q{j + 1}")
+    F.time_axes(axes[1], "arm qdot [rad/s]", [])
     for ax in axes:
         F.finish(ax)
     return fig
 
 
 def q6_figure(runs: dict[str, Run]) -> F.Figure:
-    """Base-to-nodule horizontal distance and tool-to-nodule distance, without and with the workspace task."""
-    fig, axes = F.new_figure(2, 1, 2.1)
+    """Base-to-nodule horizontal distance and tool-to-goal distance of Q5's and Q6's runs, without
+    (dashed) and with (solid) the workspace task."""
+    fig, axes = F.new_figure(2, 1, 1.6)
     limit = None
-    for (which, name), colour in zip(Q6_RUNS.items(), ("tab:red", "tab:blue"), strict=True):
+    for name, label, colour, style in Q5_Q6_RUNS:
         run = runs.get(name)
         if run is None:
             continue
         log = run.plot_log
-        axes[0].plot(log["t"], log["workspace_distance_m"], color=colour, label=f"{which} workspace task")
-        axes[1].plot(log["t"], log["tool_goal_distance_m"], color=colour, label=f"{which} workspace task")
+        kw = {"color": colour, "linestyle": style, "label": f"{label} ({name})"}
+        axes[0].plot(log["t"], log["workspace_distance_m"], **kw)
+        axes[1].semilogy(log["t"], np.maximum(log["tool_goal_distance_m"], 1e-4), **kw)
         if "workspace" in _tasks(run):
             limit = _tasks(run)["workspace"].max
     if limit is not None:
         axes[0].axhline(limit, **F.THRESHOLD_STYLE, label=f"workspace limit {limit:g} m")
-    axes[0].set_ylabel("base-nodule distance [m]")
-    axes[1].set_ylabel("tool-goal distance [m]")
-    axes[1].set_xlabel("time t [s]")
+    F.time_axes(axes[0], "base-nodule distance [m]", [], xlabel=False)
+    F.time_axes(axes[1], "tool-goal distance [m]", [])
     for ax in axes:
-        ax.grid(True, linewidth=0.3)
         F.finish(ax)
     return fig
 
@@ -322,9 +317,27 @@ def _run_numbers(run: Run) -> dict:
     }
 
 
-def section(runs: dict[str, Run], book: F.FigureBook, links) -> dict:
-    """The context of mission 1's template; ``available`` False gives the "not run" note."""
-    present = [n for n in EXPECTED if n in runs]
+def manipulation_numbers(run: Run) -> dict | None:
+    """Q5's numbers of one run during ``fixed_base_manipulation`` (from the full log): the largest
+    vehicle twist command [m/s], [rad/s] and arm joint rate [rad/s]; ``None`` if it never got there."""
+    names = [str(n) for n in run.log["phase_names"]]
+    if "fixed_base_manipulation" not in names:
+        return None
+    mask = run.phase_mask("fixed_base_manipulation")
+    if not mask.any():
+        return None
+    nu, qdot = run.log["nu"][mask], run.log["qdot"][mask]
+    return {
+        "max_vehicle_linear_m_s": float(np.max(np.linalg.norm(nu[:, 3:], axis=1))),
+        "max_vehicle_angular_rad_s": float(np.max(np.linalg.norm(nu[:, :3], axis=1))),
+        "max_joint_rate_rad_s": float(np.max(np.abs(qdot))),
+        "duration_s": float(np.sum(mask) * run.summary["scenario"]["dt_s"]),
+    }
+
+
+def numbers(runs: dict[str, Run]) -> dict:
+    """Every number and table mission 1's text prints, from the results alone (no figure): the
+    tests call this. ``available`` False when the nominal run is missing."""
     ctx: dict = {
         "available": NOMINAL in runs,
         "expected": list(EXPECTED),
@@ -332,55 +345,67 @@ def section(runs: dict[str, Run], book: F.FigureBook, links) -> dict:
     }
     if not ctx["available"]:
         return ctx
+    nominal = runs[NOMINAL]
+    h = nominal.sim.hierarchies["tpik"]
+    ctx["hierarchy"] = hierarchy_table(
+        h,
+        "Mission 1: the unified hierarchy (from the controller); tasks on one number share a level.",
+        "tab-m1-hierarchy",
+    )
+    ctx["tasks"] = task_table(h, "Mission 1: the task objects and their numbers.", "tab-m1-tasks")
+    ctx["switch_table"] = switch_table(nominal.sim.plan, "Mission 1: the action switches.", "tab-m1-switches")
+    ctx["nominal"] = _run_numbers(nominal)
+    ctx["nominal"]["manipulation"] = manipulation_numbers(nominal)
+    c = nominal.scenario.uvms.contact
+    ctx["friction_speed_m_s"] = c.friction_coefficient * c.submerged_weight_n / c.linear_drag_n_s_m
+    ctx["never_active"] = sorted(
+        name
+        for name in h.tasks
+        if f"A/{name}" in nominal.log and not np.nanmax(nominal.log[f"A/{name}"]) > 0.0
+    )
+    rows = q4_table(runs)
+    ctx["q4"] = None
+    if any(c is not None for r in rows for c in r["cells"]):
+        ctx["q4"] = {
+            "rows": rows,
+            "headings": [h for h, _ in Q4_HEADINGS],
+            "summary": q4_summary(rows),
+            "names": LANDING_NAMES,
+        }
+    ctx["q5"] = None
+    if Q5_RUN in runs:
+        ctx["q5"] = _run_numbers(runs[Q5_RUN])
+        ctx["q5"]["manipulation"] = manipulation_numbers(runs[Q5_RUN])
+    ctx["safety"] = {k: _run_numbers(runs[name]) for k, name in SAFETY_RUNS.items() if name in runs}
+    ctx["q6"] = {which: _run_numbers(runs[name]) for which, name in Q6_RUNS.items() if name in runs}
+    ctx["dropout"] = {"runs": [_run_numbers(runs[n]) for n in DROPOUT_RUNS if n in runs]}
+    return ctx
+
+
+def section(runs: dict[str, Run], book: F.FigureBook, links) -> dict:
+    """The context of mission 1's template: ``numbers`` and the figures; ``available`` False gives
+    the "not run" note."""
+    if NOMINAL not in runs:
+        return numbers(runs)
     n_figures = len(book.figures)
     try:
+        ctx = numbers(runs)
         nominal = runs[NOMINAL]
-        h = nominal.sim.hierarchies["tpik"]
-        ctx["hierarchy"] = hierarchy_table(
-            h,
-            "Mission 1: the unified hierarchy (from the controller); tasks on one number share a level.",
-            "tab-m1-hierarchy",
-        )
-        ctx["tasks"] = task_table(h, "Mission 1: the task objects and their numbers.", "tab-m1-tasks")
-        ctx["switch_table"] = switch_table(
-            nominal.sim.plan, "Mission 1: the action switches.", "tab-m1-switches"
-        )
-        ctx["parameters"] = parameter_table(
-            nominal.scenario.uvms, "uvms.", f"{NOMINAL}: the UVMS parameters as loaded.", "tab-ex1-parameters"
-        )
-        ctx["nominal"] = _run_numbers(nominal)
-        c = nominal.scenario.uvms.contact
-        ctx["friction_speed_m_s"] = c.friction_coefficient * c.submerged_weight_n / c.linear_drag_n_s_m
         ctx["nominal"]["recording"] = links(nominal)
         ctx["figures"] = {
             "navigation": book.add(
                 "fig-ex1-navigation",
                 navigation_figure(nominal),
                 f"{NOMINAL}: vehicle position and attitude errors to the waypoint, tilt, and altitudes "
-                "(altimeter "
-                "and true) against the minimum altitude.",
+                "(altimeter and true) against the minimum altitude.",
             ),
             "activations": book.add(
-                "fig-ex1-activations", activations_figure(nominal), f"{NOMINAL}: task activations."
-            ),
-            "velocities": book.add(
-                "fig-ex1-velocities",
-                velocities_figure(nominal),
-                f"{NOMINAL}: vehicle twist command (in V) and arm joint-rate commands over the mission.",
+                "fig-ex1-activations",
+                activations_figure(nominal),
+                f"{NOMINAL}: the total activation of every task (max over its rows), one panel each; "
+                "dash-dotted: the action switches.",
             ),
         }
-        if "fixed_base_manipulation" in nominal.metrics["switch_times_s"]:
-            ctx["figures"]["manipulation"] = book.add(
-                "fig-ex1-manipulation",
-                manipulation_figure(nominal),
-                f"{NOMINAL}, fixed-base manipulation: tool-to-nodule distance and the tool axis' angle "
-                "from down.",
-            )
-            ctx["figures"]["manipulation_velocities"] = book.add(
-                "fig-ex1-manipulation-velocities",
-                velocities_figure(nominal, "fixed_base_manipulation"),
-                f"{NOMINAL}, fixed-base manipulation: vehicle twist command and joint rates.",
-            )
         if nominal.metrics.get("landed"):
             ctx["figures"]["landing"] = book.add(
                 "fig-ex1-landing",
@@ -389,46 +414,22 @@ def section(runs: dict[str, Run], book: F.FigureBook, links) -> dict:
                 "face; predicted: from the five beams), the contact, the current the plant applies and the "
                 "drift the observer estimates.",
             )
-        rows = q4_table(runs)
-        ctx["q4"] = None
-        if any(c is not None for r in rows for c in r["cells"]):
-            ctx["q4"] = {
-                "rows": rows,
-                "headings": [h for h, _ in Q4_HEADINGS],
-                "summary": q4_summary(rows),
-                "names": LANDING_NAMES,
-                "figures": [
-                    book.add(
-                        f"fig-ex1-q4-{variant}",
-                        q4_figure(runs, variant),
-                        f"Q4, {LANDING_NAMES[variant]}, heading {Q4_HEADINGS[0][0]}: misalignment and the "
-                        "hull's clearance above the landing's target (solid: predicted, dotted: true) for "
-                        "the "
-                        "three gains.",
-                    )
-                    for variant in Q4_VARIANTS
-                    if any(Q4_RUNS[(variant, g, Q4_HEADINGS[0][0])] in runs for _, g in Q4_GAINS)
-                ],
-            }
-        ctx["q5"] = None
-        if Q5_RUN in runs:
-            q5 = runs[Q5_RUN]
-            ctx["q5"] = _run_numbers(q5)
-            if q5.metrics.get("manipulation"):
-                ctx["q5"]["figure"] = book.add(
-                    "fig-ex1-q5",
-                    manipulation_figure(q5),
-                    f"Q5, {Q5_RUN} (the lab's waypoint, no workspace task): the tool's distance to its goal "
-                    "and its axis' angle from down during fixed-base manipulation.",
-                )
-                ctx["q5"]["velocities"] = book.add(
-                    "fig-ex1-q5-velocities",
-                    velocities_figure(q5, "fixed_base_manipulation"),
-                    f"Q5, {Q5_RUN}: vehicle twist command and arm joint rates during fixed-base "
-                    "manipulation.",
-                )
+        if ctx["q4"]:
+            ctx["q4"]["figure"] = book.add(
+                "fig-ex1-q4",
+                q4_figure(runs),
+                f"Q4, heading {Q4_HEADINGS[0][0]} (the lab's): misalignment and the hull's predicted "
+                "clearance above the landing's target from the start of the landing, the three gains, one "
+                "column per landing.",
+            )
+        if ctx["q5"] and ctx["q5"]["manipulation"]:
+            ctx["q5"]["figure"] = book.add(
+                "fig-ex1-q5",
+                q5_figure(runs[Q5_RUN]),
+                f"Q5, {Q5_RUN} (the lab's waypoint, no workspace task), fixed-base manipulation: the tool's "
+                "distance to its goal and the arm's joint rates (the vehicle's commands are zero).",
+            )
         safety = {k: runs.get(name) for k, name in SAFETY_RUNS.items()}
-        ctx["safety"] = {k: _run_numbers(r) for k, r in safety.items() if r is not None}
         if ctx["safety"]:
             ctx["safety"]["figure"] = book.add(
                 "fig-ex1-safety",
@@ -437,17 +438,15 @@ def section(runs: dict[str, Run], book: F.FigureBook, links) -> dict:
                 "activation, the true altitude and the altimeter against the threshold; from the tilted "
                 "start (ex1_tilted) the horizontal attitude's activation and the tilt against its threshold.",
             )
-        q6 = {which: _run_numbers(runs[name]) for which, name in Q6_RUNS.items() if name in runs}
-        if q6:
-            q6["figure"] = book.add(
+        if ctx["q6"]:
+            ctx["q6"]["figure"] = book.add(
                 "fig-ex1-q6",
                 q6_figure(runs),
-                "Q6: horizontal base-to-nodule distance and tool-to-nodule distance, without and with the "
-                "workspace task.",
+                "Q5 and Q6: horizontal base-to-nodule distance and tool-to-goal distance, without (dashed) "
+                "and with (solid) the workspace task, from the lab's waypoint and from a waypoint 3 m from "
+                "the nodule.",
             )
-        ctx["q6"] = q6
         dropout = [runs[name] for name in DROPOUT_RUNS if name in runs]
-        ctx["dropout"] = {"runs": [_run_numbers(r) for r in dropout]}
         if dropout:
             ctx["dropout"]["figure"] = book.add(
                 "fig-ex1-dropout",
@@ -455,8 +454,12 @@ def section(runs: dict[str, Run], book: F.FigureBook, links) -> dict:
                 "Altimeter outages during the descent: reading and true altitude; the vehicle's heave "
                 "command and the stale depth hold's activation (grey: reading stale).",
             )
-        ctx["present"] = present
     except Exception as e:  # results written by another version of mission 1: say so, build the rest
         del book.figures[n_figures:]
-        ctx = {**ctx, "available": False, "error": f"{type(e).__name__}: {e}"}
+        ctx = {
+            "available": False,
+            "expected": list(EXPECTED),
+            "missing": [n for n in EXPECTED if n not in runs],
+            "error": f"{type(e).__name__}: {e}",
+        }
     return ctx

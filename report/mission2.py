@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.snapshot import Snapshot
+from report import compare as C
 from report import figures as F
 from report.results import Run
-from report.tables import hierarchy_table, parameter_table, switch_table, task_table
+from report.tables import hierarchy_table, switch_table, task_table
 
 NOMINAL, STRESS = "ex2", "ex2_stress"
 ARMS = ("left", "right")
@@ -15,74 +16,57 @@ EQUALITY_TASKS = ("tool_pose_left", "rigid_grasp", "object_pose", "stop")
 
 SCREENSHOTS = [NOMINAL, STRESS]
 """Runs whose scene is rendered at the key instants."""
+SHOWN = {NOMINAL: [0, 1, 2], STRESS: [2]}
+"""The screenshots shown: ex2 at its start, at the grasp and at the goal; ex2_stress at its goal."""
 
 
-def joints_figure(run: Run, limit_tasks: dict | None = None) -> F.Figure:
-    """Joint positions of both arms [rad], each joint's nearer limit and buffer edge dashed
-    (``limit_tasks``: arm -> its JointLimitsTask; default mission 2's)."""
+def _active_joints(log: dict, key: str, q: np.ndarray, task) -> list[int]:
+    """The joints whose limit row activates (above 1e-3) in the run; if none, the one nearest a limit."""
+    A = log[key]
+    active = [int(j) for j in np.flatnonzero(np.nanmax(A, axis=0) > 1e-3)]
+    if active:
+        return active
+    margin = np.minimum(q - task.q_min, task.q_max - q).min(axis=0)
+    return [int(np.argmin(margin))]
+
+
+def joints_figure(run: Run, limit_tasks: dict | None = None, activation_keys: dict | None = None) -> F.Figure:
+    """Per arm, the joints whose limit task activates (else the one nearest a limit) [rad], each
+    with its nearer limit (dashed) and buffer edge (dotted), in the arm's colour family
+    (``limit_tasks``: arm -> its JointLimitsTask; ``activation_keys``: arm -> its ``A/`` log key;
+    default mission 2's)."""
     log = run.plot_log
     if limit_tasks is None:
         h = run.sim.hierarchies["tpik"]
         limit_tasks = {arm: h.tasks[f"joint_limits_{arm}"] for arm in ARMS}
-    fig, axes = F.new_figure(2, 1, 2.4)
+    keys = activation_keys or {arm: f"A/joint_limits_{arm}" for arm in ARMS}
+    fig, axes = F.new_figure(2, 1, 1.5)
     for ax, arm in zip(axes, ARMS, strict=True):
         task = limit_tasks[arm]
         q = log[f"q_{arm}"]
-        for j in range(q.shape[1]):
-            (line,) = ax.plot(log["t"], q[:, j], linewidth=1.1, label=f"q{j + 1}")
+        for j in _active_joints(run.log, keys[arm], run.log[f"q_{arm}"], task):
+            (line,) = ax.plot(log["t"], q[:, j], linewidth=1.1, label=f"{arm} q{j + 1}")
             near_max = np.max(q[:, j]) - task.q_mid[j] > task.q_mid[j] - np.min(q[:, j])
             limit = task.q_max[j] if near_max else task.q_min[j]
             edge = limit - task.buffer if near_max else limit + task.buffer
-            ax.axhline(
-                limit,
-                color=line.get_color(),
-                linestyle="--",
-                linewidth=0.8,
-                label="nearer limit" if j == 0 else None,
-            )
-            ax.axhline(
-                edge,
-                color=line.get_color(),
-                linestyle=":",
-                linewidth=0.7,
-                label=f"buffer edge ({task.buffer:g} rad)" if j == 0 else None,
-            )
+            ax.axhline(limit, color=line.get_color(), linestyle="--", linewidth=0.8, label=f"q{j + 1} limit")
+            ax.axhline(edge, color=line.get_color(), linestyle=":", linewidth=0.7)
         F.time_axes(ax, f"{arm} arm q [rad]", run.switches, xlabel=arm == "right")
-        F.finish(ax, ncol=5, loc="upper left")
+        F.finish(ax)
     F.annotate_actions(axes[0], log["t"], run.switches, str(log["phase_names"][0]))
     return fig
 
 
 def activations_figure(run: Run) -> F.Figure:
-    """Total activations (internal x transition) [-]: the equality tasks' transitions, the joint-limit
-    rows that ever activate, minimum altitude."""
-    log, h = run.plot_log, run.sim.hierarchies["tpik"]
-    t = log["t"]
-    fig, axes = F.new_figure(3, 1, 1.9)
-    for name in EQUALITY_TASKS:
-        key = f"A/{name}"
-        if key in log:
-            kind = h.tasks[name].kind.value
-            axes[0].plot(t, log[key][:, 0], label=f"{name} ({kind})")
-    F.time_axes(axes[0], "activation [-]", run.switches, xlabel=False)
-    axes[0].set_title(
-        "equality and constraint tasks (tool_pose_right as tool_pose_left)", fontsize=8, loc="left"
-    )
-    for arm in ARMS:
-        A = log[f"A/joint_limits_{arm}"]
-        labels = h.tasks[f"joint_limits_{arm}"].row_labels
-        axes[1].plot(t, A.max(axis=1), linewidth=1.6, alpha=0.5, label=f"{arm}: max over joints")
-        for j in np.flatnonzero(A.max(axis=0) > 1e-3):
-            axes[1].plot(t, A[:, j], linewidth=0.9, label=labels[j])
-    F.time_axes(axes[1], "joint limits [-]", run.switches, xlabel=False)
-    for arm in ARMS:
-        axes[2].plot(t, log[f"A/min_altitude_{arm}"][:, 0], label=f"min_altitude_{arm}")
-    F.time_axes(axes[2], "min altitude [-]", run.switches)
-    for ax in axes:
-        ax.set_ylim(-0.05, 1.1)
-        F.finish(ax, ncol=3, loc="center left")
-    F.annotate_actions(axes[0], t, run.switches, str(log["phase_names"][0]))
-    return fig
+    """Total activations (internal x transition) [-] of every task, one small panel each (a
+    multi-row task: its largest row)."""
+    log = run.plot_log
+    series = {
+        name: np.nanmax(log[f"A/{name}"], axis=1)
+        for name in run.sim.hierarchies["tpik"].tasks
+        if f"A/{name}" in log
+    }
+    return F.small_multiples(log["t"], series, "A [-]", run.switches, ncols=4, row_in=0.5)
 
 
 def heights_figure(run: Run, task=None) -> F.Figure:
@@ -90,48 +74,52 @@ def heights_figure(run: Run, task=None) -> F.Figure:
     (``task``: a MinAltitudeTask; default mission 2's left one, both arms share its numbers)."""
     log = run.plot_log
     task = task or run.sim.hierarchies["tpik"].tasks["min_altitude_left"]
-    fig, (ax,) = F.new_figure(1, 1, 2.3)
+    fig, (ax,) = F.new_figure(1, 1, 1.7)
     for arm in ARMS:
-        ax.plot(log["t"], log[f"tool_height_{arm}_m"], label=f"tool {arm}")
+        ax.plot(log["t"], log[f"tool_height_{arm}_m"], color=F.colour(arm), label=f"tool {arm}")
     ax.axhline(task.h_min, **F.THRESHOLD_STYLE, label=f"h_min = {task.h_min:g} m")
     ax.axhline(
         task.h_min + task.buffer, **F.BUFFER_STYLE, label=f"h_min + buffer = {task.h_min + task.buffer:g} m"
     )
     F.time_axes(ax, "tool height h [m]", run.switches)
-    F.finish(ax, ncol=2)
+    F.finish(ax)
     F.annotate_actions(ax, log["t"], run.switches, str(log["phase_names"][0]))
     return fig
 
 
 TWIST_SOURCES = (
-    ("V_WO_desired", "desired", "-", 2.2),
-    ("V_WO", "via left tool", "--", 1.2),
-    ("V_WO_right", "via right tool", ":", 1.2),
+    ("V_WO_desired", "desired (object_pose's reference)", F.PALETTE["desired"], "-", 1.8),
+    ("V_WO", "carried by the left tool", F.PALETTE["left"], "--", 1.1),
+    ("V_WO_right", "carried by the right tool", F.PALETTE["right"], ":", 1.3),
 )
-"""Mission 2's object twists: log key, legend, line style, width."""
+"""Mission 2's object twists: log key, legend, colour, line style, width."""
 
 
-def twists_figure(run: Run, action: str = "carry", sources=TWIST_SOURCES) -> F.Figure:
-    """During ``action``: the object twists of ``sources`` (desired vs achieved), by component."""
+def twists_figure(
+    run: Run, action: str = "carry", sources=TWIST_SOURCES, ramp_key="A/object_pose"
+) -> F.Figure:
+    """During ``action``: the object twists of ``sources`` (desired vs achieved), one panel per
+    component (angular row on top, linear below); the ramp of ``ramp_key`` (activation below
+    ``FULLY_ACTIVE``) shaded."""
     log = run.plot_log
-    carry = run.plot_mask(action)
-    t = log["t"][carry]
-    fig, axes = F.new_figure(2, 1, 2.4)
-    for ax, rows, unit, sym in ((axes[0], slice(0, 3), "rad/s", "omega"), (axes[1], slice(3, 6), "m/s", "v")):
-        for key, what, style, width in sources:
-            V = log[key][carry][:, rows]
-            for c, colour in enumerate(F.COMPONENT_COLOURS):
-                ax.plot(
-                    t,
-                    V[:, c],
-                    color=colour,
-                    linestyle=style,
-                    linewidth=width,
-                    alpha=0.9,
-                    label=f"{sym}_{'xyz'[c]} {what}",
-                )
-        F.time_axes(ax, f"object {sym} [{unit}]", [], xlabel=ax is axes[1])
-        F.finish(ax, ncol=3)
+    mask = run.plot_mask(action)
+    t = log["t"][mask]
+    fig, axes = F.new_figure(2, 3, 1.35, legends=False, sharey=False)
+    fig.subplots_adjust(right=1 - (F.RIGHT_IN + 1.45) / F.WIDTH_IN, wspace=0.55)
+    ramp = ~C.active_mask(log, ramp_key, mask)[mask] if ramp_key in log else np.zeros(len(t), bool)
+    for i, ax in enumerate(axes):
+        sym, unit = ("omega", "rad/s") if i < 3 else ("v", "m/s")
+        for key, label, colour, style, width in sources:
+            ax.plot(t, log[key][mask][:, i], color=colour, linestyle=style, linewidth=width, label=label)
+        if ramp.any():
+            ax.axvspan(t[ramp][0], t[ramp][-1], color="0.85", zorder=0)
+        ax.set_title(f"{sym}_{'xyz'[i % 3]}", fontsize=7.5, loc="left", pad=2)
+        ax.set_ylabel(f"object {sym} [{unit}]", fontsize=7.5)
+        ax.tick_params(labelsize=7)
+        ax.grid(True, linewidth=0.3)
+        if i >= 3:
+            ax.set_xlabel("time t [s]", fontsize=7.5)
+    F.finish(axes[2])
     return fig
 
 
@@ -139,7 +127,7 @@ def grasp_figure(run: Run) -> F.Figure:
     """Tool-to-tool distance [m] over the run, and the rigid-grasp error since the grasp."""
     log = run.plot_log
     t = log["t"]
-    fig, axes = F.new_figure(2, 1, 2.2)
+    fig, axes = F.new_figure(2, 1, 1.45)
     axes[0].plot(t, log["tool_distance_m"], label="tool-to-tool distance")
     length = run.summary["scenario"]["cell"]["object_length_m"]
     axes[0].axhline(length, **F.THRESHOLD_STYLE, label=f"object length {length:g} m")
@@ -167,7 +155,7 @@ def joint_limit_curve_figure(run: Run, arm: str = "left", joint: int = 3) -> F.F
         v = task.evaluate(Snapshot(0.0, 14, q))
         a.append(v.a[joint])
         xdot.append(v.xdot[joint])
-    fig, axes = F.new_figure(1, 2, 2.3, sharex=False)
+    fig, axes = F.new_figure(1, 2, 1.9, sharex=False)
     axes[0].plot(qs, a, label="activation a")
     axes[1].plot(qs, xdot, color="tab:purple", label="reference")
     for ax in axes:
@@ -187,71 +175,38 @@ def joint_limit_curve_figure(run: Run, arm: str = "left", joint: int = 3) -> F.F
 
 
 def _numbers(run: Run) -> dict:
-    """What the text quotes, from summary.json and the log."""
+    """What the text quotes of one run, from summary.json and the full log. The object twist is
+    compared with the desired one only where ``object_pose`` is fully active (after its ramp into
+    ``carry``): during the ramp the solver follows ``A * xdot``, not ``xdot``."""
     log, m = run.log, run.metrics
+    dt = run.summary["scenario"]["dt_s"]
     carry = run.phase_mask("carry")
     d = {
+        "name": run.name,
+        "description": run.summary["scenario"]["description"],
         "metrics": m,
         "run": run.summary["run"],
         "switches": run.switches,
         "scenario": run.summary["scenario"],
+        "safety_high": [r for r in m.get("safety_during_carry", []) if r["max_activation"] >= 0.5],
     }
     if carry.any():
-        desired = log["V_WO_desired"][carry]
-        err = {}
-        for key in ("V_WO", "V_WO_right"):
-            diff = log[key][carry] - desired
-            err[key] = {  # nanmax: a row where the task was not evaluated holds NaN
-                "angular": float(np.nanmax(np.linalg.norm(diff[:, :3], axis=1))),
-                "linear": float(np.nanmax(np.linalg.norm(diff[:, 3:], axis=1))),
-            }
-        d["twist_gap"] = err
-        d["peak_desired_linear_m_s"] = float(np.nanmax(np.linalg.norm(desired[:, 3:], axis=1)))
+        active = C.active_mask(log, "A/object_pose", carry)
+        desired = log["V_WO_desired"]
+        d["carry_s"] = float(np.sum(carry) * dt)
+        d["ramp_s"] = C.ramp_s(log, carry, active)
+        d["twist_gap"] = {key: C.twist_gap(log[key], desired, active, dt) for key in ("V_WO", "V_WO_right")}
+        d["tools_apart"] = C.twist_gap(log["V_WO_right"], log["V_WO"], carry, dt)
+        d["agree"] = all(g["agree"] for g in d["twist_gap"].values())
         dist = log["tool_distance_m"][carry]
         d["tool_distance_span_m"] = float(np.max(dist) - np.min(dist))
         d["tool_distance_mean_m"] = float(np.mean(dist))
     return d
 
 
-def run_context(run: Run, book: F.FigureBook, what: str) -> dict:
-    key = run.name
-    ctx = _numbers(run)
-    ctx["name"] = run.name
-    ctx["description"] = run.summary["scenario"]["description"]
-    ctx["figures"] = {
-        "joints": book.add(
-            f"fig-{key}-joints",
-            joints_figure(run),
-            f"{key}: joint positions of both arms, each joint's nearer datasheet limit (dashed) "
-            "and buffer edge (dotted).",
-        ),
-        "activations": book.add(
-            f"fig-{key}-activations",
-            activations_figure(run),
-            f"{key}: total activations (internal x action transition) of the tasks.",
-        ),
-        "heights": book.add(
-            f"fig-{key}-heights",
-            heights_figure(run),
-            f"{key}: tool heights above the table with the minimum-altitude threshold and buffer.",
-        ),
-        "twists": book.add(
-            f"fig-{key}-twists",
-            twists_figure(run),
-            f"{key}, carry: desired object twist vs the object twist as carried by the left and right tools.",
-        ),
-        "grasp": book.add(
-            f"fig-{key}-grasp",
-            grasp_figure(run),
-            f"{key}: tool-to-tool distance and the change of the tools' relative pose since the grasp.",
-        ),
-    }
-    ctx["what"] = what
-    return ctx
-
-
-def section(runs: dict[str, Run], book: F.FigureBook, links) -> dict:
-    """The context of mission 2's template; ``available`` False gives the "not run" note."""
+def numbers(runs: dict[str, Run]) -> dict:
+    """Every number and table mission 2's text prints, from the results alone (no figure): the
+    tests call this. ``available`` False when neither run is present."""
     nominal, stress = runs.get(NOMINAL), runs.get(STRESS)
     ctx: dict = {
         "available": nominal is not None or stress is not None,
@@ -273,25 +228,60 @@ def section(runs: dict[str, Run], book: F.FigureBook, links) -> dict:
         "tab-m2-tasks",
     )
     ctx["switch_table"] = switch_table(first.sim.plan, "Mission 2: the action switches.", "tab-m2-switches")
+    ctx["n_dof"] = 14
+    ctx["fully_active"] = C.FULLY_ACTIVE
+    ctx["agree_relative"] = C.AGREE_RELATIVE
+    ctx["runs"] = {}
+    for name, run, what in ((NOMINAL, nominal, "nominal"), (STRESS, stress, "stress")):
+        if run is not None:
+            ctx["runs"][name] = {**_numbers(run), "what": what}
+    ctx["nominal"] = ctx["runs"].get(NOMINAL)
+    ctx["stress"] = ctx["runs"].get(STRESS)
+    return ctx
+
+
+def section(runs: dict[str, Run], book: F.FigureBook, links) -> dict:
+    """The context of mission 2's template: ``numbers`` and the figures; ``available`` False gives
+    the "not run" note."""
+    ctx = numbers(runs)
+    if not ctx["available"]:
+        return ctx
+    first = runs.get(NOMINAL) or runs[STRESS]
     ctx["jl_curve"] = book.add(
         "fig-m2-jl-curve",
         joint_limit_curve_figure(first),
         "The joint-limit task of left q4 evaluated over its range: activation (left) and reference (right).",
     )
-    ctx["n_dof"] = 14
-    runs_ctx = {}
-    for name, run, what in ((NOMINAL, nominal, "nominal"), (STRESS, stress, "stress")):
-        if run is not None:
-            rc = run_context(run, book, what)
-            rc["parameters"] = parameter_table(
-                run.scenario.cell,
-                "cell.",
-                f"{name}: the cell parameters as loaded.",
-                f"tab-{name}-parameters",
+    for name, rc in ctx["runs"].items():
+        run = runs[name]
+        figs = {
+            "twists": (
+                twists_figure(run),
+                "carry: the desired object twist and the object twist as carried by the left and the "
+                "right tool, one panel per component; grey: object_pose's ramp (activation below "
+                f"{C.FULLY_ACTIVE:g}).",
+            ),
+            "activations": (
+                activations_figure(run),
+                "total activations (internal x action transition) of every task, one panel each "
+                "(joint limits: the largest row of each arm).",
+            ),
+        }
+        if name == NOMINAL:
+            figs["grasp"] = (
+                grasp_figure(run),
+                "tool-to-tool distance and the change of the tools' relative pose since the grasp.",
             )
-            rc["recording"] = links(run)
-            runs_ctx[name] = rc
-    ctx["runs"] = runs_ctx
-    ctx["nominal"] = runs_ctx.get(NOMINAL)
-    ctx["stress"] = runs_ctx.get(STRESS)
+        else:
+            figs["joints"] = (
+                joints_figure(run),
+                "the joints whose limit task activates, each with its nearer datasheet limit (dashed) and "
+                "buffer edge (dotted).",
+            )
+            figs["heights"] = (
+                heights_figure(run),
+                "tool heights above the table with the minimum-altitude threshold and buffer.",
+            )
+        rc["figures"] = {k: book.add(f"fig-{name}-{k}", f, f"{name}: {c}") for k, (f, c) in figs.items()}
+        rc["recording"] = links(run)
     return ctx

@@ -4,128 +4,103 @@ from __future__ import annotations
 
 import numpy as np
 
+from controllers.missions.cooperative import COOP_TASK
+from report import compare as C
 from report import figures as F
-from report.mission2 import grasp_figure, heights_figure, joints_figure
+from report.mission2 import grasp_figure, joints_figure
 from report.results import Run
-from report.tables import hierarchy_table, parameter_table, switch_table, task_table
+from report.tables import Table, switch_table, task_table, two_solve_hierarchy_table
 
 NOMINAL, STRESS, LOSSY = "ex3", "ex3_stress", "ex3_lossy"
 EXPECTED = (NOMINAL, STRESS, LOSSY)
 SCREENSHOTS = [NOMINAL, STRESS]
 """Runs whose scene is rendered at the key instants."""
+SHOWN = {NOMINAL: [0, 1, 2], STRESS: [2]}
+"""The screenshots shown: ex3 at its start, at the grasp and at the goal; ex3_stress at its goal."""
 AGENTS = ("left", "right")
 WHAT = {NOMINAL: "nominal", STRESS: "stress", LOSSY: "lossy link"}
-SOURCES = (
-    ("V_WO_desired", "desired", "black", "-", 2.0),
-    ("V_WO_noncoop_left", "non-coop. left", "tab:blue", "--", 1.0),
-    ("V_WO_noncoop_right", "non-coop. right", "tab:orange", "--", 1.0),
-    ("V_WO_sent_left", "sent left", "tab:green", "-", 1.4),
-    ("V_WO_sent_right", "sent right", "tab:red", ":", 1.6),
-    ("V_WO_achieved_left", "achieved left", "tab:olive", "-.", 1.0),
-    ("V_WO_achieved_right", "achieved right", "tab:purple", (0, (1, 3)), 1.4),
+STAGES = (
+    ("noncoop", "non-cooperative x_i (1st solve)"),
+    ("sent", "feasible sent (broker)"),
+    ("achieved", "achieved J_WO,i qdot_i (2nd solve)"),
 )
-"""The object twists of the policy: log key, legend, colour, style, width (sent: the reference each
-agent acted on; achieved: ``J_WO_i qdot_i``, what its arm did to the object)."""
-ONE_TWIST_RELATIVE = 0.01
+"""The object twists of one step, side by side: the log key's middle part and the panel's title."""
+ONE_TWIST_RELATIVE = C.AGREE_RELATIVE
 """The text says the pair carried one twist only when the two achieved twists never differed by
 more than this fraction of the largest twist."""
 
 
 def policy_twists_figure(run: Run) -> F.Figure:
-    """During ``cooperate``: desired vs non-cooperative vs cooperative object twists (linear components
-    and the angular norm)."""
+    """During ``cooperate``, side by side: the non-cooperative, the feasible (sent) and the achieved
+    object twists of each agent against the desired one, linear speed [m/s] on top and angular
+    speed [rad/s] below; object_pose's ramp shaded."""
     log = run.plot_log
     mask = run.plot_mask("cooperate")
     t = log["t"][mask]
-    fig, axes = F.new_figure(4, 1, 1.7)
-    for row, ax in enumerate(axes):
-        for key, label, colour, style, width in SOURCES:
-            V = log[key][mask]
-            y = V[:, 3 + row] if row < 3 else np.linalg.norm(V[:, :3], axis=1)
-            ax.plot(t, y, color=colour, linestyle=style, linewidth=width, label=label)
-        ylabel = f"object v_{'xyz'[row]} [m/s]" if row < 3 else "object |omega| [rad/s]"
-        F.time_axes(ax, ylabel, [], xlabel=row == 3)
-        F.finish(ax, ncol=4, loc="upper right")
-    return fig
-
-
-def achieved_figure(run: Run) -> F.Figure:
-    """The two arms' achieved object twists apart: ``|J_WO_l qdot_l - J_WO_r qdot_r|`` [m/s] and
-    [rad/s], and the link's speed factor of each agent."""
-    log = run.plot_log
-    fig, axes = F.new_figure(2, 1, 2.0)
-    diff = log["V_WO_achieved_difference"]
-    axes[0].plot(log["t"], np.linalg.norm(diff[:, 3:], axis=1), label="linear [m/s]")
-    axes[0].plot(log["t"], np.linalg.norm(diff[:, :3], axis=1), label="angular [rad/s]", linestyle="--")
-    F.time_axes(axes[0], "|left - right| [m/s, rad/s]", run.switches, xlabel=False)
-    F.finish(axes[0])
-    for arm in AGENTS:
-        axes[1].plot(log["t"], log[f"speed_{arm}"], color=F.colour(arm), label=f"{arm} agent")
-    F.time_axes(axes[1], "link speed factor [-]", run.switches)
-    axes[1].set_ylim(-0.05, 1.1)
-    F.finish(axes[1])
-    return fig
-
-
-def weights_figure(run: Run) -> F.Figure:
-    """The broker's weights and how far the cooperative twist is from the desired one."""
-    log = run.plot_log
-    metrics = run.metrics["coop_differs_from_desired"]
-    fig, axes = F.new_figure(2, 1, 2.0)
-    for arm in AGENTS:
-        axes[0].plot(log["t"], log[f"mu_{arm}"], color=F.colour(arm), label=f"mu_{arm}")
-    F.time_axes(axes[0], "weight mu [m/s]", run.switches, xlabel=False)
-    F.finish(axes[0])
-    desired = log["V_WO_desired"]
-    norm = np.linalg.norm(desired, axis=1)
-    ok = norm > metrics["desired_floor"]
-    for arm in AGENTS:
-        gap = np.linalg.norm(log[f"V_WO_sent_{arm}"] - desired, axis=1)
-        rel = np.full_like(gap, np.nan)
-        rel[ok] = gap[ok] / norm[ok]
-        axes[1].plot(log["t"], rel, color=F.colour(arm), label=f"sent {arm}")
-    axes[1].axhline(
-        metrics["fraction"], **F.THRESHOLD_STYLE, label=f"{100 * metrics['fraction']:g} % threshold"
-    )
-    F.time_axes(axes[1], "||sent - desired|| / ||desired|| [-]", run.switches)
-    F.finish(axes[1])
-    F.annotate_actions(axes[0], log["t"], run.switches, str(log["phase_names"][0]))
+    ramp = ~C.active_mask(log, [f"A/{a}/object_pose" for a in AGENTS], mask)[mask]
+    fig, axes = F.new_figure(2, len(STAGES), 1.45, legends=False, sharey=False)
+    fig.subplots_adjust(right=1 - (F.RIGHT_IN + 1.25) / F.WIDTH_IN, wspace=0.5)
+    for col, (stage, title) in enumerate(STAGES):
+        for row, (rows, unit, sym) in enumerate(
+            ((slice(3, 6), "m/s", "|v|"), (slice(0, 3), "rad/s", "|omega|"))
+        ):
+            ax = axes[row * len(STAGES) + col]
+            desired = np.linalg.norm(log["V_WO_desired"][mask][:, rows], axis=1)
+            ax.plot(t, desired, color=F.PALETTE["desired"], linewidth=1.8, label="desired")
+            for arm, style in zip(AGENTS, ("--", ":"), strict=True):
+                V = np.linalg.norm(log[f"V_WO_{stage}_{arm}"][mask][:, rows], axis=1)
+                ax.plot(t, V, color=F.colour(arm), linestyle=style, linewidth=1.3, label=f"{arm} agent")
+            if ramp.any():
+                ax.axvspan(t[ramp][0], t[ramp][-1], color="0.85", zorder=0)
+            if row == 0:
+                ax.set_title(title, fontsize=7, loc="left", pad=2)
+            ax.set_ylabel(f"object {sym} [{unit}]", fontsize=7)
+            ax.tick_params(labelsize=6.5)
+            ax.grid(True, linewidth=0.3)
+            if row == 1:
+                ax.set_xlabel("time t [s]", fontsize=7)
+    F.finish(axes[len(STAGES) - 1])
     return fig
 
 
 def activations_figure(run: Run) -> F.Figure:
-    """Each agent's total activations [-] (max over a task's rows)."""
+    """Each agent's total activations [-] (max over a task's rows), one small panel per task: a row of
+    panels per agent."""
     log = run.plot_log
-    fig, axes = F.new_figure(2, 1, 2.0)
-    for ax, arm in zip(axes, AGENTS, strict=True):
-        h = run.sim.hierarchies[arm]
-        for name in h.tasks:
-            key = f"A/{arm}/{name}"
-            if key in log and np.nanmax(log[key]) > 0.0:
-                ax.plot(log["t"], np.max(log[key], axis=1), label=name)
-        F.time_axes(ax, f"{arm} activation [-]", run.switches, xlabel=arm == "right")
-        ax.set_ylim(-0.05, 1.1)
-        F.finish(ax, ncol=3, loc="center left")
-    F.annotate_actions(axes[0], log["t"], run.switches, str(log["phase_names"][0]))
-    return fig
+    series = {}
+    for arm in AGENTS:
+        for name in run.sim.hierarchies[arm].tasks:
+            if f"A/{arm}/{name}" in log:
+                series[f"{arm}/{name}"] = np.nanmax(log[f"A/{arm}/{name}"], axis=1)
+    ncols = max(len(run.sim.hierarchies[arm].tasks) for arm in AGENTS)
+    return F.small_multiples(log["t"], series, "A [-]", run.switches, ncols=ncols, row_in=0.55)
 
 
 def link_figure(run: Run) -> F.Figure:
-    """Age of the newest broker reply each agent holds [s], with the timeout."""
+    """Age of the newest broker reply each agent holds [s] with the timeout, and the link's speed
+    factor of each agent [-]."""
     log = run.plot_log
-    fig, (ax,) = F.new_figure(1, 1, 2.0)
+    fig, axes = F.new_figure(2, 1, 1.4)
     for arm in AGENTS:
-        ax.plot(log["t"], log[f"broker_age_s_{arm}"], label=f"{arm} agent")
+        axes[0].plot(log["t"], log[f"broker_age_s_{arm}"], color=F.colour(arm), label=f"{arm} agent")
+        axes[1].plot(log["t"], log[f"speed_{arm}"], color=F.colour(arm), label=f"{arm} agent")
     timeout = run.summary["scenario"]["cooperative"]["broker"]["timeout_s"]
-    ax.axhline(timeout, **F.THRESHOLD_STYLE, label=f"timeout {timeout:g} s")
-    F.time_axes(ax, "reply age [s]", run.switches)
-    F.finish(ax)
+    axes[0].axhline(timeout, **F.THRESHOLD_STYLE, label=f"timeout {timeout:g} s")
+    F.time_axes(axes[0], "reply age [s]", run.switches, xlabel=False)
+    F.time_axes(axes[1], "link speed factor [-]", run.switches)
+    axes[1].set_ylim(-0.05, 1.1)
+    for ax in axes:
+        F.finish(ax)
     return fig
 
 
-def run_context(run: Run, book: F.FigureBook, links) -> dict:
+def _numbers(run: Run) -> dict:
+    """What the text quotes of one run, from summary.json and the full log. Every twist is compared
+    with the desired one only where both agents' ``object_pose`` is fully active (after its ramp into
+    ``cooperate``); the achieved twists with the sent ones and with each other over all of it."""
     key = run.name
-    h = run.sim.hierarchies
+    log = run.log
+    dt = run.summary["scenario"]["dt_s"]
     ctx = {
         "name": key,
         "what": WHAT.get(key, key),
@@ -134,19 +109,25 @@ def run_context(run: Run, book: F.FigureBook, links) -> dict:
         "run": run.summary["run"],
         "switches": run.switches,
         "scenario": run.summary["scenario"],
-        "recording": links(run),
+        "lossy": run.summary["scenario"]["cooperative"]["broker"]["loss_probability"] > 0 or key == LOSSY,
     }
-    log = run.log
     coop = run.phase_mask("cooperate")
     if coop.any():
-        desired = log["V_WO_desired"][coop]
-        ctx["peak_desired_m_s"] = float(np.nanmax(np.linalg.norm(desired[:, 3:], axis=1)))
-        achieved = run.metrics.get("achieved_twists", {})
-        ctx["achieved"] = achieved
-        ctx["one_twist"] = achieved.get("max_difference") is not None and achieved[
-            "max_difference"
-        ] <= ONE_TWIST_RELATIVE * max(achieved["max_twist"], 1e-9)
+        active = C.active_mask(log, [f"A/{a}/object_pose" for a in AGENTS], coop)
+        desired = log["V_WO_desired"]
+        ctx["cooperate_s"] = float(np.sum(coop) * dt)
+        ctx["ramp_s"] = C.ramp_s(log, coop, active)
+        ctx["gaps"] = {
+            stage: {arm: C.twist_gap(log[f"V_WO_{stage}_{arm}"], desired, active, dt) for arm in AGENTS}
+            for stage, _ in STAGES
+        }
+        ctx["tracking"] = {
+            arm: C.twist_gap(log[f"V_WO_achieved_{arm}"], log[f"V_WO_sent_{arm}"], coop, dt) for arm in AGENTS
+        }
+        ctx["pair"] = C.twist_gap(log["V_WO_achieved_right"], log["V_WO_achieved_left"], coop, dt)
+        ctx["one_twist"] = bool(ctx["pair"]["agree"])
         ctx["one_twist_fraction"] = ONE_TWIST_RELATIVE
+        ctx["coop_agrees"] = all(g["agree"] for g in ctx["gaps"]["sent"].values())
         ctx["safety_high"] = {
             arm: [
                 r
@@ -155,53 +136,43 @@ def run_context(run: Run, book: F.FigureBook, links) -> dict:
             ]
             for arm in AGENTS
         }
-        ctx["noncoop_gap_max"] = {
-            arm: float(np.nanmax(np.linalg.norm(log[f"V_WO_noncoop_{arm}"][coop] - desired, axis=1)))
-            for arm in AGENTS
-        }
-    figs = {
-        "twists": (
-            policy_twists_figure(run),
-            "cooperate: desired, non-cooperative and cooperative object twists.",
-        ),
-        "achieved": (
-            achieved_figure(run),
-            "the two arms' achieved object twists apart, and each agent's link speed factor.",
-        ),
-        "weights": (
-            weights_figure(run),
-            "the broker's weights and the cooperative twist's gap to the desired one.",
-        ),
-        "grasp": (
-            grasp_figure(run),
-            "tool-to-tool distance and the change of the tools' relative pose since the grasp.",
-        ),
-        "joints": (
-            joints_figure(run, {arm: h[arm].tasks["joint_limits"] for arm in AGENTS}),
-            "joint positions, each joint's nearer limit (dashed) and buffer edge (dotted).",
-        ),
-        "activations": (activations_figure(run), "each agent's task activations (max over a task's rows)."),
-        "heights": (
-            heights_figure(run, h["left"].tasks["min_altitude"]),
-            "tool heights and the minimum altitude.",
-        ),
-    }
-    if run.summary["scenario"]["cooperative"]["broker"]["loss_probability"] > 0 or key == LOSSY:
-        figs["link"] = (link_figure(run), "age of the newest broker reply of each agent, and the timeout.")
-    ctx["figures"] = {
-        k: book.add(f"fig-{key}-{k}", fig, f"{key}: {caption}") for k, (fig, caption) in figs.items()
-    }
-    ctx["parameters"] = parameter_table(
-        run.scenario.cooperative,
-        "cooperative.",
-        f"{key}: the cooperation parameters as loaded.",
-        f"tab-{key}-coop",
-    )
     return ctx
 
 
-def section(runs: dict[str, Run], book: F.FigureBook, links) -> dict:
-    """The context of mission 3's template; ``available`` False gives the "not run" note."""
+def twists_table(runs_ctx: dict) -> Table:
+    """Q1's twists side by side: per run and agent, the largest gap to the desired twist of the
+    non-cooperative, the sent and the achieved object twists after the ramp [m/s; rad/s]."""
+
+    def cell(g):
+        if g["linear_m_s"] is None:
+            return "n/a"
+        return f"{g['linear_m_s']:.2e} m/s; {g['angular_rad_s']:.2e} rad/s"
+
+    rows = []
+    for name, r in runs_ctx.items():
+        if "gaps" not in r:
+            continue
+        for arm in AGENTS:
+            peak = r["gaps"]["sent"][arm]
+            rows.append(
+                (
+                    f"{name}, {arm}",
+                    "n/a" if peak["peak_linear_m_s"] is None else f"{peak['peak_linear_m_s']:.3g} m/s",
+                    *(cell(r["gaps"][stage][arm]) for stage, _ in STAGES),
+                )
+            )
+    return Table(
+        ("run, agent", "desired peak", *(f"{title} - desired" for _, title in STAGES)),
+        tuple(rows),
+        "Mission 3: the largest gap of each agent's object twists to the desired one over cooperate after "
+        f"object_pose's ramp (activation >= {C.FULLY_ACTIVE:g} on both agents), linear and angular parts.",
+        "tab-m3-twists",
+    )
+
+
+def numbers(runs: dict[str, Run]) -> dict:
+    """Every number and table mission 3's text prints, from the results alone (no figure): the
+    tests call this. ``available`` False when no run of mission 3 is present."""
     present = [n for n in EXPECTED if n in runs]
     ctx: dict = {
         "available": bool(present),
@@ -211,28 +182,94 @@ def section(runs: dict[str, Run], book: F.FigureBook, links) -> dict:
     if not present:
         return ctx
     first = runs[present[0]]
+    h = first.sim.hierarchies
+    tables = {
+        arm: two_solve_hierarchy_table(
+            h[arm],
+            COOP_TASK,
+            f"Mission 3: the unified hierarchy of {'each agent' if arm == 'both' else f'the {arm} agent'} "
+            "(from its controller), with the two solves of every step in the actions holding the "
+            "cooperative twist.",
+            "tab-m3-hierarchy",
+        )
+        for arm in AGENTS
+    }
+    if tables["left"].rows == tables["right"].rows:
+        ctx["hierarchies"] = {
+            "both": two_solve_hierarchy_table(
+                h["left"],
+                COOP_TASK,
+                "Mission 3: the unified hierarchy of each agent (both agents run this one over their own 7 "
+                "joints; from their controllers), with the two solves of every step in the actions holding "
+                "the cooperative twist.",
+                "tab-m3-hierarchy",
+            )
+        }
+    else:
+        ctx["hierarchies"] = {
+            arm: Table(t.header, t.rows, t.caption, f"tab-m3-hierarchy-{arm}") for arm, t in tables.items()
+        }
+    ctx["tasks"] = task_table(
+        h["left"], "Mission 3: each agent's task objects and their numbers.", "tab-m3-tasks"
+    )
+    ctx["switch_table"] = switch_table(first.sim.plan, "Mission 3: the action switches.", "tab-m3-switches")
+    ctx["fully_active"] = C.FULLY_ACTIVE
+    ctx["agree_relative"] = C.AGREE_RELATIVE
+    ctx["runs"] = {n: _numbers(runs[n]) for n in present}
+    ctx["twists_table"] = twists_table(ctx["runs"])
+    return ctx
+
+
+def section(runs: dict[str, Run], book: F.FigureBook, links) -> dict:
+    """The context of mission 3's template: ``numbers`` and the figures; ``available`` False gives
+    the "not run" note."""
+    if not any(n in runs for n in EXPECTED):
+        return numbers(runs)
     n_figures = len(book.figures)
     try:
-        h = first.sim.hierarchies
-        ctx["hierarchies"] = {
-            arm: hierarchy_table(
-                h[arm],
-                f"Mission 3, {arm} agent: its unified hierarchy (from its controller).",
-                f"tab-m3-hierarchy-{arm}",
+        ctx = numbers(runs)
+        for name, rc in ctx["runs"].items():
+            run = runs[name]
+            h = run.sim.hierarchies
+            figs = {}
+            if "gaps" in rc:
+                figs["twists"] = (
+                    policy_twists_figure(run),
+                    "cooperate, side by side: each agent's non-cooperative, feasible (sent) and achieved "
+                    "object twist against the desired one; grey: object_pose's ramp.",
+                )
+            figs["activations"] = (
+                activations_figure(run),
+                "each agent's task activations (max over a task's rows), one panel each.",
             )
-            for arm in AGENTS
-        }
-        ctx["tasks"] = task_table(
-            h["left"], "Mission 3: each agent's task objects and their numbers.", "tab-m3-tasks"
-        )
-        ctx["switch_table"] = switch_table(
-            first.sim.plan, "Mission 3: the action switches.", "tab-m3-switches"
-        )
-        ctx["cell"] = parameter_table(
-            first.scenario.cell, "cell.", f"{first.name}: the cell parameters as loaded.", "tab-m3-cell"
-        )
-        ctx["runs"] = {n: run_context(runs[n], book, links) for n in present}
+            if name == NOMINAL:
+                figs["grasp"] = (
+                    grasp_figure(run),
+                    "tool-to-tool distance and the change of the tools' relative pose since the grasp.",
+                )
+            if name == STRESS:
+                figs["joints"] = (
+                    joints_figure(
+                        run,
+                        {arm: h[arm].tasks["joint_limits"] for arm in AGENTS},
+                        {arm: f"A/{arm}/joint_limits" for arm in AGENTS},
+                    ),
+                    "the joints whose limit task activates, with the nearer limit (dashed) and buffer edge "
+                    "(dotted).",
+                )
+            if rc["lossy"]:
+                figs["link"] = (
+                    link_figure(run),
+                    "age of the newest broker reply of each agent, and the timeout.",
+                )
+            rc["figures"] = {k: book.add(f"fig-{name}-{k}", f, f"{name}: {c}") for k, (f, c) in figs.items()}
+            rc["recording"] = links(run)
     except Exception as e:  # results written by another version of mission 3: say so, build the rest
         del book.figures[n_figures:]
-        ctx = {**ctx, "available": False, "error": f"{type(e).__name__}: {e}"}
+        ctx = {
+            "available": False,
+            "expected": list(EXPECTED),
+            "missing": [n for n in EXPECTED if n not in runs],
+            "error": f"{type(e).__name__}: {e}",
+        }
     return ctx

@@ -164,3 +164,33 @@ def switch_table(plan, caption: str = "", key: str = "") -> Table:
     """The plan's switches: from, to, condition (the thresholds are in the parameter table)."""
     rows = tuple((sw.source, sw.target, sw.description) for sw in plan.switches)
     return Table(("from", "to", "condition"), rows, caption, key)
+
+
+def two_solve_hierarchy_table(hierarchy, constraint: str, caption: str = "", key: str = "") -> Table:
+    """The hierarchy table of an agent that solves twice per step in the actions holding
+    ``constraint`` (mission 3's cooperative twist): one column for the non-cooperative solve
+    (``constraint`` off, the priorities of the other tasks ranked without it) and one for the
+    cooperative solve (``constraint`` on top); other actions one column as in ``hierarchy_table``."""
+    columns: list[tuple[str, frozenset]] = []
+    for name, action in hierarchy.actions.items():
+        members = frozenset(action.tasks)
+        if constraint in members:
+            columns.append((f"{name}: non-coop. solve", members - {constraint}))
+            columns.append((f"{name}: coop. solve", members))
+        else:
+            columns.append((name, members))
+    ranks = []
+    for _, members in columns:
+        rank, r = 0, {}
+        for level in hierarchy.levels:
+            names = [t.name for t in level if t.name in members]
+            if names:
+                rank += 1
+                r.update(dict.fromkeys(names, rank))
+        ranks.append(r)
+    rows = tuple(
+        (t.name, t.kind.letter, *(str(r[t.name]) if t.name in r else "" for r in ranks))
+        for level in hierarchy.levels
+        for t in level
+    )
+    return Table(("task", "type", *(c for c, _ in columns)), rows, caption, key)

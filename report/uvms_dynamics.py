@@ -22,7 +22,7 @@ def _since(run: Run, action: str):
 
 def trajectories_figure(kin: Run, dyn: Run) -> F.Figure:
     """The vehicle's horizontal path and depth in both worlds."""
-    fig, axes = F.new_figure(1, 2, 2.6, sharex=False)
+    fig, axes = F.new_figure(1, 2, 2.2, sharex=False)
     for run, style in ((kin, "-"), (dyn, "--")):
         log = run.plot_log
         p = log["X_WV"][:, :3, 3]
@@ -43,7 +43,7 @@ def trajectories_figure(kin: Run, dyn: Run) -> F.Figure:
 def landed_motion_figure(kin: Run, dyn: Run) -> F.Figure:
     """From touchdown on: the vehicle's displacement and rotation, both worlds, with the 0.1 m/s
     current on and the vehicle-frozen command at zero."""
-    fig, axes = F.new_figure(2, 1, 2.0)
+    fig, axes = F.new_figure(2, 1, 1.4)
     from controllers.se3 import rotation_log
 
     for run, style in ((kin, "-"), (dyn, "--")):
@@ -66,53 +66,6 @@ def landed_motion_figure(kin: Run, dyn: Run) -> F.Figure:
     F.time_axes(axes[1], "rotation [deg]", [])
     for ax in axes:
         F.finish(ax, loc="best")
-    return fig
-
-
-def effort_figure(dyn: Run) -> F.Figure:
-    """The dynamic run's thrusts (against the T200's limit), arm torques (against their effort limits)
-    and the seabed's vertical force on the hull against its net weight in water."""
-    log = dyn.plot_log
-    d = dyn.metrics["dynamics"]
-    fig, axes = F.new_figure(3, 1, 1.9)
-    t = log["t"]
-    for i in range(log["thrust_n"].shape[1]):
-        axes[0].plot(t, log["thrust_n"][:, i], linewidth=0.8, label=f"thruster {i + 1}")
-    limit = d["thrust_limit_n"][0]
-    axes[0].axhline(limit, **F.THRESHOLD_STYLE, label=f"+-{limit:g} N")
-    axes[0].axhline(-limit, **F.THRESHOLD_STYLE)
-    F.time_axes(axes[0], "thrust [N]", dyn.switches, xlabel=False)
-    F.finish(axes[0], ncol=5)
-    use = np.abs(log["arm_torque_n_m"]) / np.asarray(d["effort_limit_n_m"])
-    for j in range(use.shape[1]):
-        axes[1].plot(t, use[:, j], linewidth=0.8, label=f"joint {j + 1}")
-    axes[1].axhline(1.0, **F.THRESHOLD_STYLE, label="limit")
-    F.time_axes(axes[1], "|torque| / limit [-]", dyn.switches, xlabel=False)
-    F.finish(axes[1], ncol=4)
-    axes[2].plot(t, log["contact_force_n"], label="seabed's vertical force on the hull")
-    W = d["net_weight_in_water_n"]
-    axes[2].axhline(W, **F.THRESHOLD_STYLE, label=f"net weight in water {W:.0f} N")
-    F.time_axes(axes[2], "force [N]", dyn.switches)
-    F.finish(axes[2], loc="upper left")
-    return fig
-
-
-def twist_figure(dyn: Run) -> F.Figure:
-    """The vehicle twist the TPIK commands against the one the hull has (vehicle frame)."""
-    log = dyn.plot_log
-    fig, axes = F.new_figure(2, 1, 2.0)
-    labels = ("wx", "wy", "wz", "vx", "vy", "vz")
-    for i in range(3):
-        axes[0].plot(log["t"], log["nu"][:, 3 + i], label=f"{labels[3 + i]} commanded")
-        axes[0].plot(
-            log["t"], log["nu_measured"][:, 3 + i], linestyle="--", label=f"{labels[3 + i]} measured"
-        )
-        axes[1].plot(log["t"], log["nu"][:, i], label=f"{labels[i]} commanded")
-        axes[1].plot(log["t"], log["nu_measured"][:, i], linestyle="--", label=f"{labels[i]} measured")
-    F.time_axes(axes[0], "linear [m/s]", dyn.switches, xlabel=False)
-    F.time_axes(axes[1], "angular [rad/s]", dyn.switches)
-    for ax in axes:
-        F.finish(ax, ncol=3)
     return fig
 
 
@@ -210,20 +163,6 @@ def section(runs: dict[str, Run], book: F.FigureBook) -> dict:
                     landed_motion_figure(kin, dyn),
                     "From touchdown to the end (the vehicle-frozen command at zero, the 0.1 m/s current on): "
                     "how far the vehicle moves and turns in each world.",
-                ),
-                "effort": book.add(
-                    "fig-ex1-dyn-effort",
-                    effort_figure(dyn),
-                    f"{DYNAMIC}: thrusts against the T200's limit, arm torques against their effort limits, "
-                    "and "
-                    "the seabed's vertical force on the hull against its net weight in water.",
-                ),
-                "twist": book.add(
-                    "fig-ex1-dyn-twist",
-                    twist_figure(dyn),
-                    f"{DYNAMIC}: the vehicle twist the TPIK commands (solid) and the one the hull has "
-                    "(dashed), "
-                    "vehicle frame.",
                 ),
             },
         }

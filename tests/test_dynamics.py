@@ -242,7 +242,7 @@ def test_the_report_section_compares_the_modes_with_the_runs_numbers(dynamics_se
     assert str(markupsafe.escape(m2["hides"])) in html and "Kinematic vs dynamic" in html
     assert m2["poles_rad_s"] == "-40"
     keys = {f.key for f in book.figures}
-    assert keys == {f"fig-ex2_dynamic-{k}" for k in ("paths", "tracking", "torques", "internal")}
+    assert keys == {"fig-ex2_dynamic-dynamics"}
     for f in book.figures:
         for ax in f.figure.get_axes():
             assert "[" in ax.get_ylabel(), (f.key, ax.get_ylabel())
