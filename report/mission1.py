@@ -37,6 +37,12 @@ def _tasks(run: Run):
     return run.sim.hierarchies["tpik"].tasks
 
 
+def _uvms(run: Run) -> dict:
+    """The run's UVMS scenario section as loaded (thresholds without rebuilding the run's diagram:
+    the task objects take these numbers as they are)."""
+    return run.summary["scenario"]["uvms"]
+
+
 def navigation_figure(run: Run) -> F.Figure:
     """Vehicle position and attitude against the waypoint, altitudes against the minimum altitude."""
     log = run.plot_log
@@ -105,7 +111,7 @@ def q4_figure(runs: dict[str, Run], heading: str = Q4_HEADINGS[0][0]) -> F.Figur
                 continue
             t, mask = _since_landing(run)
             log = run.plot_log
-            target = _tasks(run)["landing"].contact
+            target = _uvms(run)["landing"]["target_clearance_m"]
             label = f"gain {gain:g} 1/s"
             top.plot(t, np.rad2deg(log["misalignment_rad"][mask]), color=colour, label=label)
             bottom.plot(t, log["predicted_clearance_m"][mask] - target, color=colour, label=label)
@@ -169,19 +175,19 @@ def safety_figure(relief: Run | None, tilted: Run | None) -> F.Figure:
     altimeter against the threshold) and horizontal attitude from the tilted start (activation, tilt)."""
     fig, axes = F.new_figure(2, 1, 1.6)
     if relief is not None:
-        log, ma = relief.plot_log, _tasks(relief)["min_altitude"]
+        log, ma = relief.plot_log, _uvms(relief)["min_altitude"]
         ax = axes[0]
         ax.plot(log["t"], log["true_altitude_m"], label=f"{relief.name}: true altitude [m]")
         ax.plot(log["t"], log["altitude_m"], drawstyle="steps-post", linewidth=0.8, label="altimeter [m]")
         ax.plot(log["t"], log["A/min_altitude"][:, 0], color="tab:purple", label="A min_altitude [-]")
-        ax.axhline(ma.h_min, **F.THRESHOLD_STYLE, label=f"h_min = {ma.h_min:g} m")
+        ax.axhline(ma["h_min_m"], **F.THRESHOLD_STYLE, label=f"h_min = {ma['h_min_m']:g} m")
         ax.axhline(
-            ma.h_min + ma.buffer, **F.BUFFER_STYLE, label=f"h_min + buffer = {ma.h_min + ma.buffer:g} m"
+            ma["h_min_m"] + ma["buffer_m"], **F.BUFFER_STYLE, label=f"h_min + buffer = {ma['h_min_m'] + ma['buffer_m']:g} m"
         )
         F.time_axes(ax, "altitude [m], activation [-]", relief.switches, xlabel=False)
         F.finish(ax, ncol=3)
     if tilted is not None:
-        log, ha = tilted.plot_log, _tasks(tilted)["horizontal_attitude"]
+        log, ha = tilted.plot_log, _uvms(tilted)["horizontal_attitude"]
         ax = axes[1]
         ax.plot(log["t"], log["horizontal_attitude_rad"], label=f"{tilted.name}: tilt [rad]")
         ax.plot(
@@ -190,9 +196,9 @@ def safety_figure(relief: Run | None, tilted: Run | None) -> F.Figure:
             color="tab:purple",
             label="A horizontal_attitude [-]",
         )
-        ax.axhline(ha.max, **F.THRESHOLD_STYLE, label=f"threshold {ha.max:g} rad")
+        ax.axhline(ha["max_rad"], **F.THRESHOLD_STYLE, label=f"threshold {ha['max_rad']:g} rad")
         ax.axhline(
-            ha.max - ha.buffer, **F.BUFFER_STYLE, label=f"activation starts {ha.max - ha.buffer:g} rad"
+            ha["max_rad"] - ha["buffer_rad"], **F.BUFFER_STYLE, label=f"activation starts {ha['max_rad'] - ha['buffer_rad']:g} rad"
         )
         F.time_axes(ax, "tilt [rad], activation [-]", tilted.switches)
         F.finish(ax, ncol=3)
@@ -263,8 +269,8 @@ def q6_figure(runs: dict[str, Run]) -> F.Figure:
         kw = {"color": colour, "linestyle": style, "label": f"{label} ({name})"}
         axes[0].plot(log["t"], log["workspace_distance_m"], **kw)
         axes[1].semilogy(log["t"], np.maximum(log["tool_goal_distance_m"], 1e-4), **kw)
-        if "workspace" in _tasks(run):
-            limit = _tasks(run)["workspace"].max
+        if _uvms(run)["workspace"]["enabled"]:
+            limit = _uvms(run)["workspace"]["max_distance_m"]
     if limit is not None:
         axes[0].axhline(limit, **F.THRESHOLD_STYLE, label=f"workspace limit {limit:g} m")
     F.time_axes(axes[0], "base-nodule distance [m]", [], xlabel=False)
