@@ -256,7 +256,27 @@ def write_pdf(html: str, out_dir: Path) -> tuple[Path, dict[str, int]]:
     os.replace(tmp, path)
     total = len(document.pages)
     start = next((i for i, p in enumerate(document.pages) if APPENDIX_ANCHOR in p.anchors), total)
-    return path, {"total": total, "main": start, "appendix": total - start}
+    return path, {"total": total, "main": start, "appendix": total - start, "sections": _section_pages(document)}
+
+
+SECTION_ANCHORS = ("summary", "method", "mission1", "m1-dynamics", "mission2", "mission3", "dynamics", "robustness")
+"""The main body's sections in the order of the report (``_section_pages`` counts each one's pages)."""
+
+
+def _section_pages(document) -> dict[str, float]:
+    """Pages [-] of each section of ``SECTION_ANCHORS`` present: from the page holding its anchor to the
+    page before the one holding the next anchor (a page two sections share counts for the later one)."""
+    first = {}
+    for i, page in enumerate(document.pages):
+        for a in (*SECTION_ANCHORS, APPENDIX_ANCHOR):
+            if a in page.anchors and a not in first:
+                first[a] = i
+    order = sorted(first.items(), key=lambda kv: kv[1])
+    out = {}
+    for (name, i), (_, j) in zip(order, order[1:] + [("end", len(document.pages))], strict=True):
+        if name != APPENDIX_ANCHOR:
+            out[name] = float(j - i)
+    return out
 
 
 def _relative_to(target: str, base: Path) -> str:

@@ -51,6 +51,8 @@ PALETTE = {
     "desired": "black",
     "achieved": "#2ca02c",
     "sent": "#9467bd",
+    "true": "#444444",
+    "measured": "#bd9e39",
 }
 """One colour per arm, agent and task (and per role of a compared signal), defined once."""
 _FALLBACK = ("#393b79", "#637939", "#8c6d31", "#843c39", "#7b4173", "#3182bd", "#e6550d", "#31a354")

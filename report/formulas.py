@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import functools
+import hashlib
 import io
+import os
 import re
+from pathlib import Path
 
 import matplotlib as mpl
 from matplotlib import mathtext
@@ -101,9 +104,37 @@ FORMULAS: dict[str, str] = {
 """Every formula of the report by key (mathtext: no \\begin{cases}, no bmatrix)."""
 
 
+CACHE_DIR = Path(__file__).resolve().parent / "static" / "formulas"
+"""Rendered formulas, one SVG per formula text (mathtext's parser costs about 0.3 s a formula, most of
+a build's time): named by a hash of the text, the font size and matplotlib's version, so a changed
+formula or another matplotlib renders anew."""
+
+
+def _cache_path(key: str, fontsize: float) -> Path:
+    digest = hashlib.sha256(f"{FORMULAS[key]}|{fontsize}|{mpl.__version__}".encode()).hexdigest()[:16]
+    return CACHE_DIR / f"{key}-{digest}.svg"
+
+
 @functools.cache
 def formula_svg(key: str, fontsize: float = 11.0) -> str:
-    """The formula ``key`` as an inline ``<svg>`` element (cached: formulas never change)."""
+    """The formula ``key`` as an inline ``<svg>`` element: from ``CACHE_DIR`` when rendered before,
+    else rendered and stored there (a read-only checkout renders every build)."""
+    path = _cache_path(key, fontsize)
+    if path.is_file():
+        return path.read_text()
+    text = render_formula(key, fontsize)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    except OSError:
+        pass
+    return text
+
+
+def render_formula(key: str, fontsize: float = 11.0) -> str:
+    """The formula ``key`` rendered by matplotlib's mathtext as an ``<svg>`` element."""
     tex = FORMULAS[key]
     buf = io.StringIO()
     with mpl.rc_context({"svg.hashsalt": f"formula-{key}", "svg.fonttype": "path", "mathtext.fontset": "cm"}):

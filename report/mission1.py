@@ -58,16 +58,22 @@ def navigation_figure(run: Run) -> F.Figure:
         axes[1].plot(
             t, eta[:, 3 + i] - goal[3 + i], color=F.COMPONENT_COLOURS[i], label=f"{c} - waypoint {c}"
         )
-    axes[1].plot(t, log["horizontal_attitude_rad"], color="tab:purple", label="tilt angle(z_V, z_W)")
-    ha = _tasks(run)["horizontal_attitude"]
-    axes[1].axhline(ha.max, **F.THRESHOLD_STYLE, label=f"tilt threshold {ha.max:g} rad")
+    axes[1].plot(
+        t, log["horizontal_attitude_rad"], color=F.colour("horizontal_attitude"), label="tilt angle(z_V, z_W)"
+    )
+    ha = _uvms(run)["horizontal_attitude"]
+    axes[1].axhline(ha["max_rad"], **F.THRESHOLD_STYLE, label=f"tilt threshold {ha['max_rad']:g} rad")
     F.time_axes(axes[1], "attitude [rad]", run.switches, xlabel=False)
-    ma = _tasks(run)["min_altitude"]
-    axes[2].plot(t, log["altitude_m"], label="altimeter (held reading)", drawstyle="steps-post")
-    axes[2].plot(t, log["true_altitude_m"], linestyle="--", label="true altitude")
-    axes[2].axhline(ma.h_min, **F.THRESHOLD_STYLE, label=f"h_min = {ma.h_min:g} m")
+    ma = _uvms(run)["min_altitude"]
+    axes[2].plot(
+        t, log["altitude_m"], color=F.PALETTE["measured"], label="altimeter (held reading)", drawstyle="steps-post"
+    )
+    axes[2].plot(t, log["true_altitude_m"], color=F.PALETTE["true"], linestyle="--", label="true altitude")
+    axes[2].axhline(ma["h_min_m"], **F.THRESHOLD_STYLE, label=f"h_min = {ma['h_min_m']:g} m")
     axes[2].axhline(
-        ma.h_min + ma.buffer, **F.BUFFER_STYLE, label=f"h_min + buffer = {ma.h_min + ma.buffer:g} m"
+        ma["h_min_m"] + ma["buffer_m"],
+        **F.BUFFER_STYLE,
+        label=f"h_min + buffer = {ma['h_min_m'] + ma['buffer_m']:g} m",
     )
     F.time_axes(axes[2], "altitude [m]", run.switches)
     for ax in axes:
@@ -82,7 +88,7 @@ def activations_figure(run: Run) -> F.Figure:
     log = run.plot_log
     series = {
         name: np.max(log[f"A/{name}"], axis=1)
-        for name in run.sim.hierarchies["tpik"].tasks
+        for name in run.task_names()
         if f"A/{name}" in log
     }
     return F.small_multiples(log["t"], series, "A [-]", run.switches, ncols=4, row_in=0.55)
@@ -177,29 +183,34 @@ def safety_figure(relief: Run | None, tilted: Run | None) -> F.Figure:
     if relief is not None:
         log, ma = relief.plot_log, _uvms(relief)["min_altitude"]
         ax = axes[0]
-        ax.plot(log["t"], log["true_altitude_m"], label=f"{relief.name}: true altitude [m]")
-        ax.plot(log["t"], log["altitude_m"], drawstyle="steps-post", linewidth=0.8, label="altimeter [m]")
-        ax.plot(log["t"], log["A/min_altitude"][:, 0], color="tab:purple", label="A min_altitude [-]")
-        ax.axhline(ma["h_min_m"], **F.THRESHOLD_STYLE, label=f"h_min = {ma['h_min_m']:g} m")
-        ax.axhline(
-            ma["h_min_m"] + ma["buffer_m"], **F.BUFFER_STYLE, label=f"h_min + buffer = {ma['h_min_m'] + ma['buffer_m']:g} m"
+        ax.plot(log["t"], log["true_altitude_m"], color=F.PALETTE["true"], label=f"{relief.name}: true altitude [m]")
+        ax.plot(
+            log["t"],
+            log["altitude_m"],
+            color=F.PALETTE["measured"],
+            drawstyle="steps-post",
+            linewidth=0.8,
+            label="altimeter [m]",
         )
+        ax.plot(log["t"], log["A/min_altitude"][:, 0], color=F.colour("min_altitude"), label="A min_altitude [-]")
+        ax.axhline(ma["h_min_m"], **F.THRESHOLD_STYLE, label=f"h_min = {ma['h_min_m']:g} m")
+        edge = ma["h_min_m"] + ma["buffer_m"]
+        ax.axhline(edge, **F.BUFFER_STYLE, label=f"h_min + buffer = {edge:g} m")
         F.time_axes(ax, "altitude [m], activation [-]", relief.switches, xlabel=False)
         F.finish(ax, ncol=3)
     if tilted is not None:
         log, ha = tilted.plot_log, _uvms(tilted)["horizontal_attitude"]
         ax = axes[1]
-        ax.plot(log["t"], log["horizontal_attitude_rad"], label=f"{tilted.name}: tilt [rad]")
+        ax.plot(log["t"], log["horizontal_attitude_rad"], color=F.PALETTE["true"], label=f"{tilted.name}: tilt [rad]")
         ax.plot(
             log["t"],
             log["A/horizontal_attitude"][:, 0],
-            color="tab:purple",
+            color=F.colour("horizontal_attitude"),
             label="A horizontal_attitude [-]",
         )
         ax.axhline(ha["max_rad"], **F.THRESHOLD_STYLE, label=f"threshold {ha['max_rad']:g} rad")
-        ax.axhline(
-            ha["max_rad"] - ha["buffer_rad"], **F.BUFFER_STYLE, label=f"activation starts {ha['max_rad'] - ha['buffer_rad']:g} rad"
-        )
+        edge = ha["max_rad"] - ha["buffer_rad"]
+        ax.axhline(edge, **F.BUFFER_STYLE, label=f"activation starts {edge:g} rad")
         F.time_axes(ax, "tilt [rad], activation [-]", tilted.switches)
         F.finish(ax, ncol=3)
     return fig
@@ -215,16 +226,39 @@ def landing_figure(run: Run) -> F.Figure:
     switches = [sw for sw in run.switches if sw["t_s"] >= t0]
     fig, axes = F.new_figure(2, 1, 1.5)
     ax = axes[0]
-    ax.plot(t, log["hull_clearance_m"][mask], label="hull clearance (true: lowest bottom point)")
-    ax.plot(t, log["predicted_clearance_m"][mask], linestyle="--", label="predicted from the beams")
-    ax.plot(t, log["true_altitude_m"][mask], linestyle=":", label="bottom centre (the altimeter's point)")
+    ax.plot(t, log["hull_clearance_m"][mask], color=F.PALETTE["true"], label="hull clearance (true: lowest bottom point)")
+    ax.plot(
+        t,
+        log["predicted_clearance_m"][mask],
+        color=F.colour("landing"),
+        linestyle="--",
+        label="predicted from the beams",
+    )
+    ax.plot(
+        t,
+        log["true_altitude_m"][mask],
+        color=F.PALETTE["measured"],
+        linestyle=":",
+        label="bottom centre (the altimeter's point)",
+    )
     ax.axhline(0.0, **F.THRESHOLD_STYLE, label="seabed")
     F.time_axes(ax, "clearance [m]", switches, xlabel=False)
     F.finish(ax, ncol=2)
     ax = axes[1]
-    ax.plot(t, log["in_contact"][mask], drawstyle="steps-post", label="in contact (held) [-]")
-    ax.plot(t, np.linalg.norm(log["current_m_s"][mask], axis=1), label="current applied |c| [m/s]")
-    ax.plot(t, np.linalg.norm(log["drift_m_s"][mask], axis=1), linestyle="--", label="drift estimate [m/s]")
+    ax.plot(t, log["in_contact"][mask], color=F.PALETTE["true"], drawstyle="steps-post", label="in contact (held) [-]")
+    ax.plot(
+        t,
+        np.linalg.norm(log["current_m_s"][mask], axis=1),
+        color=F.PALETTE["measured"],
+        label="current applied |c| [m/s]",
+    )
+    ax.plot(
+        t,
+        np.linalg.norm(log["drift_m_s"][mask], axis=1),
+        color=F.colour("position_hold"),
+        linestyle="--",
+        label="drift estimate [m/s]",
+    )
     F.time_axes(ax, "contact [-], speed [m/s]", switches)
     F.finish(ax, ncol=3)
     return fig
@@ -240,17 +274,17 @@ Q5_Q6_RUNS = (
 
 
 def q5_figure(run: Run) -> F.Figure:
-    """Q5 in fixed-base manipulation: the tool's distance to its goal [m] and the arm's joint rates."""
+    """Q5 in fixed-base manipulation, side by side: the tool's distance to its goal [m] and the arm's
+    largest joint rate [rad/s] (the vehicle's command is zero: the text quotes it)."""
     log = run.plot_log
     mask = run.plot_mask("fixed_base_manipulation")
     t = log["t"][mask]
-    fig, axes = F.new_figure(2, 1, 1.45)
-    axes[0].plot(t, log["tool_goal_distance_m"][mask], color="tab:red", label="tool to its goal")
+    fig, axes = F.new_figure(1, 2, 1.7, sharex=False)
+    axes[0].plot(t, log["tool_goal_distance_m"][mask], color=F.colour("tool_position"), label="tool to its goal")
     axes[0].axhline(0.01, **F.THRESHOLD_STYLE, label="1 cm")
-    F.time_axes(axes[0], "distance [m]", [], xlabel=False)
-    for j in range(log["qdot"].shape[1]):
-        axes[1].plot(t, log["qdot"][mask, j], linewidth=0.9, label=f"q{j + 1}")
-    F.time_axes(axes[1], "arm qdot [rad/s]", [])
+    axes[1].plot(t, np.max(np.abs(log["qdot"][mask]), axis=1), color=F.colour("tool_position"), label="max_j |qdot_j|")
+    F.time_axes(axes[0], "tool-goal distance [m]", [])
+    F.time_axes(axes[1], "max_j |qdot_j| [rad/s]", [])
     for ax in axes:
         F.finish(ax)
     return fig

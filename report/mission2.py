@@ -63,7 +63,7 @@ def activations_figure(run: Run) -> F.Figure:
     log = run.plot_log
     series = {
         name: np.nanmax(log[f"A/{name}"], axis=1)
-        for name in run.sim.hierarchies["tpik"].tasks
+        for name in run.task_names()
         if f"A/{name}" in log
     }
     return F.small_multiples(log["t"], series, "A [-]", run.switches, ncols=4, row_in=0.5)
@@ -73,14 +73,16 @@ def heights_figure(run: Run, task=None) -> F.Figure:
     """Tool heights above the table [m] with the minimum-altitude threshold and its buffer
     (``task``: a MinAltitudeTask; default mission 2's left one, both arms share its numbers)."""
     log = run.plot_log
-    task = task or run.sim.hierarchies["tpik"].tasks["min_altitude_left"]
+    if task is None:
+        ma = run.summary["scenario"]["cell"]["min_altitude"]
+        h_min, buffer = ma["h_min_m"], ma["buffer_m"]
+    else:
+        h_min, buffer = task.h_min, task.buffer
     fig, (ax,) = F.new_figure(1, 1, 1.7)
     for arm in ARMS:
         ax.plot(log["t"], log[f"tool_height_{arm}_m"], color=F.colour(arm), label=f"tool {arm}")
-    ax.axhline(task.h_min, **F.THRESHOLD_STYLE, label=f"h_min = {task.h_min:g} m")
-    ax.axhline(
-        task.h_min + task.buffer, **F.BUFFER_STYLE, label=f"h_min + buffer = {task.h_min + task.buffer:g} m"
-    )
+    ax.axhline(h_min, **F.THRESHOLD_STYLE, label=f"h_min = {h_min:g} m")
+    ax.axhline(h_min + buffer, **F.BUFFER_STYLE, label=f"h_min + buffer = {h_min + buffer:g} m")
     F.time_axes(ax, "tool height h [m]", run.switches)
     F.finish(ax)
     F.annotate_actions(ax, log["t"], run.switches, str(log["phase_names"][0]))

@@ -69,10 +69,10 @@ def activations_figure(run: Run) -> F.Figure:
     log = run.plot_log
     series = {}
     for arm in AGENTS:
-        for name in run.sim.hierarchies[arm].tasks:
+        for name in run.task_names(arm):
             if f"A/{arm}/{name}" in log:
                 series[f"{arm}/{name}"] = np.nanmax(log[f"A/{arm}/{name}"], axis=1)
-    ncols = max(len(run.sim.hierarchies[arm].tasks) for arm in AGENTS)
+    ncols = max(len(run.task_names(arm)) for arm in AGENTS)
     return F.small_multiples(log["t"], series, "A [-]", run.switches, ncols=ncols, row_in=0.55)
 
 
@@ -230,7 +230,6 @@ def section(runs: dict[str, Run], book: F.FigureBook, links) -> dict:
         ctx = numbers(runs)
         for name, rc in ctx["runs"].items():
             run = runs[name]
-            h = run.sim.hierarchies
             figs = {}
             if "gaps" in rc:
                 figs["twists"] = (
@@ -248,6 +247,7 @@ def section(runs: dict[str, Run], book: F.FigureBook, links) -> dict:
                     "tool-to-tool distance and the change of the tools' relative pose since the grasp.",
                 )
             if name == STRESS:
+                h = run.sim.hierarchies  # the limit tasks' numbers (a diagram rebuilt: the stress run only)
                 figs["joints"] = (
                     joints_figure(
                         run,

@@ -82,6 +82,14 @@ class Run:
         scenario.recording.meshcat_recording = False
         return build(scenario)
 
+    def task_names(self, controller: str = "tpik") -> list[str]:
+        """The tasks of one controller's hierarchy in priority order, from ``summary.json`` (no
+        diagram rebuilt; the diagram's, for results written before the summary held the table)."""
+        rows = self.summary.get("hierarchy", {}).get(controller)
+        if rows is None:
+            return list(self.sim.hierarchies[controller].tasks)
+        return [r["task"] for r in rows]
+
     def phase_mask(self, action: str) -> np.ndarray:
         names = [str(n) for n in self.log["phase_names"]]
         return self.log["phase"] == names.index(action)
