@@ -21,7 +21,7 @@ def dynamics_figure(dyn: Run) -> F.Figure:
     bar's internal force [N] and torque [N m] (the left grip's part, object frame; zero before the grasp)."""
     log = dyn.plot_log
     limits = np.asarray(dyn.metrics["dynamics"]["effort_limit_N_m"])
-    fig, axes = F.new_figure(3, 1, 1.3)
+    fig, axes = F.new_figure(3, 1, 1.0)
     for arm in ARMS:
         err = np.max(np.abs(log[f"tracking_error_{arm}_rad"]), axis=1)
         axes[0].semilogy(log["t"], np.maximum(err, 1e-9), color=F.colour(arm), label=f"{arm} arm")

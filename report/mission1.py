@@ -48,7 +48,7 @@ def navigation_figure(run: Run) -> F.Figure:
     log = run.plot_log
     goal = run.summary["scenario"]["uvms"]["navigation_goal"]
     t, eta = log["t"], log["eta"]
-    fig, axes = F.new_figure(3, 1, 1.45)
+    fig, axes = F.new_figure(3, 1, 1.2)
     for i, c in enumerate("xyz"):
         (line,) = axes[0].plot(
             t, eta[:, i] - goal[i], color=F.COMPONENT_COLOURS[i], label=f"{c} - {c}_waypoint"
@@ -91,7 +91,7 @@ def activations_figure(run: Run) -> F.Figure:
         for name in run.task_names()
         if f"A/{name}" in log
     }
-    return F.small_multiples(log["t"], series, "A [-]", run.switches, ncols=4, row_in=0.55)
+    return F.small_multiples(log["t"], series, "A [-]", run.switches, ncols=5, row_in=0.45)
 
 
 def _since_landing(run: Run):
@@ -106,7 +106,7 @@ def q4_figure(runs: dict[str, Run], heading: str = Q4_HEADINGS[0][0]) -> F.Figur
     """Small multiples, one column per landing variant: misalignment [deg] and the hull's clearance
     above the landing's target [m] from the start of the landing, three gains, one initial heading."""
     variants = list(Q4_VARIANTS)
-    fig, axes = F.new_figure(2, len(variants), 1.55, legends=False, sharey=False)
+    fig, axes = F.new_figure(2, len(variants), 1.35, legends=False, sharey=False)
     fig.subplots_adjust(right=1 - (F.RIGHT_IN + 1.05) / F.WIDTH_IN, wspace=0.45)
     for col, variant in enumerate(variants):
         top, bottom = axes[col], axes[len(variants) + col]
@@ -179,7 +179,7 @@ def q4_summary(rows: list[dict]) -> dict:
 def safety_figure(relief: Run | None, tilted: Run | None) -> F.Figure:
     """The safety tasks acting: minimum altitude over the ridge (activation, true altitude and the
     altimeter against the threshold) and horizontal attitude from the tilted start (activation, tilt)."""
-    fig, axes = F.new_figure(2, 1, 1.6)
+    fig, axes = F.new_figure(2, 1, 1.3)
     if relief is not None:
         log, ma = relief.plot_log, _uvms(relief)["min_altitude"]
         ax = axes[0]
@@ -224,7 +224,7 @@ def landing_figure(run: Run) -> F.Figure:
     mask = log["t"] >= t0
     t = log["t"][mask]
     switches = [sw for sw in run.switches if sw["t_s"] >= t0]
-    fig, axes = F.new_figure(2, 1, 1.5)
+    fig, axes = F.new_figure(2, 1, 1.25)
     ax = axes[0]
     ax.plot(t, log["hull_clearance_m"][mask], color=F.PALETTE["true"], label="hull clearance (true: lowest bottom point)")
     ax.plot(
@@ -293,7 +293,7 @@ def q5_figure(run: Run) -> F.Figure:
 def q6_figure(runs: dict[str, Run]) -> F.Figure:
     """Base-to-nodule horizontal distance and tool-to-goal distance of Q5's and Q6's runs, without
     (dashed) and with (solid) the workspace task."""
-    fig, axes = F.new_figure(2, 1, 1.6)
+    fig, axes = F.new_figure(2, 1, 1.3)
     limit = None
     for name, label, colour, style in Q5_Q6_RUNS:
         run = runs.get(name)

@@ -40,7 +40,7 @@ def joints_figure(run: Run, limit_tasks: dict | None = None, activation_keys: di
         h = run.sim.hierarchies["tpik"]
         limit_tasks = {arm: h.tasks[f"joint_limits_{arm}"] for arm in ARMS}
     keys = activation_keys or {arm: f"A/joint_limits_{arm}" for arm in ARMS}
-    fig, axes = F.new_figure(2, 1, 1.5)
+    fig, axes = F.new_figure(2, 1, 1.2)
     for ax, arm in zip(axes, ARMS, strict=True):
         task = limit_tasks[arm]
         q = log[f"q_{arm}"]
@@ -78,7 +78,7 @@ def heights_figure(run: Run, task=None) -> F.Figure:
         h_min, buffer = ma["h_min_m"], ma["buffer_m"]
     else:
         h_min, buffer = task.h_min, task.buffer
-    fig, (ax,) = F.new_figure(1, 1, 1.7)
+    fig, (ax,) = F.new_figure(1, 1, 1.5)
     for arm in ARMS:
         ax.plot(log["t"], log[f"tool_height_{arm}_m"], color=F.colour(arm), label=f"tool {arm}")
     ax.axhline(h_min, **F.THRESHOLD_STYLE, label=f"h_min = {h_min:g} m")
@@ -129,7 +129,7 @@ def grasp_figure(run: Run) -> F.Figure:
     """Tool-to-tool distance [m] over the run, and the rigid-grasp error since the grasp."""
     log = run.plot_log
     t = log["t"]
-    fig, axes = F.new_figure(2, 1, 1.45)
+    fig, axes = F.new_figure(2, 1, 1.2)
     axes[0].plot(t, log["tool_distance_m"], label="tool-to-tool distance")
     length = run.summary["scenario"]["cell"]["object_length_m"]
     axes[0].axhline(length, **F.THRESHOLD_STYLE, label=f"object length {length:g} m")
@@ -157,7 +157,7 @@ def joint_limit_curve_figure(run: Run, arm: str = "left", joint: int = 3) -> F.F
         v = task.evaluate(Snapshot(0.0, 14, q))
         a.append(v.a[joint])
         xdot.append(v.xdot[joint])
-    fig, axes = F.new_figure(1, 2, 1.9, sharex=False)
+    fig, axes = F.new_figure(1, 2, 1.6, sharex=False)
     axes[0].plot(qs, a, label="activation a")
     axes[1].plot(qs, xdot, color="tab:purple", label="reference")
     for ax in axes:
@@ -256,19 +256,19 @@ def section(runs: dict[str, Run], book: F.FigureBook, links) -> dict:
     )
     for name, rc in ctx["runs"].items():
         run = runs[name]
-        figs = {
-            "twists": (
+        figs = {}
+        if name == NOMINAL or NOMINAL not in ctx["runs"]:  # the stress run's twists: its numbers only
+            figs["twists"] = (
                 twists_figure(run),
                 "carry: the desired object twist and the object twist as carried by the left and the "
                 "right tool, one panel per component; grey: object_pose's ramp (activation below "
                 f"{C.FULLY_ACTIVE:g}).",
-            ),
-            "activations": (
+            )
+            figs["activations"] = (
                 activations_figure(run),
                 "total activations (internal x action transition) of every task, one panel each "
                 "(joint limits: the largest row of each arm).",
-            ),
-        }
+            )
         if name == NOMINAL:
             figs["grasp"] = (
                 grasp_figure(run),

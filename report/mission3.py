@@ -7,7 +7,7 @@ import numpy as np
 from controllers.missions.cooperative import COOP_TASK
 from report import compare as C
 from report import figures as F
-from report.mission2 import grasp_figure, joints_figure
+from report.mission2 import joints_figure
 from report.results import Run
 from report.tables import Table, switch_table, task_table, two_solve_hierarchy_table
 
@@ -38,7 +38,7 @@ def policy_twists_figure(run: Run) -> F.Figure:
     mask = run.plot_mask("cooperate")
     t = log["t"][mask]
     ramp = ~C.active_mask(log, [f"A/{a}/object_pose" for a in AGENTS], mask)[mask]
-    fig, axes = F.new_figure(2, len(STAGES), 1.45, legends=False, sharey=False)
+    fig, axes = F.new_figure(2, len(STAGES), 1.3, legends=False, sharey=False)
     fig.subplots_adjust(right=1 - (F.RIGHT_IN + 1.25) / F.WIDTH_IN, wspace=0.5)
     for col, (stage, title) in enumerate(STAGES):
         for row, (rows, unit, sym) in enumerate(
@@ -80,7 +80,7 @@ def link_figure(run: Run) -> F.Figure:
     """Age of the newest broker reply each agent holds [s] with the timeout, and the link's speed
     factor of each agent [-]."""
     log = run.plot_log
-    fig, axes = F.new_figure(2, 1, 1.4)
+    fig, axes = F.new_figure(2, 1, 1.15)
     for arm in AGENTS:
         axes[0].plot(log["t"], log[f"broker_age_s_{arm}"], color=F.colour(arm), label=f"{arm} agent")
         axes[1].plot(log["t"], log[f"speed_{arm}"], color=F.colour(arm), label=f"{arm} agent")
@@ -228,23 +228,22 @@ def section(runs: dict[str, Run], book: F.FigureBook, links) -> dict:
     n_figures = len(book.figures)
     try:
         ctx = numbers(runs)
+        with_gaps = [n for n in ctx["runs"] if "gaps" in ctx["runs"][n]]
+        q1 = STRESS if STRESS in with_gaps else (with_gaps[0] if with_gaps else None)
+        acting = STRESS if STRESS in ctx["runs"] else next(iter(ctx["runs"]))
         for name, rc in ctx["runs"].items():
             run = runs[name]
             figs = {}
-            if "gaps" in rc:
+            if name == q1:  # one run's twists side by side (Q1); the table has every run's
                 figs["twists"] = (
                     policy_twists_figure(run),
                     "cooperate, side by side: each agent's non-cooperative, feasible (sent) and achieved "
                     "object twist against the desired one; grey: object_pose's ramp.",
                 )
-            figs["activations"] = (
-                activations_figure(run),
-                "each agent's task activations (max over a task's rows), one panel each.",
-            )
-            if name == NOMINAL:
-                figs["grasp"] = (
-                    grasp_figure(run),
-                    "tool-to-tool distance and the change of the tools' relative pose since the grasp.",
+            if name == acting:  # where the safety tasks act (the stress run when present)
+                figs["activations"] = (
+                    activations_figure(run),
+                    "each agent's task activations (max over a task's rows), one panel each.",
                 )
             if name == STRESS:
                 h = run.sim.hierarchies  # the limit tasks' numbers (a diagram rebuilt: the stress run only)
@@ -264,6 +263,7 @@ def section(runs: dict[str, Run], book: F.FigureBook, links) -> dict:
                 )
             rc["figures"] = {k: book.add(f"fig-{name}-{k}", f, f"{name}: {c}") for k, (f, c) in figs.items()}
             rc["recording"] = links(run)
+        ctx["q1_figure"] = ctx["runs"][q1]["figures"]["twists"] if q1 else None
     except Exception as e:  # results written by another version of mission 3: say so, build the rest
         del book.figures[n_figures:]
         ctx = {

@@ -22,7 +22,7 @@ def _since(run: Run, action: str):
 
 def trajectories_figure(kin: Run, dyn: Run) -> F.Figure:
     """The vehicle's horizontal path and depth in both worlds."""
-    fig, axes = F.new_figure(1, 2, 2.2, sharex=False)
+    fig, axes = F.new_figure(1, 2, 1.9, sharex=False)
     for run, style in ((kin, "-"), (dyn, "--")):
         log = run.plot_log
         p = log["X_WV"][:, :3, 3]
@@ -43,7 +43,7 @@ def trajectories_figure(kin: Run, dyn: Run) -> F.Figure:
 def landed_motion_figure(kin: Run, dyn: Run) -> F.Figure:
     """From touchdown on: the vehicle's displacement and rotation, both worlds, with the 0.1 m/s
     current on and the vehicle-frozen command at zero."""
-    fig, axes = F.new_figure(2, 1, 1.4)
+    fig, axes = F.new_figure(2, 1, 1.1)
     from controllers.se3 import rotation_log
 
     for run, style in ((kin, "-"), (dyn, "--")):

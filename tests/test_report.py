@@ -38,10 +38,11 @@ viewer and the meshes."""
 HIERARCHY_TABLES = {
     "tab-m2-hierarchy": (("ex2", "ex2_stress"), "tpik"),
     "tab-m1-hierarchy": (("ex1",), "tpik"),
-    "tab-m3-hierarchy-left": (("ex3",), "left"),
-    "tab-m3-hierarchy-right": (("ex3",), "right"),
 }
-"""Each hierarchy table of the report, the scenarios and the controller whose table it must equal."""
+"""Each one-solve hierarchy table of the report, the scenarios and the controller whose table it must
+equal (mission 3's two-solve table: ``test_mission3_hierarchy_table_holds_both_solves``)."""
+MAIN_BODY_MAX_PAGES = 25
+"""Issue 23: the PDF's main body (every page before the appendix's) at most this many pages."""
 
 
 class ReportParser(HTMLParser):
@@ -133,7 +134,7 @@ def test_every_section_and_question_is_present(html):
 
 def test_hierarchy_tables_equal_the_controllers(html, results):
     tables = parse(html).tables
-    assert set(tables) == set(HIERARCHY_TABLES), sorted(tables)
+    assert set(tables) == {*HIERARCHY_TABLES, "tab-m3-hierarchy"}, sorted(tables)
     for key, (names, controller) in HIERARCHY_TABLES.items():
         for name in names:
             rows = tables[key]
@@ -146,6 +147,136 @@ def test_hierarchy_tables_equal_the_controllers(html, results):
                 for r in h.table()
             ]
             assert rows == expected, f"{key} differs from the controller's table of {name}"
+
+
+def test_mission3_hierarchy_table_holds_both_solves(html):
+    """One table for both agents (their controllers' tables are equal), the actions holding the
+    cooperative twist in two columns: the non-cooperative solve (coop_twist off, every other task one
+    rank higher: it is alone on the top level) and the cooperative solve (the controller's ranks)."""
+    rows = parse(html).tables["tab-m3-hierarchy"]
+    scenario = load_scenario(ROOT / "scenarios" / "ex3.yaml")
+    scenario.recording.meshcat_recording = False
+    hs = build(scenario).hierarchies
+    left, right = ([(r.task, r.type, r.priorities) for r in hs[a].table()] for a in ("left", "right"))
+    assert left == right
+    header, body = rows[0], rows[1:]
+    assert [r[:2] for r in body] == [[t, k] for t, k, _ in left]
+    coop = [a for a in hs["left"].actions if "coop_twist" in hs["left"].actions[a].tasks]
+    assert coop, "no action holds coop_twist"
+    expected_header = ["task", "type"]
+    for a in hs["left"].actions:
+        expected_header += [f"{a}: non-coop. solve", f"{a}: coop. solve"] if a in coop else [a]
+    assert header == expected_header
+    for row, (task, _, prio) in zip(body, left, strict=True):
+        cells = dict(zip(header[2:], row[2:], strict=True))
+        for a in hs["left"].actions:
+            want = "" if prio[a] is None else str(prio[a])
+            if a in coop:
+                assert cells[f"{a}: coop. solve"] == want, (task, a)
+                off = "" if task == "coop_twist" or prio[a] is None else str(prio[a] - 1)
+                assert cells[f"{a}: non-coop. solve"] == off, (task, a)
+            else:
+                assert cells[a] == want, (task, a)
+
+
+def test_main_body_fits_its_page_budget(report):
+    """The PDF's main body (the pages before the appendix's anchor, counted by weasyprint from the
+    built document) is at most 25 pages, and the count is the page holding the appendix."""
+    pages = report.pages
+    assert pages["main"] + pages["appendix"] == pages["total"]
+    assert 0 < pages["main"] <= MAIN_BODY_MAX_PAGES, pages
+    assert sum(pages["sections"].values()) == pages["main"], pages
+    assert pages["appendix"] >= 1
+
+
+@pytest.mark.skipif(
+    not os.environ.get("TPIK_REPORT_RESULTS"),
+    reason="set TPIK_REPORT_RESULTS to a results folder of the main command (nox -s ex1 ex2 ex3)",
+)
+def test_main_body_of_the_full_report_fits_its_page_budget(tmp_path):
+    """The same budget on the main command's whole results (every run, long durations, screenshots)."""
+    r = build_report(os.environ["TPIK_REPORT_RESULTS"], tmp_path / "build")
+    assert r.pages["main"] <= MAIN_BODY_MAX_PAGES, r.pages
+
+
+def _section_text(runs, module, template) -> str:
+    """One mission's section rendered from ``runs`` (figures made, no screenshots), tags stripped."""
+    from report.build import _environment
+    from report.figures import FigureBook
+
+    ctx = module.section(runs, FigureBook(), lambda run: None)
+    html = (
+        _environment()
+        .get_template(template)
+        .render(**{module.__name__.split(".")[-1]: ctx}, screenshots={}, screenshot_errors={})
+    )
+    return " ".join(re.sub(r"<[^>]+>", " ", html).split())
+
+
+def _with_log(results: Path, tmp: Path, name: str, change) -> dict:
+    """``load_runs`` of a copy of one run whose log ``change(log)`` altered in place."""
+    from report.results import load_runs
+
+    shutil.copytree(results / name, tmp / name)
+    with np.load(tmp / name / "log.npz") as f:
+        log = {k: f[k] for k in f.files}
+    change(log)
+    np.savez(tmp / name / "log.npz", **log)
+    return load_runs(tmp)
+
+
+def test_mission2_conclusion_follows_the_twist_gap_it_quotes(results, tmp_path):
+    """ex2 as run: the carried object twist agrees with the desired one after the ramp, and the text
+    says so; the same run with 0.05 m/s added to both carried twists over carry (a gap far above 1 %
+    of the peak): the text quotes the gap and says they do not agree."""
+    from report import mission2
+    from report.results import load_runs
+
+    ctx = mission2.numbers(load_runs(results))["nominal"]
+    assert ctx["twist_gap"]["V_WO"]["linear_m_s"] is not None, "object_pose never fully active in carry"
+    ok = _section_text(load_runs(results), mission2, "mission2.html.j2")
+    assert ctx["agree"] and "the object moves with the desired twist" in ok
+
+    def gap(log):
+        carry = log["phase"] == [str(n) for n in log["phase_names"]].index("carry")
+        for key in ("V_WO", "V_WO_right"):
+            log[key][carry, 3] += 0.05
+
+    runs = _with_log(results, tmp_path, "ex2", gap)
+    bad = mission2.numbers(runs)["nominal"]
+    assert not bad["agree"] and bad["twist_gap"]["V_WO"]["linear_m_s"] >= 0.05 - 1e-9
+    text = _section_text(runs, mission2, "mission2.html.j2")
+    assert "the object moves with the desired twist" not in text
+    assert "they do not agree" in text and f"{bad['twist_gap']['V_WO']['linear_m_s']:.2e} m/s" in text
+
+
+def test_mission3_conclusions_follow_the_twists_they_quote(results, tmp_path):
+    """ex3 as run: the pair carries one twist and the broker's twist is the desired one; the right
+    agent's achieved twist 0.05 m/s off and both sent twists 0.05 m/s off the desired one: the text
+    quotes those gaps and says neither."""
+    from report import mission3
+    from report.results import load_runs
+
+    good = mission3.numbers(load_runs(results))["runs"]["ex3"]
+    assert good["gaps"]["sent"]["left"]["linear_m_s"] is not None, "object_pose never fully active"
+    ok = _section_text(load_runs(results), mission3, "mission3.html.j2")
+    assert good["one_twist"] and "the pair carries one twist" in ok
+    assert good["coop_agrees"] and "the cooperative twist is the desired one" in ok
+
+    def gap(log):
+        coop = log["phase"] == [str(n) for n in log["phase_names"]].index("cooperate")
+        log["V_WO_achieved_right"][coop, 3] += 0.05
+        for arm in ("left", "right"):
+            log[f"V_WO_sent_{arm}"][coop, 3] += 0.05
+
+    runs = _with_log(results, tmp_path, "ex3", gap)
+    bad = mission3.numbers(runs)["runs"]["ex3"]
+    assert not bad["one_twist"] and not bad["coop_agrees"]
+    text = _section_text(runs, mission3, "mission3.html.j2")
+    assert "the pair carries one twist" not in text and "did not always carry one twist" in text
+    assert "the cooperative twist is the desired one" not in text
+    assert "the cooperative twist is not the desired one" in text
+    assert f"{bad['pair']['linear_m_s']:.2e} m/s" in text
 
 
 def test_every_figure_has_units_on_both_axes_and_legends(report):
@@ -174,9 +305,9 @@ def test_every_figure_has_units_on_both_axes_and_legends(report):
 
 
 def test_thresholds_are_drawn_where_a_task_has_one(report, results):
-    summary = json.loads((results / "ex2" / "summary.json").read_text())
+    summary = json.loads((results / "ex2_stress" / "summary.json").read_text())
     h_min = summary["scenario"]["cell"]["min_altitude"]["h_min_m"]
-    (fig,) = [f.figure for f in report.book.figures if f.key == "fig-ex2-heights"]
+    (fig,) = [f.figure for f in report.book.figures if f.key == "fig-ex2_stress-heights"]
     (ax,) = fig.get_axes()
     flat = [ln for ln in ax.get_lines() if np.ptp(ln.get_ydata()) == 0 and len(set(ln.get_xdata())) > 1]
     assert any(np.isclose(ln.get_ydata()[0], h_min) for ln in flat), (
