@@ -139,7 +139,7 @@ def small_multiples(
     fig, axes = new_figure(nrows, ncols, row_in + 0.25, legends=False, sharey=ylim is not None)
     for i, ax in enumerate(axes):
         if i >= len(names):
-            ax.set_visible(False)
+            fig.delaxes(ax)
             continue
         name = names[i]
         y = np.asarray(series[name], dtype=float)
@@ -150,8 +150,7 @@ def small_multiples(
         ax.tick_params(labelsize=7)
         ax.grid(True, linewidth=0.3)
         mark_switches(ax, switches, label=False)
-        if i % ncols == 0 or ylim is None:  # a shared y axis: its label once, on the left
-            ax.set_ylabel(ylabel, fontsize=7.5)
+        ax.set_ylabel(ylabel, fontsize=7 if i % ncols == 0 else 6, labelpad=1)
         last_row = i + ncols >= len(names)
         if last_row:
             ax.set_xlabel("time t [s]", fontsize=7.5)

@@ -138,7 +138,7 @@ def grasp_figure(run: Run) -> F.Figure:
     ok = np.isfinite(log["rigid_error_m"])
     axes[1].semilogy(t[ok], np.maximum(log["rigid_error_m"][ok], 1e-12), label="position change [m]")
     axes[1].semilogy(t[ok], np.maximum(log["rigid_error_rad"][ok], 1e-12), label="orientation change [rad]")
-    F.time_axes(axes[1], "relative pose change [m], [rad]", run.switches)
+    F.time_axes(axes[1], "pose change [m], [rad]", run.switches)
     F.finish(axes[1])
     F.annotate_actions(axes[0], t, run.switches, str(log["phase_names"][0]))
     return fig
@@ -197,8 +197,12 @@ def _numbers(run: Run) -> dict:
         desired = log["V_WO_desired"]
         d["carry_s"] = float(np.sum(carry) * dt)
         d["ramp_s"] = C.ramp_s(log, carry, active)
-        d["twist_gap"] = {key: C.twist_gap(log[key], desired, active, dt) for key in ("V_WO", "V_WO_right")}
-        d["tools_apart"] = C.twist_gap(log["V_WO_right"], log["V_WO"], carry, dt)
+        r = run.summary["scenario"]["cell"]["object_length_m"] / 2
+        d["radius_m"] = r
+        d["twist_gap"] = {
+            key: C.twist_gap(log[key], desired, active, dt, r) for key in ("V_WO", "V_WO_right")
+        }
+        d["tools_apart"] = C.twist_gap(log["V_WO_right"], log["V_WO"], carry, dt, r)
         d["agree"] = all(g["agree"] for g in d["twist_gap"].values())
         dist = log["tool_distance_m"][carry]
         d["tool_distance_span_m"] = float(np.max(dist) - np.min(dist))

@@ -117,14 +117,17 @@ def _numbers(run: Run) -> dict:
         desired = log["V_WO_desired"]
         ctx["cooperate_s"] = float(np.sum(coop) * dt)
         ctx["ramp_s"] = C.ramp_s(log, coop, active)
+        r = run.summary["scenario"]["cell"]["object_length_m"] / 2
+        ctx["radius_m"] = r
         ctx["gaps"] = {
-            stage: {arm: C.twist_gap(log[f"V_WO_{stage}_{arm}"], desired, active, dt) for arm in AGENTS}
+            stage: {arm: C.twist_gap(log[f"V_WO_{stage}_{arm}"], desired, active, dt, r) for arm in AGENTS}
             for stage, _ in STAGES
         }
         ctx["tracking"] = {
-            arm: C.twist_gap(log[f"V_WO_achieved_{arm}"], log[f"V_WO_sent_{arm}"], coop, dt) for arm in AGENTS
+            arm: C.twist_gap(log[f"V_WO_achieved_{arm}"], log[f"V_WO_sent_{arm}"], coop, dt, r)
+            for arm in AGENTS
         }
-        ctx["pair"] = C.twist_gap(log["V_WO_achieved_right"], log["V_WO_achieved_left"], coop, dt)
+        ctx["pair"] = C.twist_gap(log["V_WO_achieved_right"], log["V_WO_achieved_left"], coop, dt, r)
         ctx["one_twist"] = bool(ctx["pair"]["agree"])
         ctx["one_twist_fraction"] = ONE_TWIST_RELATIVE
         ctx["coop_agrees"] = all(g["agree"] for g in ctx["gaps"]["sent"].values())

@@ -94,31 +94,45 @@ def comparison_table(kin: Run, dyn: Run) -> Table:
 
         return get
 
-    row("landing starts [s]", g("switch_times_s", "landing"))
+    def pair(label, f1, f2, u1, u2):
+        rows.append(
+            (label, *("-" if f1(r) is None else f"{_fmt(f1(r), ' ' + u1)}, {_fmt(f2(r), ' ' + u2)}" for r in (kin, dyn)))
+        )
+
     row("touchdown [s]", g("landing", "touchdown_t_s"))
     row("misalignment at touchdown [deg]", g("landing", "landed_misalignment_deg"))
     row("hull clearance at the landing's end [m]", g("landing", "hull_clearance_at_landing_end_m"))
-    row("vehicle motion from touchdown [m]", g("landed", "vehicle_position_change_m"))
-    row("vehicle rotation from touchdown [deg]", g("landed", "vehicle_rotation_change_deg"))
-    row("vehicle motion from rest [m]", g("dynamics", "landed", "from_rest", "vehicle_position_change_m"))
-    row(
-        "vehicle rotation from rest [deg]",
-        g("dynamics", "landed", "from_rest", "vehicle_rotation_change_deg"),
+    pair(
+        "vehicle motion from touchdown",
+        g("landed", "vehicle_position_change_m"),
+        g("landed", "vehicle_rotation_change_deg"),
+        "m",
+        "deg",
     )
-    row("vehicle motion in manipulation [m]", g("manipulation", "vehicle_position_change_m"))
-    row("vehicle rotation in manipulation [deg]", g("manipulation", "vehicle_rotation_change_deg"))
-    row("tool's final distance [m]", g("tool_final_distance_m"))
-    row("tool axis from down at the end [deg]", g("tool_final_axis_angle_deg"))
+    pair(
+        "vehicle motion from rest",
+        g("dynamics", "landed", "from_rest", "vehicle_position_change_m"),
+        g("dynamics", "landed", "from_rest", "vehicle_rotation_change_deg"),
+        "m",
+        "deg",
+    )
+    pair(
+        "vehicle motion in manipulation",
+        g("manipulation", "vehicle_position_change_m"),
+        g("manipulation", "vehicle_rotation_change_deg"),
+        "m",
+        "deg",
+    )
+    pair("tool at the end: distance, axis from down", g("tool_final_distance_m"), g("tool_final_axis_angle_deg"), "m", "deg")
     row("joints within limits", g("joint_limits_respected"))
-    row("largest thrust / limit", g("dynamics", "max_thrust_use"))
-    row("steps with a thruster saturated", g("dynamics", "thrust_saturated_steps"))
-    row("largest arm torque / limit", g("dynamics", "max_torque_use"))
-    row("contact force at rest, mean [N]", g("dynamics", "landed", "contact_force_mean_n"))
-    row("contact force at rest, min-max [N]", lambda r: None)
+    row("largest thrust, arm torque / limit [-]", lambda r: None)
+    rows[-1] = (rows[-1][0], "-", f"{_fmt(g('dynamics', 'max_thrust_use')(dyn))}, {_fmt(g('dynamics', 'max_torque_use')(dyn))}")
+    row("contact force at rest: mean [N]", g("dynamics", "landed", "contact_force_mean_n"))
     rows[-1] = (
-        rows[-1][0],
+        "contact force at rest: mean, min-max [N]",
         "-",
-        _range(
+        f"{rows[-1][2]}, "
+        + _range(
             g("dynamics", "landed", "contact_force_min_n")(dyn),
             g("dynamics", "landed", "contact_force_max_n")(dyn),
         ),
