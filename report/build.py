@@ -256,10 +256,20 @@ def write_pdf(html: str, out_dir: Path) -> tuple[Path, dict[str, int]]:
     os.replace(tmp, path)
     total = len(document.pages)
     start = next((i for i, p in enumerate(document.pages) if APPENDIX_ANCHOR in p.anchors), total)
-    return path, {"total": total, "main": start, "appendix": total - start, "sections": _section_pages(document)}
+    sections = _section_pages(document)
+    return path, {"total": total, "main": start, "appendix": total - start, "sections": sections}
 
 
-SECTION_ANCHORS = ("summary", "method", "mission1", "m1-dynamics", "mission2", "mission3", "dynamics", "robustness")
+SECTION_ANCHORS = (
+    "summary",
+    "method",
+    "mission1",
+    "m1-dynamics",
+    "mission2",
+    "mission3",
+    "dynamics",
+    "robustness",
+)
 """The main body's sections in the order of the report (``_section_pages`` counts each one's pages)."""
 
 

@@ -66,7 +66,11 @@ def navigation_figure(run: Run) -> F.Figure:
     F.time_axes(axes[1], "attitude [rad]", run.switches, xlabel=False)
     ma = _uvms(run)["min_altitude"]
     axes[2].plot(
-        t, log["altitude_m"], color=F.PALETTE["measured"], label="altimeter (held reading)", drawstyle="steps-post"
+        t,
+        log["altitude_m"],
+        color=F.PALETTE["measured"],
+        label="altimeter (held reading)",
+        drawstyle="steps-post",
     )
     axes[2].plot(t, log["true_altitude_m"], color=F.PALETTE["true"], linestyle="--", label="true altitude")
     axes[2].axhline(ma["h_min_m"], **F.THRESHOLD_STYLE, label=f"h_min = {ma['h_min_m']:g} m")
@@ -183,7 +187,8 @@ def safety_figure(relief: Run | None, tilted: Run | None) -> F.Figure:
     if relief is not None:
         log, ma = relief.plot_log, _uvms(relief)["min_altitude"]
         ax = axes[0]
-        ax.plot(log["t"], log["true_altitude_m"], color=F.PALETTE["true"], label=f"{relief.name}: true altitude [m]")
+        true = f"{relief.name}: true altitude [m]"
+        ax.plot(log["t"], log["true_altitude_m"], color=F.PALETTE["true"], label=true)
         ax.plot(
             log["t"],
             log["altitude_m"],
@@ -192,7 +197,8 @@ def safety_figure(relief: Run | None, tilted: Run | None) -> F.Figure:
             linewidth=0.8,
             label="altimeter [m]",
         )
-        ax.plot(log["t"], log["A/min_altitude"][:, 0], color=F.colour("min_altitude"), label="A min_altitude [-]")
+        A = log["A/min_altitude"][:, 0]
+        ax.plot(log["t"], A, color=F.colour("min_altitude"), label="A min_altitude [-]")
         ax.axhline(ma["h_min_m"], **F.THRESHOLD_STYLE, label=f"h_min = {ma['h_min_m']:g} m")
         edge = ma["h_min_m"] + ma["buffer_m"]
         ax.axhline(edge, **F.BUFFER_STYLE, label=f"h_min + buffer = {edge:g} m")
@@ -201,7 +207,8 @@ def safety_figure(relief: Run | None, tilted: Run | None) -> F.Figure:
     if tilted is not None:
         log, ha = tilted.plot_log, _uvms(tilted)["horizontal_attitude"]
         ax = axes[1]
-        ax.plot(log["t"], log["horizontal_attitude_rad"], color=F.PALETTE["true"], label=f"{tilted.name}: tilt [rad]")
+        tilt = f"{tilted.name}: tilt [rad]"
+        ax.plot(log["t"], log["horizontal_attitude_rad"], color=F.PALETTE["true"], label=tilt)
         ax.plot(
             log["t"],
             log["A/horizontal_attitude"][:, 0],
@@ -226,7 +233,8 @@ def landing_figure(run: Run) -> F.Figure:
     switches = [sw for sw in run.switches if sw["t_s"] >= t0]
     fig, axes = F.new_figure(2, 1, 1.25)
     ax = axes[0]
-    ax.plot(t, log["hull_clearance_m"][mask], color=F.PALETTE["true"], label="hull clearance (true: lowest bottom point)")
+    true = "hull clearance (true: lowest bottom point)"
+    ax.plot(t, log["hull_clearance_m"][mask], color=F.PALETTE["true"], label=true)
     ax.plot(
         t,
         log["predicted_clearance_m"][mask],
@@ -245,7 +253,8 @@ def landing_figure(run: Run) -> F.Figure:
     F.time_axes(ax, "clearance [m]", switches, xlabel=False)
     F.finish(ax, ncol=2)
     ax = axes[1]
-    ax.plot(t, log["in_contact"][mask], color=F.PALETTE["true"], drawstyle="steps-post", label="in contact (held) [-]")
+    contact = "in contact (held) [-]"
+    ax.plot(t, log["in_contact"][mask], color=F.PALETTE["true"], drawstyle="steps-post", label=contact)
     ax.plot(
         t,
         np.linalg.norm(log["current_m_s"][mask], axis=1),
@@ -280,9 +289,10 @@ def q5_figure(run: Run) -> F.Figure:
     mask = run.plot_mask("fixed_base_manipulation")
     t = log["t"][mask]
     fig, axes = F.new_figure(1, 2, 1.7, sharex=False)
-    axes[0].plot(t, log["tool_goal_distance_m"][mask], color=F.colour("tool_position"), label="tool to its goal")
+    c = F.colour("tool_position")
+    axes[0].plot(t, log["tool_goal_distance_m"][mask], color=c, label="tool to its goal")
     axes[0].axhline(0.01, **F.THRESHOLD_STYLE, label="1 cm")
-    axes[1].plot(t, np.max(np.abs(log["qdot"][mask]), axis=1), color=F.colour("tool_position"), label="max_j |qdot_j|")
+    axes[1].plot(t, np.max(np.abs(log["qdot"][mask]), axis=1), color=c, label="max_j |qdot_j|")
     F.time_axes(axes[0], "tool-goal distance [m]", [])
     F.time_axes(axes[1], "max_j |qdot_j| [rad/s]", [])
     for ax in axes:

@@ -129,7 +129,7 @@ def grasp_figure(run: Run) -> F.Figure:
     """Tool-to-tool distance [m] over the run, and the rigid-grasp error since the grasp."""
     log = run.plot_log
     t = log["t"]
-    fig, axes = F.new_figure(2, 1, 1.2)
+    fig, axes = F.new_figure(2, 1, 1.3)
     axes[0].plot(t, log["tool_distance_m"], label="tool-to-tool distance")
     length = run.summary["scenario"]["cell"]["object_length_m"]
     axes[0].axhline(length, **F.THRESHOLD_STYLE, label=f"object length {length:g} m")

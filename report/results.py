@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -16,6 +17,60 @@ PLOT_POINTS = 600
 """Samples per plotted line: a 5 ms log of 30 s has 6000; the figures (and the PDF) need far fewer."""
 
 
+class LazyLog(Mapping):
+    """A read-only mapping of one ``log.npz``: an array is read (and kept) when first asked for."""
+
+    def __init__(self, path: Path):
+        self._path = path
+        self._npz = None
+        self._arrays: dict[str, np.ndarray] = {}
+
+    def _file(self):
+        if self._npz is None:
+            self._npz = np.load(self._path)
+        return self._npz
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        if key not in self._arrays:
+            self._arrays[key] = self._file()[key]
+        return self._arrays[key]
+
+    def __contains__(self, key) -> bool:
+        return key in self._arrays or key in self._file().files
+
+    def __iter__(self):
+        return iter(self._file().files)
+
+    def __len__(self) -> int:
+        return len(self._file().files)
+
+
+class ThinnedLog(Mapping):
+    """Every ``len(t) / points``-th sample (first and last kept) of each time series of a log; other
+    arrays as they are. Read-only, each array thinned once, when first asked for."""
+
+    def __init__(self, log: Mapping[str, np.ndarray], points: int):
+        self._log = log
+        self._n = n = len(log["t"])
+        self._k = np.unique(np.r_[np.arange(0, n, max(1, -(-n // points))), n - 1])
+        self._arrays: dict[str, np.ndarray] = {}
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        if key not in self._arrays:
+            v = self._log[key]
+            self._arrays[key] = v[self._k] if v.ndim >= 1 and v.shape[0] == self._n else v
+        return self._arrays[key]
+
+    def __contains__(self, key) -> bool:
+        return key in self._log
+
+    def __iter__(self):
+        return iter(self._log)
+
+    def __len__(self) -> int:
+        return len(self._log)
+
+
 @dataclass
 class Run:
     """One results folder: ``summary.json`` (scenario, run stats, switches, metrics) and ``log.npz``."""
@@ -23,7 +78,7 @@ class Run:
     name: str
     path: Path
     summary: dict
-    _log: dict[str, np.ndarray] | None = field(default=None, repr=False)
+    _log: LazyLog | None = field(default=None, repr=False)
 
     @property
     def metrics(self) -> dict:
@@ -43,20 +98,18 @@ class Run:
         return p if p.is_file() else None
 
     @property
-    def log(self) -> dict[str, np.ndarray]:
-        """Every array of ``log.npz`` (loaded once)."""
+    def log(self) -> Mapping[str, np.ndarray]:
+        """The arrays of ``log.npz`` by key, each read from the file when first asked for (the summary
+        needs a run's activations only: reading all of 49 runs' logs cost seconds of a build)."""
         if self._log is None:
-            with np.load(self.path / "log.npz") as f:
-                self._log = {k: f[k] for k in f.files}
+            self._log = LazyLog(self.path / "log.npz")
         return self._log
 
     @functools.cached_property
-    def plot_log(self) -> dict[str, np.ndarray]:
+    def plot_log(self) -> Mapping[str, np.ndarray]:
         """The log thinned to at most ``PLOT_POINTS`` samples (first and last kept), for figures only:
-        numbers quoted in the text come from the full ``log``."""
-        n = len(self.log["t"])
-        k = np.unique(np.r_[np.arange(0, n, max(1, -(-n // PLOT_POINTS))), n - 1])
-        return {key: (v[k] if v.ndim >= 1 and v.shape[0] == n else v) for key, v in self.log.items()}
+        numbers quoted in the text come from the full ``log``. Each array thinned when asked for."""
+        return ThinnedLog(self.log, PLOT_POINTS)
 
     def plot_mask(self, action: str) -> np.ndarray:
         names = [str(n) for n in self.log["phase_names"]]

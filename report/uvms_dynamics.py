@@ -96,7 +96,13 @@ def comparison_table(kin: Run, dyn: Run) -> Table:
 
     def pair(label, f1, f2, u1, u2):
         rows.append(
-            (label, *("-" if f1(r) is None else f"{_fmt(f1(r), ' ' + u1)}, {_fmt(f2(r), ' ' + u2)}" for r in (kin, dyn)))
+            (
+                label,
+                *(
+                    "-" if f1(r) is None else f"{_fmt(f1(r), ' ' + u1)}, {_fmt(f2(r), ' ' + u2)}"
+                    for r in (kin, dyn)
+                ),
+            )
         )
 
     row("touchdown [s]", g("landing", "touchdown_t_s"))
@@ -123,10 +129,17 @@ def comparison_table(kin: Run, dyn: Run) -> Table:
         "m",
         "deg",
     )
-    pair("tool at the end: distance, axis from down", g("tool_final_distance_m"), g("tool_final_axis_angle_deg"), "m", "deg")
+    pair(
+        "tool at the end: distance, axis from down",
+        g("tool_final_distance_m"),
+        g("tool_final_axis_angle_deg"),
+        "m",
+        "deg",
+    )
     row("joints within limits", g("joint_limits_respected"))
     row("largest thrust, arm torque / limit [-]", lambda r: None)
-    rows[-1] = (rows[-1][0], "-", f"{_fmt(g('dynamics', 'max_thrust_use')(dyn))}, {_fmt(g('dynamics', 'max_torque_use')(dyn))}")
+    use = (_fmt(g("dynamics", "max_thrust_use")(dyn)), _fmt(g("dynamics", "max_torque_use")(dyn)))
+    rows[-1] = (rows[-1][0], "-", ", ".join(use))
     row("contact force at rest: mean [N]", g("dynamics", "landed", "contact_force_mean_n"))
     rows[-1] = (
         "contact force at rest: mean, min-max [N]",

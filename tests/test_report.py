@@ -292,12 +292,14 @@ def test_every_figure_has_units_on_both_axes_and_legends(report):
                 a.get_xlabel() for a in axes if a.get_subplotspec().colspan == ax.get_subplotspec().colspan
             ]
             assert any(UNIT.search(x) for x in xlabels), f"{f.key}: no x label with a unit in {xlabels}"
-            if len(ax.get_lines()) > 1:
-                assert ax.get_legend() is not None, f"{f.key}: {len(ax.get_lines())} lines and no legend"
+            data = [ln.get_label() for ln in ax.get_lines() if not ln.get_label().startswith("_")]
+            if len(data) > 1:  # an unlabelled line is a marker (an action switch) the caption names
+                # small multiples: one legend for panels drawing the same series (in one of them)
+                legends = [ax.get_legend()] if ax.get_legend() else [a.get_legend() for a in axes]
                 # a long label wraps in the legend's column: the same words
-                shown = {" ".join(t.get_text().split()) for t in ax.get_legend().get_texts()}
-                data = [ln.get_label() for ln in ax.get_lines() if not ln.get_label().startswith("_")]
-                assert shown == set(data), f"{f.key}: legend {shown} vs lines {data}"
+                shown = [{" ".join(t.get_text().split()) for t in lg.get_texts()} for lg in legends if lg]
+                assert shown, f"{f.key}: {len(ax.get_lines())} lines and no legend"
+                assert set(data) in shown, f"{f.key}: legends {shown} vs lines {data}"
         svg = (report.html_path.parent / f.path).read_text()
         assert svg == f.svg and "<svg" in svg and svg.rstrip().endswith("</svg>")
     for f in report.book.figures:
@@ -433,8 +435,11 @@ def test_report_from_no_results_says_so_everywhere(tmp_path):
     for mission in QUESTIONS:
         body = text.split(f'<section id="{mission}"', 1)[1].split("</section>", 1)[0]
         assert "Not run" in body, mission
-    body = text.split('<section id="robustness"', 1)[1].split("</section>", 1)[0]
-    assert "Not run" in body and "nox -s robustness" in body
+    # no sweep: no robustness section, the summary names the command that makes it
+    assert '<section id="robustness"' not in text
+    summary = text.split('<section id="summary"', 1)[1].split("</section>", 1)[0]
+    assert "No runs" in summary
+    assert "nox -s robustness" in summary
     assert not r.book.figures
 
 
