@@ -3,6 +3,10 @@ that differ from them (the body of the report quotes the ones it discusses)."""
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+import json
+
 from report.results import Run
 from report.tables import Table, _fmt, flatten, unit_of
 
@@ -17,11 +21,38 @@ TITLES = {
 }
 
 
+FAMILIES = {"ex1_q4_": "Q4's landing grid"}
+"""Run-name prefix -> family: one table for all its runs (what they share, then what each varies)."""
+
+
 def _fields(scenario, mission: str) -> list[tuple[str, object]]:
     """(dotted path, value) of every field the mission reads, top-level ones first."""
     flat = dict(flatten(scenario))
     keep = COMMON + SECTIONS[mission]
     return [(p, v) for p, v in flat.items() if p.split(".")[0] in keep]
+
+
+def _dict_fields(scenario: dict, mission: str, prefix: str = "") -> list[tuple[str, object]]:
+    """``_fields`` of a scenario as ``summary.json`` holds it (nested dicts; lists are values)."""
+    out = []
+    for k, v in scenario.items():
+        if not prefix and k not in COMMON + SECTIONS[mission]:
+            continue
+        if isinstance(v, dict):
+            out.extend(_dict_fields(v, mission, f"{prefix}{k}."))
+        else:
+            out.append((f"{prefix}{k}", v))
+    return out
+
+
+@functools.cache
+def _defaults(mission: str) -> dict[str, object]:
+    """The default scenario's fields as ``summary.json`` writes a scenario (so that they compare)."""
+    from diagrams.results import _jsonable
+    from diagrams.scenario import Scenario
+
+    as_written = json.loads(json.dumps(_jsonable(dataclasses.asdict(Scenario()))))
+    return dict(_dict_fields(as_written, mission))
 
 
 def defaults_table(mission: str) -> Table:
@@ -38,11 +69,13 @@ def defaults_table(mission: str) -> Table:
 
 def differences(run: Run) -> list[tuple[str, object, object]]:
     """(parameter, value in the run, default) for every field the run's mission reads whose value
-    differs from the scenario default."""
-    from diagrams.scenario import Scenario
-
-    defaults = dict(_fields(Scenario(), run.mission))
-    return [(p, v, defaults[p]) for p, v in _fields(run.scenario, run.mission) if v != defaults[p]]
+    differs from the scenario default (from ``summary.json``: no scenario object rebuilt)."""
+    defaults = _defaults(run.mission)
+    return [
+        (p, v, defaults.get(p))
+        for p, v in _dict_fields(run.summary["scenario"], run.mission)
+        if v != defaults.get(p)
+    ]
 
 
 def differences_table(run: Run) -> Table:
@@ -55,9 +88,60 @@ def differences_table(run: Run) -> Table:
     )
 
 
+def _with_unit(path: str) -> str:
+    unit = unit_of(path.rsplit(".", 1)[-1])
+    return f"{path} [{unit}]" if unit else path
+
+
+def family_tables(prefix: str, title: str, runs: list[Run]) -> list[Table]:
+    """A family of runs in two tables: the changes every run makes alike (value, default), then per
+    run the parameters whose values vary within the family."""
+    diffs = {r.name: {p: (v, d) for p, v, d in differences(r)} for r in runs}
+    paths = list(dict.fromkeys(p for d in diffs.values() for p in d))
+    shared = [
+        p
+        for p in paths
+        if all(p in d for d in diffs.values()) and len({_fmt(d[p][0]) for d in diffs.values()}) == 1
+    ]
+    varying = [p for p in paths if p not in shared]
+    first = diffs[runs[0].name]
+    defaults = _defaults(runs[0].mission)
+    key = prefix.rstrip("_")
+    return [
+        Table(
+            ("parameter", "value", "default", "unit"),
+            tuple((p, _fmt(first[p][0]), _fmt(first[p][1]), unit_of(p.rsplit(".", 1)[-1])) for p in shared),
+            f"{prefix}* ({title}, {len(runs)} runs): the parameters all of them change alike from the "
+            f"defaults of {TITLES[runs[0].mission]}.",
+            f"tab-{key}-parameters",
+        ),
+        Table(
+            ("run", *(_with_unit(p) for p in varying)),
+            tuple(
+                (
+                    r.name.removeprefix(prefix),
+                    *(_fmt(diffs[r.name][p][0] if p in diffs[r.name] else defaults.get(p)) for p in varying),
+                )
+                for r in runs
+            ),
+            f"{prefix}*: per run, the parameters that vary within the family.",
+            f"tab-{key}-varying",
+        ),
+    ]
+
+
 def section(runs: dict[str, Run]) -> dict:
     missions = [m for m in SECTIONS if any(r.mission == m for r in runs.values())]
-    return {
-        "defaults": [defaults_table(m) for m in missions],
-        "runs": [differences_table(runs[n]) for n in sorted(runs) if runs[n].mission in SECTIONS],
-    }
+    tables, done = [], set()
+    for n in sorted(runs):
+        run = runs[n]
+        if run.mission not in SECTIONS or n in done:
+            continue
+        prefix = next((p for p in FAMILIES if n.startswith(p)), None)
+        if prefix is None:
+            tables.append(differences_table(run))
+            continue
+        family = [runs[m] for m in sorted(runs) if m.startswith(prefix) and runs[m].mission == run.mission]
+        done.update(r.name for r in family)
+        tables.extend(family_tables(prefix, FAMILIES[prefix], family))
+    return {"defaults": [defaults_table(m) for m in missions], "runs": tables}

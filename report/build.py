@@ -160,6 +160,7 @@ def build_report(
     from report import mission1, mission2, mission3
 
     timings: dict[str, float] = {}
+    cpu: dict[str, float] = {}  # the same stages' CPU time [s] of this process
     t0, cpu0 = time.perf_counter(), time.process_time()
     results_dir, out_dir = Path(results_dir), Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -170,33 +171,41 @@ def build_report(
     links = _RecordingLinks(out_dir)
     sections = {}
     for key, module in (("mission1", mission1), ("mission2", mission2), ("mission3", mission3)):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         sections[key] = module.section(runs, book, links)
         timings[key] = time.perf_counter() - t
+        cpu[key] = time.process_time() - c
     from report import appendix, dynamics, robustness, summary, uvms_dynamics
 
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     sections["dynamics"] = dynamics.section(runs, book, links)
     timings["dynamics"] = time.perf_counter() - t
+    cpu["dynamics"] = time.process_time() - c
     sections["robustness"] = robustness.section(results_dir)
+    t, c = time.perf_counter(), time.process_time()
     sections["summary"] = summary.section(runs)
     sections["appendix"] = appendix.section(runs)
+    timings["summary_appendix"] = time.perf_counter() - t
+    cpu["summary_appendix"] = time.process_time() - c
     sections["appendix"]["tasks"] = [
         sections[k]["tasks"] for k in ("mission1", "mission2", "mission3") if "tasks" in sections[k]
     ]
     sections["summary"]["optional"] = optional_runs(runs, sections["robustness"])
     links.prune()
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     sections["uvms_dynamics"] = uvms_dynamics.section(runs, book)
     timings["uvms_dynamics"] = time.perf_counter() - t
-    t = time.perf_counter()
+    cpu["uvms_dynamics"] = time.process_time() - c
+    t, c = time.perf_counter(), time.process_time()
     book.render(out_dir)
     timings["svg"] = time.perf_counter() - t
-    t = time.perf_counter()
+    cpu["svg"] = time.process_time() - c
+    t, c = time.perf_counter(), time.process_time()
     shots = job() if wanted else {}
     shown = {n: sel for mod in (mission1, mission2, mission3) for n, sel in mod.SHOWN.items()}
     shots = {n: _shown(v, shown.get(n)) for n, v in shots.items()}
     timings["screenshots_wait"] = time.perf_counter() - t
+    cpu["screenshots_wait"] = time.process_time() - c
     context = {
         "screenshots": {n: v for n, v in shots.items() if not isinstance(v, str)},
         "screenshot_errors": {n: v for n, v in shots.items() if isinstance(v, str)},
@@ -207,7 +216,7 @@ def build_report(
         "css": CSS_PATH.read_text(),
         "built": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
     }
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     template = _environment().get_template("report.html.j2")
     html = template.render(**context)
     # Figures are numbered in the order the text shows them (the sections make them in another order).
@@ -219,13 +228,16 @@ def build_report(
     html_path = out_dir / "report.html"
     html_path.write_text(html)
     timings["html"] = time.perf_counter() - t
+    cpu["html"] = time.process_time() - c
     pdf_path, pages = None, {}
     if pdf:
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         pdf_path, pages = write_pdf(html, out_dir)
         timings["pdf"] = time.perf_counter() - t
+        cpu["pdf"] = time.process_time() - c
     timings["total"] = time.perf_counter() - t0
     timings["cpu_main"] = time.process_time() - cpu0  # the wall time on an idle machine, about
+    timings.update({f"cpu_{k}": v for k, v in cpu.items()})
     return Report(html_path, pdf_path, book, context, timings, pages)
 
 

@@ -13,8 +13,9 @@ import yaml
 
 RESULT_FILES = ("summary.json", "log.npz")
 """A results folder holds at least these (``recording.html`` is optional)."""
-PLOT_POINTS = 600
-"""Samples per plotted line: a 5 ms log of 30 s has 6000; the figures (and the PDF) need far fewer."""
+PLOT_POINTS = 400
+"""Samples per plotted line: a 5 ms log of 30 s has 6000; the figures (and the PDF, whose time grows with
+every point of every SVG path) need far fewer: 400 over a 6.4 in wide panel."""
 
 
 class LazyLog(Mapping):
