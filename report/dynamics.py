@@ -116,13 +116,13 @@ def section(runs: dict[str, Run], book: F.FigureBook, links) -> dict:
         n_figures = len(book.figures)
         try:
             p = dyn.summary["scenario"]["cell"]["plant"]
-            figs = {
-                "dynamics": (
+            figs = {}
+            if not any(m.get("figures") for m in ctx["missions"].values()):  # one figure: the first pair's
+                figs["dynamics"] = (
                     dynamics_figure(dyn),
                     "per arm, the largest joint tracking error and torque use, and the bar's internal "
                     "wrench (left grip's part, object frame O; zero before the grasp).",
-                ),
-            }
+                )
             ctx["missions"][mission] = {
                 "available": True,
                 "kinematic": kin_name,

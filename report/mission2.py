@@ -30,6 +30,16 @@ def _active_joints(log: dict, key: str, q: np.ndarray, task) -> list[int]:
     return [int(np.argmin(margin))]
 
 
+def limits_source(run: Run, built: Run | None) -> Run:
+    """The run whose rebuilt diagram gives ``run``'s joint-limit tasks: ``built`` (a diagram the report
+    rebuilt already) when both runs have the same joint-limit numbers (the limits are the robot's; the
+    scenario sets buffer, gain, saturation and aim), else ``run`` itself (its diagram rebuilt)."""
+    if built is None:
+        return run
+    limits = [r.summary["scenario"]["cell"]["joint_limits"] for r in (run, built)]
+    return built if limits[0] == limits[1] and run.mission == built.mission else run
+
+
 def joints_figure(run: Run, limit_tasks: dict | None = None, activation_keys: dict | None = None) -> F.Figure:
     """Per arm, the joints whose limit task activates (else the one nearest a limit) [rad], each
     with its nearer limit (dashed) and buffer edge (dotted), in the arm's colour family
@@ -55,6 +65,11 @@ def joints_figure(run: Run, limit_tasks: dict | None = None, activation_keys: di
         F.finish(ax)
     F.annotate_actions(axes[0], log["t"], run.switches, str(log["phase_names"][0]))
     return fig
+
+
+def _limit_tasks(run: Run) -> dict:
+    h = run.sim.hierarchies["tpik"]
+    return {arm: h.tasks[f"joint_limits_{arm}"] for arm in ARMS}
 
 
 def activations_figure(run: Run) -> F.Figure:
@@ -280,7 +295,7 @@ def section(runs: dict[str, Run], book: F.FigureBook, links) -> dict:
             )
         else:
             figs["joints"] = (
-                joints_figure(run),
+                joints_figure(run, _limit_tasks(limits_source(run, runs.get(NOMINAL)))),
                 "the joints whose limit task activates, each with its nearer datasheet limit (dashed) and "
                 "buffer edge (dotted).",
             )

@@ -7,16 +7,17 @@ import numpy as np
 from controllers.missions.cooperative import COOP_TASK
 from report import compare as C
 from report import figures as F
-from report.mission2 import joints_figure
+from report.mission2 import joints_figure, limits_source
 from report.results import Run
 from report.tables import Table, switch_table, task_table, two_solve_hierarchy_table
 
 NOMINAL, STRESS, LOSSY = "ex3", "ex3_stress", "ex3_lossy"
 EXPECTED = (NOMINAL, STRESS, LOSSY)
-SCREENSHOTS = [NOMINAL, STRESS]
-"""Runs whose scene is rendered at the key instants."""
-SHOWN = {NOMINAL: [0, 1, 2], STRESS: [2]}
-"""The screenshots shown: ex3 at its start, at the grasp and at the goal; ex3_stress at its goal."""
+SCREENSHOTS = [STRESS]
+"""Runs whose scene is rendered at the key instants: ex3 looks as ex2 does (the same cell and bar; its
+recording is linked), so only the stress run, where the arms stop short."""
+SHOWN = {STRESS: [1, 2]}
+"""The screenshots shown: ex3_stress at the grasp and at the end."""
 AGENTS = ("left", "right")
 WHAT = {NOMINAL: "nominal", STRESS: "stress", LOSSY: "lossy link"}
 STAGES = (
@@ -249,7 +250,8 @@ def section(runs: dict[str, Run], book: F.FigureBook, links) -> dict:
                     "each agent's task activations (max over a task's rows), one panel each.",
                 )
             if name == STRESS:
-                h = run.sim.hierarchies  # the limit tasks' numbers (a diagram rebuilt: the stress run only)
+                # the limit tasks' numbers: from ex3's diagram when the two runs' limit numbers agree
+                h = limits_source(run, runs.get(NOMINAL)).sim.hierarchies
                 figs["joints"] = (
                     joints_figure(
                         run,
