@@ -766,3 +766,14 @@ def test_a_family_of_runs_is_one_summary_row():
     assert g.scenario == "ex1_q4_* (3 runs)" and g.outcome == "2 of 3 reached their goal"
     assert g.expected == "2 state an expectation; not met: ex1_q4_b" and not g.met_expectation
     assert g.final_error_m == 0.004 and g.safety == (("min_altitude", 0.9),)
+
+
+def test_every_cached_formula_is_the_one_its_text_renders():
+    """The formulas' SVG files (report/static/formulas, read instead of running mathtext's parser) are
+    what their current text renders: a changed formula gets a new file, never an old picture."""
+    from report import formulas
+
+    for key in formulas.FORMULAS:
+        path = formulas._cache_path(key, 11.0)
+        if path.is_file():
+            assert path.read_text() == formulas.render_formula(key), key
