@@ -28,13 +28,38 @@ NA = "n/a"
 
 @dataclass
 class Report:
-    """What a build produced: the files, the figures (matplotlib objects kept), the sections' contexts."""
+    """What a build produced: the files, the figures (matplotlib objects kept), the sections' contexts,
+    and the PDF's page counts (``pages``: total, main body before the appendix, appendix)."""
 
     html_path: Path
     pdf_path: Path | None
     book: FigureBook
     context: dict
     timings_s: dict[str, float] = field(default_factory=dict)
+    pages: dict[str, int] = field(default_factory=dict)
+
+
+APPENDIX_ANCHOR = "appendix"
+"""The id of the appendix's section: the main body is every page before the one holding it."""
+OPTIONAL = {
+    "ex1_dropout": "nox -s robustness",
+    "ex1_dropout_nan": "nox -s robustness",
+}
+"""Runs the main command (``nox -s ex1 ex2 ex3 report``) does not produce, and what does: the report
+shows their parts only when they exist, and says so once in the summary."""
+
+
+def optional_runs(runs: dict, robustness: dict) -> list[dict]:
+    """The optional parts: name, the command that produces it, whether it is in this report."""
+    out = [{"name": n, "command": c, "present": n in runs} for n, c in OPTIONAL.items()]
+    out.append(
+        {
+            "name": "the randomized sweeps (results/robustness/robustness.json)",
+            "command": "nox -s robustness",
+            "present": bool(robustness.get("available")),
+        }
+    )
+    return out
 
 
 def _environment() -> jinja2.Environment:
@@ -116,6 +141,15 @@ def _start_screenshots(results_dir: Path, names: list[str], out_dir: Path, enabl
     return wait
 
 
+def _shown(shots, which):
+    """The screenshots of a run the report shows: all (``which`` None), or those at the indices in
+    ``which`` (an int or a list of them; -1 the last), in that order."""
+    if isinstance(shots, str) or which is None:
+        return shots
+    picks = [which] if isinstance(which, int) else list(which)
+    return [shots[i] for i in picks if -len(shots) <= i < len(shots)]
+
+
 def build_report(
     results_dir: str | Path = "results",
     out_dir: str | Path = "report/build",
@@ -126,6 +160,7 @@ def build_report(
     from report import mission1, mission2, mission3
 
     timings: dict[str, float] = {}
+    cpu: dict[str, float] = {}  # the same stages' CPU time [s] of this process
     t0, cpu0 = time.perf_counter(), time.process_time()
     results_dir, out_dir = Path(results_dir), Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -136,27 +171,41 @@ def build_report(
     links = _RecordingLinks(out_dir)
     sections = {}
     for key, module in (("mission1", mission1), ("mission2", mission2), ("mission3", mission3)):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         sections[key] = module.section(runs, book, links)
         timings[key] = time.perf_counter() - t
+        cpu[key] = time.process_time() - c
     from report import appendix, dynamics, robustness, summary, uvms_dynamics
 
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     sections["dynamics"] = dynamics.section(runs, book, links)
     timings["dynamics"] = time.perf_counter() - t
+    cpu["dynamics"] = time.process_time() - c
     sections["robustness"] = robustness.section(results_dir)
+    t, c = time.perf_counter(), time.process_time()
     sections["summary"] = summary.section(runs)
     sections["appendix"] = appendix.section(runs)
+    timings["summary_appendix"] = time.perf_counter() - t
+    cpu["summary_appendix"] = time.process_time() - c
+    sections["appendix"]["tasks"] = [
+        sections[k]["tasks"] for k in ("mission1", "mission2", "mission3") if "tasks" in sections[k]
+    ]
+    sections["summary"]["optional"] = optional_runs(runs, sections["robustness"])
     links.prune()
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     sections["uvms_dynamics"] = uvms_dynamics.section(runs, book)
     timings["uvms_dynamics"] = time.perf_counter() - t
-    t = time.perf_counter()
+    cpu["uvms_dynamics"] = time.process_time() - c
+    t, c = time.perf_counter(), time.process_time()
     book.render(out_dir)
     timings["svg"] = time.perf_counter() - t
-    t = time.perf_counter()
+    cpu["svg"] = time.process_time() - c
+    t, c = time.perf_counter(), time.process_time()
     shots = job() if wanted else {}
+    shown = {n: sel for mod in (mission1, mission2, mission3) for n, sel in mod.SHOWN.items()}
+    shots = {n: _shown(v, shown.get(n)) for n, v in shots.items()}
     timings["screenshots_wait"] = time.perf_counter() - t
+    cpu["screenshots_wait"] = time.process_time() - c
     context = {
         "screenshots": {n: v for n, v in shots.items() if not isinstance(v, str)},
         "screenshot_errors": {n: v for n, v in shots.items() if isinstance(v, str)},
@@ -167,7 +216,7 @@ def build_report(
         "css": CSS_PATH.read_text(),
         "built": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
     }
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     template = _environment().get_template("report.html.j2")
     html = template.render(**context)
     # Figures are numbered in the order the text shows them (the sections make them in another order).
@@ -179,18 +228,23 @@ def build_report(
     html_path = out_dir / "report.html"
     html_path.write_text(html)
     timings["html"] = time.perf_counter() - t
-    pdf_path = None
+    cpu["html"] = time.process_time() - c
+    pdf_path, pages = None, {}
     if pdf:
-        t = time.perf_counter()
-        pdf_path = write_pdf(html, out_dir)
+        t, c = time.perf_counter(), time.process_time()
+        pdf_path, pages = write_pdf(html, out_dir)
         timings["pdf"] = time.perf_counter() - t
+        cpu["pdf"] = time.process_time() - c
     timings["total"] = time.perf_counter() - t0
     timings["cpu_main"] = time.process_time() - cpu0  # the wall time on an idle machine, about
-    return Report(html_path, pdf_path, book, context, timings)
+    timings.update({f"cpu_{k}": v for k, v in cpu.items()})
+    return Report(html_path, pdf_path, book, context, timings, pages)
 
 
-def write_pdf(html: str, out_dir: Path) -> Path:
-    """The PDF of the same HTML with weasyprint (local styles and fonts, no network)."""
+def write_pdf(html: str, out_dir: Path) -> tuple[Path, dict[str, int]]:
+    """The PDF of the same HTML with weasyprint (local styles and fonts, no network), and its page
+    counts: ``total``, ``main`` (the pages before the one holding ``APPENDIX_ANCHOR``; all of them if
+    there is no appendix) and ``appendix``."""
     import logging
 
     import weasyprint
@@ -212,7 +266,39 @@ def write_pdf(html: str, out_dir: Path) -> Path:
     tmp = path.with_name(f".{path.name}.tmp")
     document.write_pdf(tmp)
     os.replace(tmp, path)
-    return path
+    total = len(document.pages)
+    start = next((i for i, p in enumerate(document.pages) if APPENDIX_ANCHOR in p.anchors), total)
+    sections = _section_pages(document)
+    return path, {"total": total, "main": start, "appendix": total - start, "sections": sections}
+
+
+SECTION_ANCHORS = (
+    "summary",
+    "method",
+    "mission1",
+    "m1-dynamics",
+    "mission2",
+    "mission3",
+    "dynamics",
+    "robustness",
+)
+"""The main body's sections in the order of the report (``_section_pages`` counts each one's pages)."""
+
+
+def _section_pages(document) -> dict[str, float]:
+    """Pages [-] of each section of ``SECTION_ANCHORS`` present: from the page holding its anchor to the
+    page before the one holding the next anchor (a page two sections share counts for the later one)."""
+    first = {}
+    for i, page in enumerate(document.pages):
+        for a in (*SECTION_ANCHORS, APPENDIX_ANCHOR):
+            if a in page.anchors and a not in first:
+                first[a] = i
+    order = sorted(first.items(), key=lambda kv: kv[1])
+    out = {}
+    for (name, i), (_, j) in zip(order, order[1:] + [("end", len(document.pages))], strict=True):
+        if name != APPENDIX_ANCHOR:
+            out[name] = float(j - i)
+    return out
 
 
 def _relative_to(target: str, base: Path) -> str:
@@ -227,7 +313,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="report/build", help="output folder (default report/build/)")
     args = parser.parse_args(argv)
     report = build_report(args.results, args.out)
-    print(f"report: {report.html_path} and {report.pdf_path} in {report.timings_s['total']:.1f} s")
+    p = report.pages
+    print(
+        f"report: {report.html_path} and {report.pdf_path} in {report.timings_s['total']:.1f} s "
+        f"({p.get('main')} pages of main body, {p.get('appendix')} of appendix)"
+    )
     return 0
 
 

@@ -22,7 +22,7 @@ def _since(run: Run, action: str):
 
 def trajectories_figure(kin: Run, dyn: Run) -> F.Figure:
     """The vehicle's horizontal path and depth in both worlds."""
-    fig, axes = F.new_figure(1, 2, 2.6, sharex=False)
+    fig, axes = F.new_figure(1, 2, 1.9, sharex=False)
     for run, style in ((kin, "-"), (dyn, "--")):
         log = run.plot_log
         p = log["X_WV"][:, :3, 3]
@@ -43,7 +43,7 @@ def trajectories_figure(kin: Run, dyn: Run) -> F.Figure:
 def landed_motion_figure(kin: Run, dyn: Run) -> F.Figure:
     """From touchdown on: the vehicle's displacement and rotation, both worlds, with the 0.1 m/s
     current on and the vehicle-frozen command at zero."""
-    fig, axes = F.new_figure(2, 1, 2.0)
+    fig, axes = F.new_figure(2, 1, 1.1)
     from controllers.se3 import rotation_log
 
     for run, style in ((kin, "-"), (dyn, "--")):
@@ -66,53 +66,6 @@ def landed_motion_figure(kin: Run, dyn: Run) -> F.Figure:
     F.time_axes(axes[1], "rotation [deg]", [])
     for ax in axes:
         F.finish(ax, loc="best")
-    return fig
-
-
-def effort_figure(dyn: Run) -> F.Figure:
-    """The dynamic run's thrusts (against the T200's limit), arm torques (against their effort limits)
-    and the seabed's vertical force on the hull against its net weight in water."""
-    log = dyn.plot_log
-    d = dyn.metrics["dynamics"]
-    fig, axes = F.new_figure(3, 1, 1.9)
-    t = log["t"]
-    for i in range(log["thrust_n"].shape[1]):
-        axes[0].plot(t, log["thrust_n"][:, i], linewidth=0.8, label=f"thruster {i + 1}")
-    limit = d["thrust_limit_n"][0]
-    axes[0].axhline(limit, **F.THRESHOLD_STYLE, label=f"+-{limit:g} N")
-    axes[0].axhline(-limit, **F.THRESHOLD_STYLE)
-    F.time_axes(axes[0], "thrust [N]", dyn.switches, xlabel=False)
-    F.finish(axes[0], ncol=5)
-    use = np.abs(log["arm_torque_n_m"]) / np.asarray(d["effort_limit_n_m"])
-    for j in range(use.shape[1]):
-        axes[1].plot(t, use[:, j], linewidth=0.8, label=f"joint {j + 1}")
-    axes[1].axhline(1.0, **F.THRESHOLD_STYLE, label="limit")
-    F.time_axes(axes[1], "|torque| / limit [-]", dyn.switches, xlabel=False)
-    F.finish(axes[1], ncol=4)
-    axes[2].plot(t, log["contact_force_n"], label="seabed's vertical force on the hull")
-    W = d["net_weight_in_water_n"]
-    axes[2].axhline(W, **F.THRESHOLD_STYLE, label=f"net weight in water {W:.0f} N")
-    F.time_axes(axes[2], "force [N]", dyn.switches)
-    F.finish(axes[2], loc="upper left")
-    return fig
-
-
-def twist_figure(dyn: Run) -> F.Figure:
-    """The vehicle twist the TPIK commands against the one the hull has (vehicle frame)."""
-    log = dyn.plot_log
-    fig, axes = F.new_figure(2, 1, 2.0)
-    labels = ("wx", "wy", "wz", "vx", "vy", "vz")
-    for i in range(3):
-        axes[0].plot(log["t"], log["nu"][:, 3 + i], label=f"{labels[3 + i]} commanded")
-        axes[0].plot(
-            log["t"], log["nu_measured"][:, 3 + i], linestyle="--", label=f"{labels[3 + i]} measured"
-        )
-        axes[1].plot(log["t"], log["nu"][:, i], label=f"{labels[i]} commanded")
-        axes[1].plot(log["t"], log["nu_measured"][:, i], linestyle="--", label=f"{labels[i]} measured")
-    F.time_axes(axes[0], "linear [m/s]", dyn.switches, xlabel=False)
-    F.time_axes(axes[1], "angular [rad/s]", dyn.switches)
-    for ax in axes:
-        F.finish(ax, ncol=3)
     return fig
 
 
@@ -141,31 +94,58 @@ def comparison_table(kin: Run, dyn: Run) -> Table:
 
         return get
 
-    row("landing starts [s]", g("switch_times_s", "landing"))
+    def pair(label, f1, f2, u1, u2):
+        rows.append(
+            (
+                label,
+                *(
+                    "-" if f1(r) is None else f"{_fmt(f1(r), ' ' + u1)}, {_fmt(f2(r), ' ' + u2)}"
+                    for r in (kin, dyn)
+                ),
+            )
+        )
+
     row("touchdown [s]", g("landing", "touchdown_t_s"))
     row("misalignment at touchdown [deg]", g("landing", "landed_misalignment_deg"))
     row("hull clearance at the landing's end [m]", g("landing", "hull_clearance_at_landing_end_m"))
-    row("vehicle motion from touchdown [m]", g("landed", "vehicle_position_change_m"))
-    row("vehicle rotation from touchdown [deg]", g("landed", "vehicle_rotation_change_deg"))
-    row("vehicle motion from rest [m]", g("dynamics", "landed", "from_rest", "vehicle_position_change_m"))
-    row(
-        "vehicle rotation from rest [deg]",
-        g("dynamics", "landed", "from_rest", "vehicle_rotation_change_deg"),
+    pair(
+        "vehicle motion from touchdown",
+        g("landed", "vehicle_position_change_m"),
+        g("landed", "vehicle_rotation_change_deg"),
+        "m",
+        "deg",
     )
-    row("vehicle motion in manipulation [m]", g("manipulation", "vehicle_position_change_m"))
-    row("vehicle rotation in manipulation [deg]", g("manipulation", "vehicle_rotation_change_deg"))
-    row("tool's final distance [m]", g("tool_final_distance_m"))
-    row("tool axis from down at the end [deg]", g("tool_final_axis_angle_deg"))
+    pair(
+        "vehicle motion from rest",
+        g("dynamics", "landed", "from_rest", "vehicle_position_change_m"),
+        g("dynamics", "landed", "from_rest", "vehicle_rotation_change_deg"),
+        "m",
+        "deg",
+    )
+    pair(
+        "vehicle motion in manipulation",
+        g("manipulation", "vehicle_position_change_m"),
+        g("manipulation", "vehicle_rotation_change_deg"),
+        "m",
+        "deg",
+    )
+    pair(
+        "tool at the end: distance, axis from down",
+        g("tool_final_distance_m"),
+        g("tool_final_axis_angle_deg"),
+        "m",
+        "deg",
+    )
     row("joints within limits", g("joint_limits_respected"))
-    row("largest thrust / limit", g("dynamics", "max_thrust_use"))
-    row("steps with a thruster saturated", g("dynamics", "thrust_saturated_steps"))
-    row("largest arm torque / limit", g("dynamics", "max_torque_use"))
-    row("contact force at rest, mean [N]", g("dynamics", "landed", "contact_force_mean_n"))
-    row("contact force at rest, min-max [N]", lambda r: None)
+    row("largest thrust, arm torque / limit [-]", lambda r: None)
+    use = (_fmt(g("dynamics", "max_thrust_use")(dyn)), _fmt(g("dynamics", "max_torque_use")(dyn)))
+    rows[-1] = (rows[-1][0], "-", ", ".join(use))
+    row("contact force at rest: mean [N]", g("dynamics", "landed", "contact_force_mean_n"))
     rows[-1] = (
-        rows[-1][0],
+        "contact force at rest: mean, min-max [N]",
         "-",
-        _range(
+        f"{rows[-1][2]}, "
+        + _range(
             g("dynamics", "landed", "contact_force_min_n")(dyn),
             g("dynamics", "landed", "contact_force_max_n")(dyn),
         ),
@@ -210,20 +190,6 @@ def section(runs: dict[str, Run], book: F.FigureBook) -> dict:
                     landed_motion_figure(kin, dyn),
                     "From touchdown to the end (the vehicle-frozen command at zero, the 0.1 m/s current on): "
                     "how far the vehicle moves and turns in each world.",
-                ),
-                "effort": book.add(
-                    "fig-ex1-dyn-effort",
-                    effort_figure(dyn),
-                    f"{DYNAMIC}: thrusts against the T200's limit, arm torques against their effort limits, "
-                    "and "
-                    "the seabed's vertical force on the hull against its net weight in water.",
-                ),
-                "twist": book.add(
-                    "fig-ex1-dyn-twist",
-                    twist_figure(dyn),
-                    f"{DYNAMIC}: the vehicle twist the TPIK commands (solid) and the one the hull has "
-                    "(dashed), "
-                    "vehicle frame.",
                 ),
             },
         }
