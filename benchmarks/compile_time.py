@@ -67,10 +67,12 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     rows = [measure(level, args.calls) for level in args.levels]
     reference = rows[0]
-    print(f"{'NUMBA_OPT':>9}  {'compile [s CPU]':>15}  {'per call [us CPU]':>17}  same bits as level {reference['opt']}")
+    head = ("NUMBA_OPT", "compile [s CPU]", "per call [us CPU]", f"same bits as level {reference['opt']}")
+    print(f"{head[0]:>9}  {head[1]:>15}  {head[2]:>17}  {head[3]}")
     for r in rows:
         same = r["ydot_hex"] == reference["ydot_hex"] and r["K_hex"] == reference["K_hex"]
-        print(f"{r['opt']:>9}  {r['compile_cpu_s']:>15.1f}  {r['call_cpu_us']:>17.1f}  {'yes' if same else 'NO'}")
+        verdict = "yes" if same else "NO"
+        print(f"{r['opt']:>9}  {r['compile_cpu_s']:>15.1f}  {r['call_cpu_us']:>17.1f}  {verdict}")
     return 0
 
 

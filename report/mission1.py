@@ -90,11 +90,7 @@ def activations_figure(run: Run) -> F.Figure:
     """Total activations [-] of every task of the hierarchy (max over its rows), one small panel
     each: the tasks that stay at 0 (the safety tasks on the lab's route) are drawn too."""
     log = run.plot_log
-    series = {
-        name: np.max(log[f"A/{name}"], axis=1)
-        for name in run.task_names()
-        if f"A/{name}" in log
-    }
+    series = {name: np.max(log[f"A/{name}"], axis=1) for name in run.task_names() if f"A/{name}" in log}
     return F.small_multiples(log["t"], series, "A [-]", run.switches, ncols=5, row_in=0.45)
 
 

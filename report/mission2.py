@@ -76,11 +76,7 @@ def activations_figure(run: Run) -> F.Figure:
     """Total activations (internal x transition) [-] of every task, one small panel each (a
     multi-row task: its largest row)."""
     log = run.plot_log
-    series = {
-        name: np.nanmax(log[f"A/{name}"], axis=1)
-        for name in run.task_names()
-        if f"A/{name}" in log
-    }
+    series = {name: np.nanmax(log[f"A/{name}"], axis=1) for name in run.task_names() if f"A/{name}" in log}
     return F.small_multiples(log["t"], series, "A [-]", run.switches, ncols=4, row_in=0.5)
 
 

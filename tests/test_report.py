@@ -19,6 +19,7 @@ from diagrams.cli import EXIT_OK, main
 from diagrams.run import build, run_scenario
 from diagrams.scenario import load_scenario
 from report.build import build_report
+from tests.browser import need
 
 ROOT = Path(__file__).resolve().parents[1]
 UNIT = re.compile(r"\[[^\]]+\]")
@@ -474,40 +475,7 @@ def test_cli_report_subcommand(tmp_path, capsys):
 
 # --- in a browser and as PDF pages (Debian's chromium driven by Playwright; pdftoppm) ------------------
 
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--enable-unsafe-swiftshader",
-]
-
-
-def _need(tool_missing: list[str]) -> None:
-    """Skip with a clear message outside CI; in CI a missing tool is a failure (.ci/run installs them)."""
-    if tool_missing:
-        message = "the browser/PDF test needs " + ", ".join(tool_missing)
-        if os.environ.get("CI"):
-            pytest.fail(message + " (.ci/run installs them)")
-        pytest.skip(message + ": apt-get install chromium poppler-utils; pip install playwright")
-
-
-@pytest.fixture(scope="module")
-def browser():
-    missing = [] if CHROMIUM.is_file() else [str(CHROMIUM)]
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError:
-        missing.append("the playwright Python package")
-    _need(missing)
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_ARGS)
-        yield b
-        b.close()
+# the browser, its flags and the skip-or-fail rule: tests/browser.py
 
 
 def _visit(browser, url: str, shot: Path, settle_ms: int = 0) -> dict:
@@ -575,7 +543,7 @@ def test_recording_is_small(results, name):
 
 
 def test_pdf_pages_are_not_blank(report, tmp_path):
-    _need([] if shutil.which("pdftoppm") else ["pdftoppm"])
+    need([] if shutil.which("pdftoppm") else ["pdftoppm"])
     subprocess.run(["pdftoppm", "-r", "40", "-png", str(report.pdf_path), str(tmp_path / "page")], check=True)
     pages = sorted(tmp_path.glob("page-*.png"))
     assert len(pages) >= 10

@@ -24,7 +24,6 @@ import pytest
 from diagrams.run import run_scenario
 from diagrams.scenario import load_scenario
 from diagrams.scene_views import MAX_WIDTH_FILL, fit_view, image_extent, look_at
-from tests.test_report import CHROMIUM, CHROMIUM_ARGS, _need
 
 ROOT = Path(__file__).resolve().parents[1]
 SHORT_S = 0.5
@@ -65,20 +64,6 @@ def recordings(tmp_path_factory) -> dict[str, Path]:
     return paths
 
 
-@pytest.fixture(scope="module")
-def chromium():
-    missing = [] if CHROMIUM.is_file() else [str(CHROMIUM)]
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError:
-        missing.append("the playwright Python package")
-    _need(missing)
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=str(CHROMIUM), headless=True, args=CHROMIUM_ARGS)
-        yield browser
-        browser.close()
-
-
 def _wait_until_loaded(page, timeout_s: float = 60.0) -> None:
     """Until the scene's mesh count holds for a second and every texture is decoded."""
     last, steady = None, 0
@@ -114,12 +99,12 @@ def _changed(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.any(np.abs(a.astype(int) - b.astype(int)) > DIFFERS, axis=2)
 
 
-def opening_view_measures(chromium, recording: Path, name: str, out_png: Path) -> dict[str, float]:
+def opening_view_measures(browser, recording: Path, name: str, out_png: Path) -> dict[str, float]:
     """The robot's and the seabed's shares of the opening view, the robot's height share and the
     seabed's mean luminance (0..1); the view is saved as ``out_png``."""
     from PIL import Image
 
-    view = chromium.new_page(viewport=VIEWPORT)
+    view = browser.new_page(viewport=VIEWPORT)
     try:
         view.goto(recording.resolve().as_uri(), wait_until="load", timeout=120_000)
         _wait_until_loaded(view)
@@ -142,8 +127,8 @@ def opening_view_measures(chromium, recording: Path, name: str, out_png: Path) -
 
 
 @pytest.mark.parametrize("name", list(ROBOTS))
-def test_opening_view_shows_the_robot_large_and_the_seabed_lit(chromium, recordings, tmp_path, name):
-    m = opening_view_measures(chromium, recordings[name], name, tmp_path / f"{name}-opening.png")
+def test_opening_view_shows_the_robot_large_and_the_seabed_lit(browser, recordings, tmp_path, name):
+    m = opening_view_measures(browser, recordings[name], name, tmp_path / f"{name}-opening.png")
     print(name, {k: round(v, 3) for k, v in m.items()})
     assert m["robot_fraction"] >= MIN_ROBOT_FRACTION, m
     assert m["robot_height_fraction"] >= MIN_ROBOT_HEIGHT_FRACTION, m

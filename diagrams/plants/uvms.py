@@ -124,8 +124,12 @@ def seabed_sdf_text(nodule_p_W, mesh_uri: str | None = "seabed.obj", nodule_uri:
     x, y, z = (float(c) for c in nodule_p_W)
 
     def material(uri, colour):
-        return "" if uri.endswith(".gltf") else f"""
+        return (
+            ""
+            if uri.endswith(".gltf")
+            else f"""
         <material><diffuse>{colour}</diffuse></material>"""
+        )
 
     mesh_visual = (
         f"""
