@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from controllers.hierarchy import Action, ActionState, UnifiedHierarchy
 from controllers.limits import scale_to_limits
-from controllers.mission import MissionPlan, MissionState, Switch
+from controllers.mission import STALLED, MissionPlan, MissionState, Switch
 from controllers.missions.bimanual import ACTIONS, BimanualParams, build_bimanual
 from controllers.missions.cell import GraspGeometry, grasp_offsets
 from controllers.se3 import pose, pose_error, rotation_exp, rotation_log
@@ -584,7 +584,8 @@ def tool_snapshot(tool_poses, object_poses=None, t=0.0):
     frames = {f"tool_{arm}": FrameState(X, np.zeros((6, n))) for arm, X in tool_poses.items()}
     for arm, X in (object_poses or {}).items():
         frames[f"object_{arm}"] = FrameState(X, np.zeros((6, n)))
-    return Snapshot(t, n, np.zeros(n), frames=frames)
+    # what the supervisor's stall watch adds to every snapshot (not stalled)
+    return Snapshot(t, n, np.zeros(n), frames=frames, values={STALLED: np.array([0.0])})
 
 
 def test_mission2_plan_grasp_switch_captures_the_offsets(mission2):

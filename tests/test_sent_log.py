@@ -3,17 +3,22 @@ the command that produced ``q[k+1]`` and the phase and activations that produced
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from controllers.mission import STALLED
 from diagrams.run import build
 from diagrams.scenario import load_scenario
 from diagrams.simulation import run_simulation
 from diagrams.systems.controller import compute_command
 
 ROOT = Path(__file__).resolve().parents[1]
+
+NOT_STALLED = np.array([0.0])
+"""The stall watch's verdict the supervisor adds to the plan's snapshot in a run that never stalls."""
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +52,8 @@ def test_logged_phase_and_activations_are_those_that_produced_the_command(run):
     switch_rows = []
     for k, t in enumerate(log["t"]):
         snapshot = kinematics.snapshot(q[k], t, "bimanual", state.memory)
-        new = sim.plan.step(state, snapshot)
+        # the supervisor's stall watch adds its verdict to the plan's snapshot (this run never stalls)
+        new = sim.plan.step(state, replace(snapshot, values={**snapshot.values, STALLED: NOT_STALLED}))
         if new is not state:
             switch_rows.append(k)
             state = new

@@ -3,15 +3,20 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from controllers.mission import STALLED
 from diagrams.run import simulate
 from diagrams.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
+
+NOT_STALLED = np.array([0.0])
+"""The stall watch's verdict the supervisor adds to the plan's snapshot in a run that never stalls."""
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +50,8 @@ def test_sent_command_is_the_hierarchys_scaled_uniformly_within_the_limits(fast)
     sent = np.hstack([log["qdot_left"], log["qdot_right"]])
     for k, t in enumerate(log["t"]):
         snapshot = kinematics.snapshot(q[k], t, "bimanual", state.memory)
-        new = sim.plan.step(state, snapshot)
+        # the supervisor's stall watch adds its verdict to the plan's snapshot (this run never stalls)
+        new = sim.plan.step(state, replace(snapshot, values={**snapshot.values, STALLED: NOT_STALLED}))
         if new is not state:  # a switch: the controller sees the new memory (the grasp)
             state = new
             snapshot = kinematics.snapshot(q[k], t, "bimanual", state.memory)
