@@ -30,8 +30,10 @@ def dynamics_figure(dyn: Run) -> F.Figure:
     axes[0].axhline(TRACKING_BOUND_RAD, **F.THRESHOLD_STYLE, label=f"bound {TRACKING_BOUND_RAD:g} rad")
     axes[1].axhline(1.0, **F.THRESHOLD_STYLE, label="effort limit")
     W = log["F_internal"]
-    axes[2].plot(log["t"], np.linalg.norm(W[:, 3:], axis=1), color="tab:brown", label="|force| [N]")
-    axes[2].plot(log["t"], np.linalg.norm(W[:, :3], axis=1), color="tab:gray", label="|torque| [N m]")
+    axes[2].plot(log["t"], np.linalg.norm(W[:, 3:], axis=1), color=F.PALETTE["force"], label="|force| [N]")
+    axes[2].plot(
+        log["t"], np.linalg.norm(W[:, :3], axis=1), color=F.PALETTE["torque"], label="|torque| [N m]"
+    )
     F.time_axes(axes[0], "max_j |q_ref - q| [rad]", dyn.switches, xlabel=False)
     F.time_axes(axes[1], "max_j |tau| / limit [-]", dyn.switches, xlabel=False)
     F.time_axes(axes[2], "internal wrench [N], [N m]", dyn.switches)

@@ -20,8 +20,6 @@ LEFT_IN, RIGHT_IN, LEGEND_IN = 0.95, 0.1, 1.6
 stand beside the data, never on it."""
 LEGEND_CHARS = 22
 """Longest line of a legend entry [characters at 7 pt]: longer labels wrap to fit the column."""
-COMPONENT_COLOURS = ("tab:red", "tab:green", "tab:blue")
-"""x, y, z components (angular or linear) in every twist plot."""
 PALETTE = {
     # arms and agents: one colour each, the same in every figure
     "left": "#1f77b4",
@@ -46,15 +44,57 @@ PALETTE = {
     "workspace": "#c5b0d5",
     "tool_position": "#9467bd",
     "tool_axis_down": "#c49c94",
-    "stale_depth_hold": "#c7c7c7",
+    "stale_depth_hold": "#7b4173",
     # signals compared in one plot
     "desired": "black",
     "achieved": "#2ca02c",
     "sent": "#9467bd",
     "true": "#444444",
     "measured": "#bd9e39",
+    "command": "#3182bd",
+    "reference": "#9467bd",
+    "middle": "#bcbd22",
+    # components (angular or linear) of a vector: the same in every plot
+    "x": "#d62728",
+    "y": "#2ca02c",
+    "z": "#1f77b4",
+    "linear": "#1f77b4",
+    "angular": "#ff7f0e",
+    "force": "#8c564b",
+    "torque": "#7f7f7f",
+    # mission 1's variants: Q4's alignment gains [1/s], Q5/Q6's waypoints, the two worlds
+    "gain_0.001": "#1f77b4",
+    "gain_0.1": "#ff7f0e",
+    "gain_1": "#2ca02c",
+    "lab_waypoint": "#d62728",
+    "far_waypoint": "#1f77b4",
+    "kinematic": "#1f77b4",
+    "dynamic": "#ff7f0e",
+    "nodule": "black",
+    # joints of one arm (q1 ... q7)
+    "q1": "#1f77b4",
+    "q2": "#ff7f0e",
+    "q3": "#2ca02c",
+    "q4": "#d62728",
+    "q5": "#9467bd",
+    "q6": "#8c564b",
+    "q7": "#e377c2",
 }
-"""One colour per arm, agent and task (and per role of a compared signal), defined once."""
+"""One colour per arm, agent and task (and per role of a compared signal, component, variant and
+joint), defined once: no figure of the report uses matplotlib's colour cycle or a literal colour
+(``tests/test_report_palette.py``)."""
+COMPONENT_COLOURS = (PALETTE["x"], PALETTE["y"], PALETTE["z"])
+"""x, y, z components (angular or linear) in every twist plot."""
+NEUTRALS = {
+    "threshold": "black",
+    "buffer": "grey",
+    "switch": "0.55",
+    "zero": "0.3",
+    "shade": "0.85",
+    "stale": "grey",
+}
+"""The greys that mark rather than plot data: thresholds, buffer edges, action switches, a zero line,
+a task's ramp and a stale sensor's stretches (shaded)."""
 _FALLBACK = ("#393b79", "#637939", "#8c6d31", "#843c39", "#7b4173", "#3182bd", "#e6550d", "#31a354")
 
 
@@ -72,8 +112,8 @@ def colour(name: str) -> str:
     return _FALLBACK[sum(map(ord, name)) % len(_FALLBACK)]
 
 
-THRESHOLD_STYLE = {"color": "black", "linestyle": "--", "linewidth": 0.9}
-BUFFER_STYLE = {"color": "grey", "linestyle": ":", "linewidth": 0.9}
+THRESHOLD_STYLE = {"color": NEUTRALS["threshold"], "linestyle": "--", "linewidth": 0.9}
+BUFFER_STYLE = {"color": NEUTRALS["buffer"], "linestyle": ":", "linewidth": 0.9}
 
 _SVG_METADATA = re.compile(r"<metadata>.*?</metadata>\s*|<!DOCTYPE[^>]*>\s*", re.S)
 
@@ -199,7 +239,7 @@ def mark_switches(ax: Axes, switches: list[dict], label: bool = True) -> None:
     for i, sw in enumerate(switches):
         ax.axvline(
             sw["t_s"],
-            color="0.55",
+            color=NEUTRALS["switch"],
             linewidth=0.8,
             linestyle="-.",
             label="action switch" if label and i == 0 else None,

@@ -30,7 +30,6 @@ LANDING_NAMES = {
     "gate": "the descent gate only",
     "gate_floor": "gate and floor",
 }
-GAIN_COLOURS = ("tab:blue", "tab:orange", "tab:green")
 
 
 def _tasks(run: Run):
@@ -111,7 +110,8 @@ def q4_figure(runs: dict[str, Run], heading: str = Q4_HEADINGS[0][0]) -> F.Figur
     for col, variant in enumerate(variants):
         top, bottom = axes[col], axes[len(variants) + col]
         top.set_title(LANDING_NAMES[variant].split(" (")[0], fontsize=7.5, loc="left", pad=2)
-        for (_, gain), colour in zip(Q4_GAINS, GAIN_COLOURS, strict=True):
+        for _, gain in Q4_GAINS:
+            colour = F.PALETTE[f"gain_{gain:g}"]
             run = runs.get(Q4_RUNS[(variant, gain, heading)])
             if run is None:
                 continue
@@ -121,7 +121,7 @@ def q4_figure(runs: dict[str, Run], heading: str = Q4_HEADINGS[0][0]) -> F.Figur
             label = f"gain {gain:g} 1/s"
             top.plot(t, np.rad2deg(log["misalignment_rad"][mask]), color=colour, label=label)
             bottom.plot(t, log["predicted_clearance_m"][mask] - target, color=colour, label=label)
-        top.axhline(0.0, color="0.3", linewidth=0.6)
+        top.axhline(0.0, color=F.NEUTRALS["zero"], linewidth=0.6)
         for ax in (top, bottom):
             ax.grid(True, linewidth=0.3)
             ax.tick_params(labelsize=7)
@@ -270,10 +270,10 @@ def landing_figure(run: Run) -> F.Figure:
 
 
 Q5_Q6_RUNS = (
-    (Q5_RUN, "lab's waypoint, without", "tab:red", "--"),
-    (NOMINAL, "lab's waypoint, with", "tab:red", "-"),
-    (Q6_RUNS["without"], "far waypoint, without", "tab:blue", "--"),
-    (Q6_RUNS["with"], "far waypoint, with", "tab:blue", "-"),
+    (Q5_RUN, "lab's waypoint, without", F.PALETTE["lab_waypoint"], "--"),
+    (NOMINAL, "lab's waypoint, with", F.PALETTE["lab_waypoint"], "-"),
+    (Q6_RUNS["without"], "far waypoint, without", F.PALETTE["far_waypoint"], "--"),
+    (Q6_RUNS["with"], "far waypoint, with", F.PALETTE["far_waypoint"], "-"),
 )
 """Q5 and Q6's runs in one figure: name, legend (waypoint, workspace task), colour, style."""
 
@@ -336,15 +336,24 @@ def dropout_figure(runs: list[Run]) -> F.Figure:
         log = run.plot_log
         t = log["t"]
         top, bottom = axes[2 * i], axes[2 * i + 1]
-        top.plot(t, log["altitude_m"], drawstyle="steps-post", label=f"{run.name}: altimeter (held reading)")
-        top.plot(t, log["true_altitude_m"], linestyle="--", label="true altitude")
-        bottom.plot(t, log["nu"][:, 5], color="tab:blue", label="vehicle v_z command [m/s]")
+        top.plot(
+            t,
+            log["altitude_m"],
+            color=F.PALETTE["measured"],
+            drawstyle="steps-post",
+            label=f"{run.name}: altimeter (held reading)",
+        )
+        top.plot(t, log["true_altitude_m"], color=F.PALETTE["true"], linestyle="--", label="true altitude")
+        bottom.plot(t, log["nu"][:, 5], color=F.PALETTE["command"], label="vehicle v_z command [m/s]")
         bottom.plot(
-            t, log["A/stale_depth_hold"][:, 0], color="tab:purple", label="stale_depth_hold activation [-]"
+            t,
+            log["A/stale_depth_hold"][:, 0],
+            color=F.colour("stale_depth_hold"),
+            label="stale_depth_hold activation [-]",
         )
         for t0, t1 in _stale_spans(run):  # the caption names the shading (legends list lines)
             for ax in (top, bottom):
-                ax.axvspan(t0, t1, color="grey", alpha=0.25)
+                ax.axvspan(t0, t1, color=F.NEUTRALS["stale"], alpha=0.25)
         F.time_axes(top, "altitude [m]", run.switches, xlabel=False)
         F.time_axes(bottom, "v_z [m/s], activation [-]", run.switches, xlabel=i == len(runs) - 1)
         for ax in (top, bottom):

@@ -55,7 +55,9 @@ def joints_figure(run: Run, limit_tasks: dict | None = None, activation_keys: di
         task = limit_tasks[arm]
         q = log[f"q_{arm}"]
         for j in _active_joints(run.log, keys[arm], run.log[f"q_{arm}"], task):
-            (line,) = ax.plot(log["t"], q[:, j], linewidth=1.1, label=f"{arm} q{j + 1}")
+            (line,) = ax.plot(
+                log["t"], q[:, j], color=F.PALETTE[f"q{j + 1}"], linewidth=1.1, label=f"{arm} q{j + 1}"
+            )
             near_max = np.max(q[:, j]) - task.q_mid[j] > task.q_mid[j] - np.min(q[:, j])
             limit = task.q_max[j] if near_max else task.q_min[j]
             edge = limit - task.buffer if near_max else limit + task.buffer
@@ -125,7 +127,7 @@ def twists_figure(
         for key, label, colour, style, width in sources:
             ax.plot(t, log[key][mask][:, i], color=colour, linestyle=style, linewidth=width, label=label)
         if ramp.any():
-            ax.axvspan(t[ramp][0], t[ramp][-1], color="0.85", zorder=0)
+            ax.axvspan(t[ramp][0], t[ramp][-1], color=F.NEUTRALS["shade"], zorder=0)
         ax.set_title(f"{sym}_{'xyz'[i % 3]}", fontsize=7.5, loc="left", pad=2)
         ax.set_ylabel(f"object {sym} [{unit}]", fontsize=7.5)
         ax.tick_params(labelsize=7)
@@ -141,14 +143,24 @@ def grasp_figure(run: Run) -> F.Figure:
     log = run.plot_log
     t = log["t"]
     fig, axes = F.new_figure(2, 1, 1.3)
-    axes[0].plot(t, log["tool_distance_m"], label="tool-to-tool distance")
+    axes[0].plot(t, log["tool_distance_m"], color=F.colour("rigid_grasp"), label="tool-to-tool distance")
     length = run.summary["scenario"]["cell"]["object_length_m"]
     axes[0].axhline(length, **F.THRESHOLD_STYLE, label=f"object length {length:g} m")
     F.time_axes(axes[0], "distance [m]", run.switches, xlabel=False)
     F.finish(axes[0])
     ok = np.isfinite(log["rigid_error_m"])
-    axes[1].semilogy(t[ok], np.maximum(log["rigid_error_m"][ok], 1e-12), label="position change [m]")
-    axes[1].semilogy(t[ok], np.maximum(log["rigid_error_rad"][ok], 1e-12), label="orientation change [rad]")
+    axes[1].semilogy(
+        t[ok],
+        np.maximum(log["rigid_error_m"][ok], 1e-12),
+        color=F.PALETTE["linear"],
+        label="position change [m]",
+    )
+    axes[1].semilogy(
+        t[ok],
+        np.maximum(log["rigid_error_rad"][ok], 1e-12),
+        color=F.PALETTE["angular"],
+        label="orientation change [rad]",
+    )
     F.time_axes(axes[1], "pose change [m], [rad]", run.switches)
     F.finish(axes[1])
     F.annotate_actions(axes[0], t, run.switches, str(log["phase_names"][0]))
@@ -169,8 +181,8 @@ def joint_limit_curve_figure(run: Run, arm: str = "left", joint: int = 3) -> F.F
         a.append(v.a[joint])
         xdot.append(v.xdot[joint])
     fig, axes = F.new_figure(1, 2, 1.6, sharex=False)
-    axes[0].plot(qs, a, label="activation a")
-    axes[1].plot(qs, xdot, color="tab:purple", label="reference")
+    axes[0].plot(qs, a, color=F.colour("joint_limits"), label="activation a")
+    axes[1].plot(qs, xdot, color=F.PALETTE["reference"], label="reference")
     for ax in axes:
         ax.axvline(task.q_min[joint], **F.THRESHOLD_STYLE, label="limits")
         ax.axvline(task.q_max[joint], **F.THRESHOLD_STYLE)
@@ -178,7 +190,9 @@ def joint_limit_curve_figure(run: Run, arm: str = "left", joint: int = 3) -> F.F
             task.q_min[joint] + task.buffer, **F.BUFFER_STYLE, label=f"buffer edges ({task.buffer:g} rad)"
         )
         ax.axvline(task.q_max[joint] - task.buffer, **F.BUFFER_STYLE)
-        ax.axvline(task.q_mid[joint], color="tab:olive", linewidth=0.8, label="middle (q_max + q_min)/2")
+        ax.axvline(
+            task.q_mid[joint], color=F.PALETTE["middle"], linewidth=0.8, label="middle (q_max + q_min)/2"
+        )
         ax.set_xlabel(f"{arm} q{joint + 1} [rad]")
         ax.grid(True, linewidth=0.3)
         F.finish(ax)

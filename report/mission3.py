@@ -52,7 +52,7 @@ def policy_twists_figure(run: Run) -> F.Figure:
                 V = np.linalg.norm(log[f"V_WO_{stage}_{arm}"][mask][:, rows], axis=1)
                 ax.plot(t, V, color=F.colour(arm), linestyle=style, linewidth=1.3, label=f"{arm} agent")
             if ramp.any():
-                ax.axvspan(t[ramp][0], t[ramp][-1], color="0.85", zorder=0)
+                ax.axvspan(t[ramp][0], t[ramp][-1], color=F.NEUTRALS["shade"], zorder=0)
             if row == 0:
                 ax.set_title(title, fontsize=7, loc="left", pad=2)
             ax.set_ylabel(f"object {sym} [{unit}]", fontsize=7)

@@ -23,13 +23,14 @@ def _since(run: Run, action: str):
 def trajectories_figure(kin: Run, dyn: Run) -> F.Figure:
     """The vehicle's horizontal path and depth in both worlds."""
     fig, axes = F.new_figure(1, 2, 1.9, sharex=False)
-    for run, style in ((kin, "-"), (dyn, "--")):
+    for run, world, style in ((kin, "kinematic", "-"), (dyn, "dynamic", "--")):
         log = run.plot_log
         p = log["X_WV"][:, :3, 3]
-        axes[0].plot(p[:, 0], p[:, 1], linestyle=style, label=run.name)
-        axes[1].plot(log["t"], p[:, 2], linestyle=style, label=run.name)
+        c = F.PALETTE[world]
+        axes[0].plot(p[:, 0], p[:, 1], color=c, linestyle=style, label=run.name)
+        axes[1].plot(log["t"], p[:, 2], color=c, linestyle=style, label=run.name)
     p_N = kin.plot_log["p_nodule"][0]
-    axes[0].plot([p_N[0]], [p_N[1]], "k*", label="nodule")
+    axes[0].plot([p_N[0]], [p_N[1]], "*", color=F.PALETTE["nodule"], label="nodule")
     axes[0].set_xlabel("x [m]")
     axes[0].set_ylabel("y [m]")
     axes[0].set_aspect("equal", adjustable="datalim")
@@ -46,7 +47,8 @@ def landed_motion_figure(kin: Run, dyn: Run) -> F.Figure:
     fig, axes = F.new_figure(2, 1, 1.1)
     from controllers.se3 import rotation_log
 
-    for run, style in ((kin, "-"), (dyn, "--")):
+    for run, world, style in ((kin, "kinematic", "-"), (dyn, "dynamic", "--")):
+        c = F.PALETTE[world]
         landed = run.metrics.get("landed") or {}
         t0 = landed.get("from_t_s")
         if t0 is None:
@@ -56,10 +58,14 @@ def landed_motion_figure(kin: Run, dyn: Run) -> F.Figure:
         X = log["X_WV"][m]
         t = log["t"][m]
         axes[0].plot(
-            t, 1e3 * np.linalg.norm(X[:, :3, 3] - X[0, :3, 3], axis=1), linestyle=style, label=run.name
+            t,
+            1e3 * np.linalg.norm(X[:, :3, 3] - X[0, :3, 3], axis=1),
+            color=c,
+            linestyle=style,
+            label=run.name,
         )
         rot = [np.rad2deg(np.linalg.norm(rotation_log(X[0, :3, :3].T @ Xk[:3, :3]))) for Xk in X]
-        axes[1].plot(t, rot, linestyle=style, label=run.name)
+        axes[1].plot(t, rot, color=c, linestyle=style, label=run.name)
     axes[0].axhline(10.0, **F.THRESHOLD_STYLE, label="1 cm")
     axes[1].axhline(0.5, **F.THRESHOLD_STYLE, label="0.5 deg")
     F.time_axes(axes[0], "displacement [mm]", [], xlabel=False)
