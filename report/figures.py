@@ -31,6 +31,7 @@ PALETTE = {
     "tool_pose": "#9467bd",
     "joint_limits": "#ff7f0e",
     "min_altitude": "#17becf",
+    "landing_min_altitude": "#9edae5",
     "stop": "#7f7f7f",
     "vehicle_frozen": "#8c564b",
     "vehicle_position": "#2ca02c",
