@@ -42,7 +42,8 @@ def limits_source(run: Run, built: Run | None) -> Run:
 
 def joints_figure(run: Run, limit_tasks: dict | None = None, activation_keys: dict | None = None) -> F.Figure:
     """Per arm, the joints whose limit task activates (else the one nearest a limit) [rad], each
-    with its nearer limit (dashed) and buffer edge (dotted), in the arm's colour family
+    with its nearer limit (dashed) and buffer edge (dotted), each joint in its palette colour
+    (q1 ... q7, the same in both arms' panels)
     (``limit_tasks``: arm -> its JointLimitsTask; ``activation_keys``: arm -> its ``A/`` log key;
     default mission 2's)."""
     log = run.plot_log
