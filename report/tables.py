@@ -134,6 +134,7 @@ def parameter_table(
 TASK_ATTRIBUTES = (
     ("gain", "gain [1/s]"),
     ("h_min", "threshold [m]"),
+    ("max", "threshold"),
     ("buffer", "buffer"),
     ("aim_beyond", "aim beyond the buffer"),
     ("max_rate", "saturation [rad/s]"),
@@ -141,6 +142,18 @@ TASK_ATTRIBUTES = (
     ("max_linear", "saturation [m/s]"),
     ("max_angular", "saturation [rad/s]"),
 )
+
+
+THRESHOLD_UNITS = {"WorkspaceTask": "m", "HorizontalAttitudeTask": "rad"}
+"""The unit of the threshold ``max``, its ``buffer`` and ``aim_beyond`` for the tasks whose threshold
+is not a minimum altitude ``h_min`` (metres) or a joint limit (radians)."""
+
+
+def _threshold_unit(task) -> str:
+    """The unit of a task's threshold, buffer and aim beyond the buffer."""
+    if hasattr(task, "h_min"):
+        return "m"
+    return THRESHOLD_UNITS.get(type(task).__name__, "rad")
 
 
 def task_table(hierarchy, caption: str = "", key: str = "") -> Table:
@@ -152,9 +165,8 @@ def task_table(hierarchy, caption: str = "", key: str = "") -> Table:
             for attr, label in TASK_ATTRIBUTES:
                 if hasattr(task, attr):
                     value = getattr(task, attr)
-                    if attr in ("buffer", "aim_beyond"):
-                        unit = "m" if hasattr(task, "h_min") else "rad"
-                        label = f"{label} [{unit}]"
+                    if attr in ("max", "buffer", "aim_beyond"):
+                        label = f"{label} [{_threshold_unit(task)}]"
                     numbers.append(f"{label} {_fmt(float(value))}")
             rows.append((task.name, type(task).__name__, task.kind.value, str(task.dim), "; ".join(numbers)))
     return Table(("task", "class", "kind", "rows", "numbers"), tuple(rows), caption, key)
