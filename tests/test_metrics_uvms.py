@@ -112,12 +112,14 @@ def test_velocity_scale_activations_and_clearance_minima(sim, log):
 
 def test_stale_report_counts_stretches_in_seconds_and_the_descent_from_the_last_fresh_row(sim, log):
     """Two stale stretches: rows 10-16 (7 samples = 35 ms) and 30-32 (3); the first three NaN. The
-    vehicle is 0.2 m below row 9's depth at row 14; a 1 m dip at row 20, while fresh, is not counted."""
+    vehicle is 0.05 m below row 9's depth at row 10 (the stretch's first), 0.2 m at row 14: 0.2 m from
+    row 9; a 1 m dip at row 20, while fresh, is not counted."""
     dt = sim.scenario.dt_s
     log["altitude_stale"][10:17] = True
     log["altitude_stale"][30:33] = True
     log["altitude_m"][10:13] = np.nan
     z0 = log["X_WV"][0, 2, 3]
+    log["X_WV"][10, 2, 3] = z0 - 0.05
     log["X_WV"][14, 2, 3] = z0 - 0.2
     log["X_WV"][20, 2, 3] = z0 - 1.0
     a = uvms_metrics(sim, log)["altimeter"]
