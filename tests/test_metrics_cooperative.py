@@ -93,8 +93,11 @@ def test_sent_twist_gap_counted_after_the_ramp_in_only_and_per_agent(sim, log, d
 
 
 def test_achieved_against_sent_per_agent_during_cooperate(sim, log):
-    """Left achieves 4 mrad/s about z more than it sent (row 150); right (3, 4, 0) mm/s more (row
-    160); 1 m/s off in end (row 400) is not cooperate's."""
+    """Left sent 0.09 m/s where 0.1 m/s was desired and achieved 4 mrad/s about z more than it sent
+    (row 150: 4 mrad/s from the sent, not from the desired); right (3, 4, 0) mm/s more (row 160);
+    1 m/s off in end (row 400) is not cooperate's."""
+    log["V_WO_sent_left"][150, 3] = 0.09
+    log["V_WO_achieved_left"][150, 3] = 0.09
     log["V_WO_achieved_left"][150, 2] += 0.004
     log["V_WO_achieved_right"][160, 3:] += [0.003, 0.004, 0.0]
     log["V_WO_achieved_left"][400, 3] = 1.0
