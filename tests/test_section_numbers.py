@@ -14,6 +14,7 @@ transition, so that the grasp comes near 3.6 s and ``carry`` / ``cooperate`` hol
 from __future__ import annotations
 
 import copy
+import html
 import json
 import math
 import re
@@ -29,11 +30,11 @@ from diagrams.plants.terrain import Terrain
 from diagrams.plants.uvms import HULL_CENTRE_V, HULL_SIZE_M, NODULE_P_W, X_WV_from_eta
 from diagrams.run import run_scenario
 from diagrams.scenario import load_scenario
-from report import compare, mission1, mission2, mission3
+from report import compare, dynamics, mission1, mission2, mission3, uvms_dynamics
 from report.build import _environment
 from report.ex1_runs import Q4_GAINS, Q4_HEADINGS, Q4_RUNS, Q4_VARIANTS, scenario_for
 from report.figures import FigureBook
-from report.results import load_runs
+from report.results import Run, load_runs
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
@@ -154,10 +155,10 @@ def _runs_with(runs, altered_root: Path, names) -> dict:
 
 
 def _render(template: str, key: str, ctx: dict) -> str:
-    """The section's text as the report writes it (figures unnumbered, no screenshots), whitespace
-    collapsed."""
+    """The section's text as the report writes it (figures unnumbered, no screenshots), entities
+    unescaped and whitespace collapsed."""
     text = _environment().get_template(template).render(**{key: ctx}, screenshots={}, screenshot_errors={})
-    return re.sub(r"\s+", " ", text)
+    return re.sub(r"\s+", " ", html.unescape(text))
 
 
 def _section(module, runs) -> dict:
@@ -648,6 +649,15 @@ def test_mission1_text_follows_altered_results(runs, results, tmp_path):
     time_s = _load(results / gf)[0]["metrics"]["landing"]["time_to_land_s"]
     cell = f"<b>1.11 deg, {time_s:.3g} s</b>"
     assert cell in after and cell not in before
+    # Q4's sentence over the table: counts per landing, the worst touchdown from the (altered) cells
+    lab = _q4_cell(results / Q4_RUNS[("lab", 0.001, "h0")])
+    assert (
+        f"{mission1.LANDING_NAMES['lab']}: touched down in 1 of 1 runs, aligned in 0 (worst touchdown "
+        f"misalignment {abs(lab['misalignment_deg']):.3g} deg)"
+    ) in after
+    worst = f"{mission1.LANDING_NAMES['gate_floor']}: touched down in 1 of 1 runs, aligned in 1 (worst touchdown misalignment "
+    assert worst + "1.11 deg)" in after and worst + "1.11 deg)" not in before
+    assert f"{mission1.LANDING_NAMES['gate']}: touched down in 0 of 1 runs, aligned in 0;" in after
 
 
 # ---------------------------------------------------------------------------------- task tables' units
@@ -731,3 +741,145 @@ def test_mission1_workspace_buffer_is_in_metres(runs):
     cells = _task_cells(mission1.numbers(runs)["tasks"])
     for task, want in _expected_task_cells(runs["ex1"].summary["scenario"]["uvms"], UVMS_WORKSPACE).items():
         assert cells[task] == want, ("mission1", task, cells[task])
+
+
+# ---------------------------------------------------------------------------------- kinematic vs dynamic
+# No numbers function: the sections print their comparison tables (and mission 2/3's "hides" sentence)
+# straight from the two runs' summaries. A dynamic run of the cell costs ~30 s even for 1 s simulated,
+# so the dynamic side is the kinematic run's summary with a ``dynamics`` part of known values injected
+# (and its shared numbers moved by known amounts): what is checked is which run, key and unit each cell
+# reads, not the dynamic plant.
+CELL_DYNAMICS = {
+    "max_tracking_error_rad": 0.00276390684769634,
+    "max_torque_use": 0.6224262831736913,
+    "internal_wrench": {"phase": "carry", "finite": True, "max_force_N": 3.4567, "max_torque_N_m": 0.04321},
+    "object_final_error_m": 0.0123456,
+    "effort_limit_N_m": [87.0] * 4 + [12.0] * 3,
+}
+UVMS_DYNAMICS = {
+    "max_thrust_use": 0.8284182483883736,
+    "thrust_saturated_steps": 3,
+    "max_torque_use": 0.20846840873405637,
+    "landed": {
+        "contact_force_mean_n": 91.7,
+        "contact_force_min_n": 85.2,
+        "contact_force_max_n": 99.4,
+        "max_depth_in_terrain_m": 0.0042,
+        "from_rest": {"vehicle_position_change_m": 0.0031, "vehicle_rotation_change_deg": 0.27},
+    },
+}
+
+
+def _dynamic_twin(run: Run, name: str, dyn: dict, changes: dict) -> Run:
+    """A Run named ``name`` whose summary is ``run``'s with ``metrics.dynamics = dyn`` and each dotted
+    metrics path of ``changes`` set."""
+    summary = copy.deepcopy(run.summary)
+    summary["metrics"]["dynamics"] = copy.deepcopy(dyn)
+    summary["run"]["real_time_factor"] = 0.0321
+    for path, value in changes.items():
+        *parents, leaf = path.split(".")
+        d = summary["metrics"]
+        for p in parents:
+            d = d[p]
+        d[leaf] = value
+    return Run(name, run.path, summary)
+
+
+def _g3(x) -> str:
+    return f"{x:.3g}"
+
+
+def test_cell_dynamics_tables_quote_each_run_in_its_unit(runs):
+    for mission, (kin_name, dyn_name, phase) in dynamics.PAIRS.items():
+        kin = runs[kin_name]
+        drift = "rigid_grasp.max_drift_m" if mission == "mission2" else "relative_pose_drift.cooperate_max_m"
+        dyn = _dynamic_twin(kin, dyn_name, CELL_DYNAMICS, {drift: 0.000777})
+        table = dynamics.comparison_table(mission, kin, dyn, phase)
+        assert table.header == ("", kin_name, dyn_name)
+        k, d = kin.metrics, CELL_DYNAMICS
+        k_drift = k["rigid_grasp"]["max_drift_m"] if mission == "mission2" else k["relative_pose_drift"]["cooperate_max_m"]
+        want = {  # label: (kinematic cell, dynamic cell); [mm] cells from metres x 1e3
+            "object final error [mm]": (_g3(1e3 * k["object_final_error_m"]), _g3(1e3 * d["object_final_error_m"])),
+            f"tools' relative pose change in {phase} [mm]": (_g3(1e3 * k_drift), _g3(1e3 * 0.000777)),
+            "largest joint tracking error [rad]": ("0 (by construction)", f"{d['max_tracking_error_rad']:.2e}"),
+            "largest torque / effort limit [-]": ("not modelled", f"{d['max_torque_use']:.3f}"),
+            f"largest internal force in {phase} [N]": ("not modelled", _g3(d["internal_wrench"]["max_force_N"])),
+            f"largest internal torque in {phase} [N m]": ("not modelled", _g3(d["internal_wrench"]["max_torque_N_m"])),
+            "real-time factor of the loop [-]": (_g3(kin.summary["run"]["real_time_factor"]), _g3(0.0321)),
+        }
+        assert {r[0]: r[1:] for r in table.rows} == want, mission
+        hides = dynamics.hides(kin, dyn, phase)
+        mass = kin.summary["scenario"]["cell"]["plant"]["object_mass_kg"]
+        assert f"relative-pose drift of {1e3 * k_drift:.3g} mm in {phase}" in hides
+        assert f"up to {d['max_tracking_error_rad']:.2g} rad behind" in hides
+        assert f"up to {100 * d['max_torque_use']:.0f} % of a joint's torque limit" in hides
+        assert (
+            f"the {mass:g} kg bar with up to {d['internal_wrench']['max_force_N']:.2g} N and "
+            f"{d['internal_wrench']['max_torque_N_m']:.2g} N m"
+        ) in hides
+
+
+def test_uvms_dynamics_table_quotes_each_run_in_its_unit(runs):
+    kin = runs["ex1"]
+    dyn = _dynamic_twin(
+        kin,
+        "ex1_dynamic",
+        UVMS_DYNAMICS,
+        {
+            "landing.touchdown_t_s": 12.5,
+            "landing.landed_misalignment_deg": 0.345,
+            "landed.vehicle_position_change_m": 0.0061,
+            "landed.vehicle_rotation_change_deg": 0.21,
+            "tool_final_distance_m": 0.0071,
+        },
+    )
+    table = uvms_dynamics.comparison_table(kin, dyn)
+    assert table.header[1].startswith("ex1 ") and table.header[2].startswith("ex1_dynamic ")
+    rows = {r[0]: r[1:] for r in table.rows}
+
+    def cell(run, path):
+        v = run.metrics
+        for key in path.split("."):
+            if not isinstance(v, dict) or key not in v:
+                return "-"
+            v = v[key]
+        return "-" if v is None else ("yes" if v else "no") if isinstance(v, bool) else _g3(v)
+
+    by_key = {  # label: the metrics path it quotes; the label's unit is the key's suffix
+        "landing starts [s]": "switch_times_s.landing",
+        "touchdown [s]": "landing.touchdown_t_s",
+        "misalignment at touchdown [deg]": "landing.landed_misalignment_deg",
+        "hull clearance at the landing's end [m]": "landing.hull_clearance_at_landing_end_m",
+        "vehicle motion from touchdown [m]": "landed.vehicle_position_change_m",
+        "vehicle rotation from touchdown [deg]": "landed.vehicle_rotation_change_deg",
+        "vehicle motion from rest [m]": "dynamics.landed.from_rest.vehicle_position_change_m",
+        "vehicle rotation from rest [deg]": "dynamics.landed.from_rest.vehicle_rotation_change_deg",
+        "vehicle motion in manipulation [m]": "manipulation.vehicle_position_change_m",
+        "vehicle rotation in manipulation [deg]": "manipulation.vehicle_rotation_change_deg",
+        "tool's final distance [m]": "tool_final_distance_m",
+        "tool axis from down at the end [deg]": "tool_final_axis_angle_deg",
+        "joints within limits": "joint_limits_respected",
+        "largest thrust / limit": "dynamics.max_thrust_use",
+        "steps with a thruster saturated": "dynamics.thrust_saturated_steps",
+        "largest arm torque / limit": "dynamics.max_torque_use",
+        "contact force at rest, mean [N]": "dynamics.landed.contact_force_mean_n",
+        "deepest hull point in the seabed [m]": "dynamics.landed.max_depth_in_terrain_m",
+    }
+    suffix = {"[s]": ("_s", "landing"), "[deg]": ("_deg",), "[m]": ("_m",), "[N]": ("_n",)}
+    for label, path in by_key.items():
+        unit = label[label.rfind("[") :] if label.endswith("]") else None
+        if unit:
+            assert path.endswith(suffix[unit]), (label, path)
+        assert rows[label] == (cell(kin, path), cell(dyn, path)), label
+        if cell(kin, path) != "-" and cell(dyn, path) != "-" and label in (
+            "touchdown [s]", "misalignment at touchdown [deg]", "vehicle motion from touchdown [m]",
+            "vehicle rotation from touchdown [deg]", "tool's final distance [m]",
+        ):
+            assert rows[label][0] != rows[label][1], f"{label}: the two runs differ here"
+    landed = UVMS_DYNAMICS["landed"]
+    assert rows["contact force at rest, min-max [N]"] == (
+        "-",
+        f"{landed['contact_force_min_n']:.3g}-{landed['contact_force_max_n']:.3g}",
+    )
+    assert rows["real-time factor"] == (_g3(kin.summary["run"]["real_time_factor"]), _g3(0.0321))
+    assert set(rows) == set(by_key) | {"contact force at rest, min-max [N]", "real-time factor"}
