@@ -32,7 +32,7 @@ from diagrams.run import run_scenario
 from diagrams.scenario import load_scenario
 from report import compare, dynamics, mission1, mission2, mission3, uvms_dynamics
 from report.build import _environment
-from report.ex1_runs import Q4_GAINS, Q4_HEADINGS, Q4_RUNS, Q4_VARIANTS, scenario_for
+from report.ex1_runs import Q4_HEADINGS, Q4_RUNS, scenario_for
 from report.figures import FigureBook
 from report.results import Run, load_runs
 
@@ -64,7 +64,9 @@ away, too far for a short run): only which run the section reads for which slot 
 
 
 # ---------------------------------------------------------------------------------- short real runs
-def _near_seabed(scenario, offset_rad: float, h0_m: float, bearing_rad: float = 0.3, distance_m: float = 1.45):
+def _near_seabed(
+    scenario, offset_rad: float, h0_m: float, bearing_rad: float = 0.3, distance_m: float = 1.45
+):
     """Start (and waypoint) ``distance_m`` from the nodule on bearing ``bearing_rad``, the hull's lowest
     point ``h0_m`` above the seabed, heading ``offset_rad`` off the nodule; low safety thresholds."""
     p = NODULE_P_W[:2] - distance_m * np.array([math.cos(bearing_rad), math.sin(bearing_rad)])
@@ -174,7 +176,8 @@ def _gap(a: np.ndarray, b: np.ndarray, mask: np.ndarray, dt: float) -> dict:
     peak, floored)."""
     if not mask.any():
         return dict.fromkeys(
-            ("angular_rad_s", "linear_m_s", "peak_angular_rad_s", "peak_linear_m_s", "relative", "agree"), None
+            ("angular_rad_s", "linear_m_s", "peak_angular_rad_s", "peak_linear_m_s", "relative", "agree"),
+            None,
         ) | {"time_s": 0.0}
     d, ref = (a - b)[mask], b[mask]
     w = float(np.sqrt((d[:, ANGULAR] ** 2).sum(axis=1)).max())
@@ -189,7 +192,8 @@ def _gap(a: np.ndarray, b: np.ndarray, mask: np.ndarray, dt: float) -> dict:
         "peak_linear_m_s": pv,
         "time_s": int(mask.sum()) * dt,
         "relative": max(v / max(pv, floor_v), w / max(pw, floor_w)),
-        "agree": v <= max(compare.AGREE_RELATIVE * pv, floor_v) and w <= max(compare.AGREE_RELATIVE * pw, floor_w),
+        "agree": v <= max(compare.AGREE_RELATIVE * pv, floor_v)
+        and w <= max(compare.AGREE_RELATIVE * pw, floor_w),
     }
 
 
@@ -261,7 +265,9 @@ def _cooperative(folder: Path, name: str) -> dict:
     coop = _phase(log, "cooperate")
     assert coop.any(), f"{name}: the short run must reach cooperate"
     active = _fully_active(log, [f"A/{arm}/object_pose" for arm in ARMS], coop)
-    assert active.any() and (coop & ~active).any(), f"{name}: cooperate must hold a ramp and a fully active part"
+    assert active.any() and (coop & ~active).any(), (
+        f"{name}: cooperate must hold a ramp and a fully active part"
+    )
     t = log["t"]
     desired = log["V_WO_desired"]
     gaps = {
@@ -276,7 +282,9 @@ def _cooperative(folder: Path, name: str) -> dict:
         "cooperate_s": int(coop.sum()) * dt,
         "ramp_s": float(t[np.argmax(active)] - t[np.argmax(coop)]),
         "gaps": gaps,
-        "tracking": {arm: _gap(log[f"V_WO_achieved_{arm}"], log[f"V_WO_sent_{arm}"], coop, dt) for arm in ARMS},
+        "tracking": {
+            arm: _gap(log[f"V_WO_achieved_{arm}"], log[f"V_WO_sent_{arm}"], coop, dt) for arm in ARMS
+        },
         "pair": pair,
         "one_twist": pair["agree"],
         "coop_agrees": gaps["sent"]["left"]["agree"] and gaps["sent"]["right"]["agree"],
@@ -309,7 +317,9 @@ def _q4_cell(folder: Path) -> dict:
     u = summary["scenario"]["uvms"]
     landing = _phase(log, "landing")
     names = [str(n) for n in log["phase_names"]]
-    touching = (log["hull_clearance_m"] <= u["contact"]["tolerance_m"]) & (log["phase"] >= names.index("landing"))
+    touching = (log["hull_clearance_m"] <= u["contact"]["tolerance_m"]) & (
+        log["phase"] >= names.index("landing")
+    )
     k0 = int(np.argmax(landing))
     cell = {
         "start_deg": math.degrees(float(log["misalignment_rad"][k0])),
@@ -350,7 +360,9 @@ def test_mission2_numbers_equal_the_logs(runs, results):
             assert not math.isclose(w["linear_m_s"], w["angular_rad_s"], rel_tol=1e-3), (name, key)
             _assert_close(got["twist_gap"][key], w, f"{name}.twist_gap.{key}")
         assert not math.isclose(
-            want["twist_gap"]["V_WO"]["linear_m_s"], want["twist_gap"]["V_WO_right"]["linear_m_s"], rel_tol=1e-6
+            want["twist_gap"]["V_WO"]["linear_m_s"],
+            want["twist_gap"]["V_WO_right"]["linear_m_s"],
+            rel_tol=1e-6,
         ), "the two tools' gaps differ: a tool mix-up cannot pass unseen"
         for key in ("tools_apart", "agree", "tool_distance_span_m", "tool_distance_mean_m", "safety_high"):
             _assert_close(got[key], want[key], f"{name}.{key}")
@@ -395,8 +407,8 @@ M2_GAPS = re.compile(
     r"(\S+) m/s and (\S+) rad/s"
 )
 M2_SAFETY = re.compile(
-    r"margin to a datasheet limit over the run is (\S+) rad \(left\) and (\S+) rad \(right\); the lowest tool "
-    r"heights are (\S+) m and (\S+) m"
+    r"margin to a datasheet limit over the run is (\S+) rad \(left\) and (\S+) rad \(right\); "
+    r"the lowest tool heights are (\S+) m and (\S+) m"
 )
 
 
@@ -413,11 +425,17 @@ def test_mission2_text_follows_altered_results(runs, results, tmp_path):
     _altered(results, tmp_path, "ex2", _m2_offsets(int(active[len(active) // 2]), int(active[-3])))
     before = _section_text(_render("mission2.html.j2", "mission2", _section(mission2, runs)), "ex2")
     after = _section_text(
-        _render("mission2.html.j2", "mission2", _section(mission2, _runs_with(runs, tmp_path, ["ex2"]))), "ex2"
+        _render("mission2.html.j2", "mission2", _section(mission2, _runs_with(runs, tmp_path, ["ex2"]))),
+        "ex2",
     )
     want = _bimanual(tmp_path / "ex2", "ex2")
     gl, gr = want["twist_gap"]["V_WO"], want["twist_gap"]["V_WO_right"]
-    expected = (f"{gl['linear_m_s']:.2e}", f"{gl['angular_rad_s']:.2e}", f"{gr['linear_m_s']:.2e}", f"{gr['angular_rad_s']:.2e}")
+    expected = (
+        f"{gl['linear_m_s']:.2e}",
+        f"{gl['angular_rad_s']:.2e}",
+        f"{gr['linear_m_s']:.2e}",
+        f"{gr['angular_rad_s']:.2e}",
+    )
     assert gr["linear_m_s"] >= 0.0123 - 1e-3 and gl["angular_rad_s"] >= 0.0456 - 1e-3
     old = M2_GAPS.search(before).groups()
     assert M2_GAPS.search(after).groups() == expected
@@ -465,7 +483,9 @@ def test_mission3_numbers_equal_the_logs(runs, results, tmp_path):
         ctx = mission3.numbers(every)
         assert ctx["available"] and ctx["missing"] == ["ex3_stress"]
         assert set(ctx["runs"]) == {"ex3", "ex3_lossy"}
-        _check_mission3(ctx, {"ex3": source / "ex3", "ex3_lossy": results / "ex3_lossy"}, distinct=label == "altered")
+        _check_mission3(
+            ctx, {"ex3": source / "ex3", "ex3_lossy": results / "ex3_lossy"}, distinct=label == "altered"
+        )
 
 
 def _check_mission3(ctx: dict, folders: dict, distinct: bool) -> None:
@@ -496,12 +516,16 @@ def _check_mission3(ctx: dict, folders: dict, distinct: bool) -> None:
             assert row[1] == f"{want['gaps']['sent'][arm]['peak_linear_m_s']:.3g} m/s"
             for cell, stage in zip(row[2:], ("noncoop", "sent", "achieved"), strict=True):
                 g = want["gaps"][stage][arm]
-                assert cell == f"{g['linear_m_s']:.2e} m/s; {g['angular_rad_s']:.2e} rad/s", (name, arm, stage)
+                assert cell == f"{g['linear_m_s']:.2e} m/s; {g['angular_rad_s']:.2e} rad/s", (
+                    name,
+                    arm,
+                    stage,
+                )
 
 
 M3_TWISTS = re.compile(
-    r"departs? from the desired one by up to (\S+) m/s \(left\) and (\S+) m/s \(right\), the feasible twists the "
-    r"broker sent by (\S+) m/s and (\S+) m/s"
+    r"departs? from the desired one by up to (\S+) m/s \(left\) and (\S+) m/s \(right\), "
+    r"the feasible twists the broker sent by (\S+) m/s and (\S+) m/s"
 )
 M3_PAIR = re.compile(r"differs between them by at most (\S+) m/s and (\S+) rad/s")
 M3_TRACKING = re.compile(r"achieved its sent twist within (\S+) m/s \(left\) and (\S+) m/s \(right\)")
@@ -522,12 +546,20 @@ def test_mission3_text_follows_altered_results(runs, results, tmp_path):
     _altered(results, tmp_path, "ex3_lossy", _lossy_link)
     text = _render("mission3.html.j2", "mission3", _section(mission3, runs))
     before, lossy_before = _section_text(text, "ex3"), _section_text(text, "ex3_lossy")
-    text = _render("mission3.html.j2", "mission3", _section(mission3, _runs_with(runs, tmp_path, ["ex3", "ex3_lossy"])))
+    text = _render(
+        "mission3.html.j2", "mission3", _section(mission3, _runs_with(runs, tmp_path, ["ex3", "ex3_lossy"]))
+    )
     after, lossy_after = _section_text(text, "ex3"), _section_text(text, "ex3_lossy")
     want = _cooperative(tmp_path / "ex3", "ex3")
     gn, gs = want["gaps"]["noncoop"], want["gaps"]["sent"]
     expected = tuple(
-        f"{x:.2e}" for x in (gn["left"]["linear_m_s"], gn["right"]["linear_m_s"], gs["left"]["linear_m_s"], gs["right"]["linear_m_s"])
+        f"{x:.2e}"
+        for x in (
+            gn["left"]["linear_m_s"],
+            gn["right"]["linear_m_s"],
+            gs["left"]["linear_m_s"],
+            gs["right"]["linear_m_s"],
+        )
     )
     old = M3_TWISTS.search(before).groups()
     assert M3_TWISTS.search(after).groups() == expected
@@ -586,7 +618,11 @@ def test_mission1_numbers_equal_the_logs(runs, results, tmp_path):
     # Q4: each cell against its own log, by variant, gain and heading; absent cells None
     q4 = ctx["q4"]
     assert q4["headings"] == [h for h, _ in Q4_HEADINGS]
-    cells = {(r["variant"], r["gain"], h): c for r in q4["rows"] for h, c in zip(q4["headings"], r["cells"], strict=True)}
+    cells = {
+        (r["variant"], r["gain"], h): c
+        for r in q4["rows"]
+        for h, c in zip(q4["headings"], r["cells"], strict=True)
+    }
     assert set(cells) == set(Q4_RUNS)
     for key, cell in cells.items():
         if key not in Q4_CELLS:
@@ -612,7 +648,9 @@ def test_mission1_numbers_equal_the_logs(runs, results, tmp_path):
             "max_abs_misalignment_deg": s["max_abs_misalignment_deg"],
         }, variant
         if landed:
-            assert s["max_abs_misalignment_deg"] == pytest.approx(max(abs(c["misalignment_deg"]) for c in landed), rel=1e-9)
+            assert s["max_abs_misalignment_deg"] == pytest.approx(
+                max(abs(c["misalignment_deg"]) for c in landed), rel=1e-9
+            )
         else:
             assert s["max_abs_misalignment_deg"] is None
     # Q6: the run with the workspace task in "with", the one without in "without"
@@ -622,7 +660,8 @@ def test_mission1_numbers_equal_the_logs(runs, results, tmp_path):
 
 
 M1_Q5 = re.compile(
-    r"vehicle's twist command stays at most (\S+) m/s and (\S+) rad/s, the arm's joint rates reach (\S+) rad/s"
+    r"vehicle's twist command stays at most (\S+) m/s and (\S+) rad/s, "
+    r"the arm's joint rates reach (\S+) rad/s"
 )
 
 
@@ -632,7 +671,11 @@ def test_mission1_text_follows_altered_results(runs, results, tmp_path):
     gf = Q4_RUNS[("gate_floor", 1.0, "h0")]
     _altered(results, tmp_path, gf, _q4_misaligned)
     before = _render("mission1.html.j2", "mission1", _section(mission1, runs))
-    after = _render("mission1.html.j2", "mission1", _section(mission1, _runs_with(runs, tmp_path, ["ex1", "ex1_q5_lab", gf])))
+    after = _render(
+        "mission1.html.j2",
+        "mission1",
+        _section(mission1, _runs_with(runs, tmp_path, ["ex1", "ex1_q5_lab", gf])),
+    )
     want = _manipulation(tmp_path / "ex1_q5_lab")
     expected = (
         f"{want['max_vehicle_linear_m_s']:.2e}",
@@ -655,7 +698,10 @@ def test_mission1_text_follows_altered_results(runs, results, tmp_path):
         f"{mission1.LANDING_NAMES['lab']}: touched down in 1 of 1 runs, aligned in 0 (worst touchdown "
         f"misalignment {abs(lab['misalignment_deg']):.3g} deg)"
     ) in after
-    worst = f"{mission1.LANDING_NAMES['gate_floor']}: touched down in 1 of 1 runs, aligned in 1 (worst touchdown misalignment "
+    worst = (
+        f"{mission1.LANDING_NAMES['gate_floor']}: touched down in 1 of 1 runs, aligned in 1 "
+        "(worst touchdown misalignment "
+    )
     assert worst + "1.11 deg)" in after and worst + "1.11 deg)" not in before
     assert f"{mission1.LANDING_NAMES['gate']}: touched down in 0 of 1 runs, aligned in 0;" in after
 
@@ -672,22 +718,38 @@ def _expected_task_cells(cfg: dict, names: dict) -> dict[str, list[str]]:
     for task, (section, kind) in names.items():
         c = cfg[section]
         if kind == "pose":
-            out[task] = [f"gain [1/s] {v(c['gain_1_s'])}", f"saturation [m/s] {v(c['max_linear_m_s'])}",
-                         f"saturation [rad/s] {v(c['max_angular_rad_s'])}"]
+            out[task] = [
+                f"gain [1/s] {v(c['gain_1_s'])}",
+                f"saturation [m/s] {v(c['max_linear_m_s'])}",
+                f"saturation [rad/s] {v(c['max_angular_rad_s'])}",
+            ]
         elif kind == "joint_limits":
-            out[task] = [f"gain [1/s] {v(c['gain_1_s'])}", f"buffer [rad] {v(c['buffer_rad'])}",
-                         f"aim beyond the buffer [rad] {v(c['aim_beyond_rad'])}",
-                         f"saturation [rad/s] {v(c['max_rate_rad_s'])}"]
+            out[task] = [
+                f"gain [1/s] {v(c['gain_1_s'])}",
+                f"buffer [rad] {v(c['buffer_rad'])}",
+                f"aim beyond the buffer [rad] {v(c['aim_beyond_rad'])}",
+                f"saturation [rad/s] {v(c['max_rate_rad_s'])}",
+            ]
         elif kind == "min_altitude":
-            out[task] = [f"gain [1/s] {v(c['gain_1_s'])}", f"threshold [m] {v(c['h_min_m'])}",
-                         f"buffer [m] {v(c['buffer_m'])}", f"aim beyond the buffer [m] {v(c['aim_beyond_m'])}",
-                         f"saturation [m/s] {v(c['max_speed_m_s'])}"]
+            out[task] = [
+                f"gain [1/s] {v(c['gain_1_s'])}",
+                f"threshold [m] {v(c['h_min_m'])}",
+                f"buffer [m] {v(c['buffer_m'])}",
+                f"aim beyond the buffer [m] {v(c['aim_beyond_m'])}",
+                f"saturation [m/s] {v(c['max_speed_m_s'])}",
+            ]
         elif kind == "workspace":
-            out[task] = [f"gain [1/s] {v(c['gain_1_s'])}", f"buffer [m] {v(c['buffer_m'])}",
-                         f"saturation [m/s] {v(c['max_speed_m_s'])}"]
+            out[task] = [
+                f"gain [1/s] {v(c['gain_1_s'])}",
+                f"buffer [m] {v(c['buffer_m'])}",
+                f"saturation [m/s] {v(c['max_speed_m_s'])}",
+            ]
         elif kind == "horizontal_attitude":
-            out[task] = [f"gain [1/s] {v(c['gain_1_s'])}", f"buffer [rad] {v(c['buffer_rad'])}",
-                         f"saturation [rad/s] {v(c['max_rate_rad_s'])}"]
+            out[task] = [
+                f"gain [1/s] {v(c['gain_1_s'])}",
+                f"buffer [rad] {v(c['buffer_rad'])}",
+                f"saturation [rad/s] {v(c['max_rate_rad_s'])}",
+            ]
     return out
 
 
@@ -797,14 +859,30 @@ def test_cell_dynamics_tables_quote_each_run_in_its_unit(runs):
         table = dynamics.comparison_table(mission, kin, dyn, phase)
         assert table.header == ("", kin_name, dyn_name)
         k, d = kin.metrics, CELL_DYNAMICS
-        k_drift = k["rigid_grasp"]["max_drift_m"] if mission == "mission2" else k["relative_pose_drift"]["cooperate_max_m"]
+        k_drift = (
+            k["rigid_grasp"]["max_drift_m"]
+            if mission == "mission2"
+            else k["relative_pose_drift"]["cooperate_max_m"]
+        )
         want = {  # label: (kinematic cell, dynamic cell); [mm] cells from metres x 1e3
-            "object final error [mm]": (_g3(1e3 * k["object_final_error_m"]), _g3(1e3 * d["object_final_error_m"])),
+            "object final error [mm]": (
+                _g3(1e3 * k["object_final_error_m"]),
+                _g3(1e3 * d["object_final_error_m"]),
+            ),
             f"tools' relative pose change in {phase} [mm]": (_g3(1e3 * k_drift), _g3(1e3 * 0.000777)),
-            "largest joint tracking error [rad]": ("0 (by construction)", f"{d['max_tracking_error_rad']:.2e}"),
+            "largest joint tracking error [rad]": (
+                "0 (by construction)",
+                f"{d['max_tracking_error_rad']:.2e}",
+            ),
             "largest torque / effort limit [-]": ("not modelled", f"{d['max_torque_use']:.3f}"),
-            f"largest internal force in {phase} [N]": ("not modelled", _g3(d["internal_wrench"]["max_force_N"])),
-            f"largest internal torque in {phase} [N m]": ("not modelled", _g3(d["internal_wrench"]["max_torque_N_m"])),
+            f"largest internal force in {phase} [N]": (
+                "not modelled",
+                _g3(d["internal_wrench"]["max_force_N"]),
+            ),
+            f"largest internal torque in {phase} [N m]": (
+                "not modelled",
+                _g3(d["internal_wrench"]["max_torque_N_m"]),
+            ),
             "real-time factor of the loop [-]": (_g3(kin.summary["run"]["real_time_factor"]), _g3(0.0321)),
         }
         assert {r[0]: r[1:] for r in table.rows} == want, mission
@@ -871,9 +949,17 @@ def test_uvms_dynamics_table_quotes_each_run_in_its_unit(runs):
         if unit:
             assert path.endswith(suffix[unit]), (label, path)
         assert rows[label] == (cell(kin, path), cell(dyn, path)), label
-        if cell(kin, path) != "-" and cell(dyn, path) != "-" and label in (
-            "touchdown [s]", "misalignment at touchdown [deg]", "vehicle motion from touchdown [m]",
-            "vehicle rotation from touchdown [deg]", "tool's final distance [m]",
+        if (
+            cell(kin, path) != "-"
+            and cell(dyn, path) != "-"
+            and label
+            in (
+                "touchdown [s]",
+                "misalignment at touchdown [deg]",
+                "vehicle motion from touchdown [m]",
+                "vehicle rotation from touchdown [deg]",
+                "tool's final distance [m]",
+            )
         ):
             assert rows[label][0] != rows[label][1], f"{label}: the two runs differ here"
     landed = UVMS_DYNAMICS["landed"]
