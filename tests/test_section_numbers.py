@@ -170,30 +170,29 @@ def _section(module, runs) -> dict:
 
 
 # ---------------------------------------------------------------------------------- independent values
-def _gap(a: np.ndarray, b: np.ndarray, mask: np.ndarray, dt: float) -> dict:
+def _gap(a: np.ndarray, b: np.ndarray, mask: np.ndarray, dt: float, radius_m: float) -> dict:
     """Largest ``|a - b|`` over ``mask`` of the angular rows [rad/s] and of the linear rows [m/s], the
-    peaks of ``b`` there, the time compared [s] and whether they agree (within ``AGREE_RELATIVE`` of the
-    peak, floored)."""
+    peaks of ``b`` there, the time compared [s]; as the speed of a point ``radius_m`` from the object's
+    origin, ``|v| + radius_m |omega|`` [m/s], the largest gap and ``b``'s peak, and whether they agree
+    (the gap within ``AGREE_RELATIVE`` of the peak, floored at the linear floor)."""
     if not mask.any():
-        return dict.fromkeys(
-            ("angular_rad_s", "linear_m_s", "peak_angular_rad_s", "peak_linear_m_s", "relative", "agree"),
-            None,
-        ) | {"time_s": 0.0}
+        keys = ("angular_rad_s", "linear_m_s", "peak_angular_rad_s", "peak_linear_m_s", "relative", "agree")
+        return dict.fromkeys((*keys, "point_speed_m_s", "peak_point_speed_m_s")) | {"time_s": 0.0}
     d, ref = (a - b)[mask], b[mask]
-    w = float(np.sqrt((d[:, ANGULAR] ** 2).sum(axis=1)).max())
-    v = float(np.sqrt((d[:, LINEAR] ** 2).sum(axis=1)).max())
-    pw = float(np.sqrt((ref[:, ANGULAR] ** 2).sum(axis=1)).max())
-    pv = float(np.sqrt((ref[:, LINEAR] ** 2).sum(axis=1)).max())
-    floor_w, floor_v = compare.AGREE_FLOOR["angular"], compare.AGREE_FLOOR["linear"]
+    dw, dv = np.sqrt((d[:, ANGULAR] ** 2).sum(axis=1)), np.sqrt((d[:, LINEAR] ** 2).sum(axis=1))
+    rw, rv = np.sqrt((ref[:, ANGULAR] ** 2).sum(axis=1)), np.sqrt((ref[:, LINEAR] ** 2).sum(axis=1))
+    point, peak = float((dv + radius_m * dw).max()), float((rv + radius_m * rw).max())
+    floor = compare.AGREE_FLOOR["linear"]  # [m/s]: a point speed
     return {
-        "angular_rad_s": w,
-        "linear_m_s": v,
-        "peak_angular_rad_s": pw,
-        "peak_linear_m_s": pv,
+        "angular_rad_s": float(dw.max()),
+        "linear_m_s": float(dv.max()),
+        "peak_angular_rad_s": float(rw.max()),
+        "peak_linear_m_s": float(rv.max()),
         "time_s": int(mask.sum()) * dt,
-        "relative": max(v / max(pv, floor_v), w / max(pw, floor_w)),
-        "agree": v <= max(compare.AGREE_RELATIVE * pv, floor_v)
-        and w <= max(compare.AGREE_RELATIVE * pw, floor_w),
+        "point_speed_m_s": point,
+        "peak_point_speed_m_s": peak,
+        "relative": point / max(peak, floor),
+        "agree": point <= max(compare.AGREE_RELATIVE * peak, floor),
     }
 
 
@@ -243,14 +242,16 @@ def _bimanual(folder: Path, name: str) -> dict:
     active = _fully_active(log, ["A/object_pose"], carry)
     assert active.any() and (carry & ~active).any(), f"{name}: carry must hold a ramp and a fully active part"
     t = log["t"]
-    gaps = {key: _gap(log[key], log["V_WO_desired"], active, dt) for key in ("V_WO", "V_WO_right")}
+    r = summary["scenario"]["cell"]["object_length_m"] / 2  # [m]: a grasp point's distance from O
+    gaps = {key: _gap(log[key], log["V_WO_desired"], active, dt, r) for key in ("V_WO", "V_WO_right")}
     dist = log["tool_distance_m"][carry]
     return {
         "summary": summary,
         "carry_s": int(carry.sum()) * dt,
         "ramp_s": float(t[np.argmax(active)] - t[np.argmax(carry)]),
         "twist_gap": gaps,
-        "tools_apart": _gap(log["V_WO_right"], log["V_WO"], carry, dt),
+        "radius_m": r,
+        "tools_apart": _gap(log["V_WO_right"], log["V_WO"], carry, dt, r),
         "agree": all(g["agree"] for g in gaps.values()),
         "tool_distance_span_m": float(dist.max() - dist.min()),
         "tool_distance_mean_m": float(dist.sum() / len(dist)),
@@ -270,20 +271,22 @@ def _cooperative(folder: Path, name: str) -> dict:
     )
     t = log["t"]
     desired = log["V_WO_desired"]
+    r = summary["scenario"]["cell"]["object_length_m"] / 2  # [m]: a grasp point's distance from O
     gaps = {
-        stage: {arm: _gap(log[f"V_WO_{stage}_{arm}"], desired, active, dt) for arm in ARMS}
+        stage: {arm: _gap(log[f"V_WO_{stage}_{arm}"], desired, active, dt, r) for arm in ARMS}
         for stage in ("noncoop", "sent", "achieved")
     }
-    pair = _gap(log["V_WO_achieved_right"], log["V_WO_achieved_left"], coop, dt)
+    pair = _gap(log["V_WO_achieved_right"], log["V_WO_achieved_left"], coop, dt, r)
     broker = summary["scenario"]["cooperative"]["broker"]
     return {
         "summary": summary,
+        "radius_m": r,
         "lossy": broker["loss_probability"] > 0 or name == "ex3_lossy",
         "cooperate_s": int(coop.sum()) * dt,
         "ramp_s": float(t[np.argmax(active)] - t[np.argmax(coop)]),
         "gaps": gaps,
         "tracking": {
-            arm: _gap(log[f"V_WO_achieved_{arm}"], log[f"V_WO_sent_{arm}"], coop, dt) for arm in ARMS
+            arm: _gap(log[f"V_WO_achieved_{arm}"], log[f"V_WO_sent_{arm}"], coop, dt, r) for arm in ARMS
         },
         "pair": pair,
         "one_twist": pair["agree"],
@@ -364,7 +367,14 @@ def test_mission2_numbers_equal_the_logs(runs, results):
             want["twist_gap"]["V_WO_right"]["linear_m_s"],
             rel_tol=1e-6,
         ), "the two tools' gaps differ: a tool mix-up cannot pass unseen"
-        for key in ("tools_apart", "agree", "tool_distance_span_m", "tool_distance_mean_m", "safety_high"):
+        for key in (
+            "radius_m",
+            "tools_apart",
+            "agree",
+            "tool_distance_span_m",
+            "tool_distance_mean_m",
+            "safety_high",
+        ):
             _assert_close(got[key], want[key], f"{name}.{key}")
 
 
@@ -508,7 +518,7 @@ def _check_mission3(ctx: dict, folders: dict, distinct: bool) -> None:
         if distinct and name == "ex3":
             t = want["tracking"]
             assert not math.isclose(t["left"]["linear_m_s"], t["right"]["linear_m_s"], rel_tol=1e-3)
-        for key in ("tracking", "pair", "one_twist", "coop_agrees", "safety_high"):
+        for key in ("radius_m", "tracking", "pair", "one_twist", "coop_agrees", "safety_high"):
             _assert_close(got[key], want[key], f"{name}.{key}")
         # the table: per run and agent, the desired peak [m/s], then "linear m/s; angular rad/s" per stage
         for arm in ARMS:
@@ -527,7 +537,10 @@ M3_TWISTS = re.compile(
     r"departs? from the desired one by up to (\S+) m/s \(left\) and (\S+) m/s \(right\), "
     r"the feasible twists the broker sent by (\S+) m/s and (\S+) m/s"
 )
-M3_PAIR = re.compile(r"differs between them by at most (\S+) m/s and (\S+) rad/s")
+M3_PAIR = re.compile(
+    r"differs between them by at most (\S+) m/s and (\S+) rad/s .*?as a grasp point's speed, a difference "
+    r"of (\S+) m/s against (\S+) m/s"
+)
 M3_TRACKING = re.compile(r"achieved its sent twist within (\S+) m/s \(left\) and (\S+) m/s \(right\)")
 M3_LINK = re.compile(
     r"reply of the left agent was at most (\S+) s old, of the right one (\S+) s; their replies were older "
@@ -564,7 +577,13 @@ def test_mission3_text_follows_altered_results(runs, results, tmp_path):
     old = M3_TWISTS.search(before).groups()
     assert M3_TWISTS.search(after).groups() == expected
     assert (old[0], old[3]) != (expected[0], expected[3]) and (old[1], old[2]) == (expected[1], expected[2])
-    pair = (f"{want['pair']['linear_m_s']:.2e}", f"{want['pair']['angular_rad_s']:.2e}")
+    p = want["pair"]
+    pair = (
+        f"{p['linear_m_s']:.2e}",
+        f"{p['angular_rad_s']:.2e}",
+        f"{p['point_speed_m_s']:.2e}",
+        f"{p['peak_point_speed_m_s']:.3g}",
+    )
     assert M3_PAIR.search(after).groups() == pair and M3_PAIR.search(before).groups()[1] != pair[1]
     tracking = tuple(f"{want['tracking'][a]['linear_m_s']:.2e}" for a in ARMS)
     assert M3_TRACKING.search(after).groups() == tracking
@@ -915,57 +934,74 @@ def test_uvms_dynamics_table_quotes_each_run_in_its_unit(runs):
     assert table.header[1].startswith("ex1 ") and table.header[2].startswith("ex1_dynamic ")
     rows = {r[0]: r[1:] for r in table.rows}
 
-    def cell(run, path):
+    def value(run, path):
         v = run.metrics
         for key in path.split("."):
             if not isinstance(v, dict) or key not in v:
-                return "-"
+                return None
             v = v[key]
-        return "-" if v is None else ("yes" if v else "no") if isinstance(v, bool) else _g3(v)
+        return v
 
-    by_key = {  # label: the metrics path it quotes; the label's unit is the key's suffix
-        "landing starts [s]": "switch_times_s.landing",
+    def text(v, unit=""):
+        if v is None:
+            return "-"
+        return ("yes" if v else "no") if isinstance(v, bool) else f"{v:.3g}{unit}"
+
+    unit_of = {"_m": "m", "_deg": "deg", "_s": "s", "_n": "N"}
+
+    def unit(path):
+        return next(u for suffix, u in unit_of.items() if path.endswith(suffix))
+
+    single = {  # label: the metrics path it quotes; the label's unit is the key's suffix
         "touchdown [s]": "landing.touchdown_t_s",
         "misalignment at touchdown [deg]": "landing.landed_misalignment_deg",
         "hull clearance at the landing's end [m]": "landing.hull_clearance_at_landing_end_m",
-        "vehicle motion from touchdown [m]": "landed.vehicle_position_change_m",
-        "vehicle rotation from touchdown [deg]": "landed.vehicle_rotation_change_deg",
-        "vehicle motion from rest [m]": "dynamics.landed.from_rest.vehicle_position_change_m",
-        "vehicle rotation from rest [deg]": "dynamics.landed.from_rest.vehicle_rotation_change_deg",
-        "vehicle motion in manipulation [m]": "manipulation.vehicle_position_change_m",
-        "vehicle rotation in manipulation [deg]": "manipulation.vehicle_rotation_change_deg",
-        "tool's final distance [m]": "tool_final_distance_m",
-        "tool axis from down at the end [deg]": "tool_final_axis_angle_deg",
         "joints within limits": "joint_limits_respected",
-        "largest thrust / limit": "dynamics.max_thrust_use",
-        "steps with a thruster saturated": "dynamics.thrust_saturated_steps",
-        "largest arm torque / limit": "dynamics.max_torque_use",
-        "contact force at rest, mean [N]": "dynamics.landed.contact_force_mean_n",
         "deepest hull point in the seabed [m]": "dynamics.landed.max_depth_in_terrain_m",
     }
-    suffix = {"[s]": ("_s", "landing"), "[deg]": ("_deg",), "[m]": ("_m",), "[N]": ("_n",)}
-    for label, path in by_key.items():
-        unit = label[label.rfind("[") :] if label.endswith("]") else None
-        if unit:
-            assert path.endswith(suffix[unit]), (label, path)
-        assert rows[label] == (cell(kin, path), cell(dyn, path)), label
-        if (
-            cell(kin, path) != "-"
-            and cell(dyn, path) != "-"
-            and label
-            in (
-                "touchdown [s]",
-                "misalignment at touchdown [deg]",
-                "vehicle motion from touchdown [m]",
-                "vehicle rotation from touchdown [deg]",
-                "tool's final distance [m]",
-            )
-        ):
-            assert rows[label][0] != rows[label][1], f"{label}: the two runs differ here"
-    landed = UVMS_DYNAMICS["landed"]
-    assert rows["contact force at rest, min-max [N]"] == (
+    pairs = {  # label: (metres path, degrees path), each value followed by its key's unit
+        "vehicle motion from touchdown": (
+            "landed.vehicle_position_change_m",
+            "landed.vehicle_rotation_change_deg",
+        ),
+        "vehicle motion from rest": (
+            "dynamics.landed.from_rest.vehicle_position_change_m",
+            "dynamics.landed.from_rest.vehicle_rotation_change_deg",
+        ),
+        "vehicle motion in manipulation": (
+            "manipulation.vehicle_position_change_m",
+            "manipulation.vehicle_rotation_change_deg",
+        ),
+        "tool at the end: distance, axis from down": ("tool_final_distance_m", "tool_final_axis_angle_deg"),
+    }
+    for label, path in single.items():
+        if label.endswith("]"):
+            assert unit(path) == label[label.rfind("[") + 1 : -1], (label, path)
+        assert rows[label] == (text(value(kin, path)), text(value(dyn, path))), label
+    for label, (a, b) in pairs.items():
+        want = tuple(
+            "-"
+            if value(r, a) is None
+            else f"{text(value(r, a), ' ' + unit(a))}, {text(value(r, b), ' ' + unit(b))}"
+            for r in (kin, dyn)
+        )
+        assert rows[label] == want, label
+    for label in ("touchdown [s]", "misalignment at touchdown [deg]", "vehicle motion from touchdown"):
+        assert rows[label][0] != rows[label][1], f"{label}: the two runs differ here"
+    d = UVMS_DYNAMICS
+    assert rows["largest thrust, arm torque / limit [-]"] == (
         "-",
+        f"{d['max_thrust_use']:.3g}, {d['max_torque_use']:.3g}",
+    )
+    landed = d["landed"]
+    assert rows["contact force at rest: mean, min-max [N]"] == (
+        "-",
+        f"{landed['contact_force_mean_n']:.3g}, "
         f"{landed['contact_force_min_n']:.3g}-{landed['contact_force_max_n']:.3g}",
     )
     assert rows["real-time factor"] == (_g3(kin.summary["run"]["real_time_factor"]), _g3(0.0321))
-    assert set(rows) == set(by_key) | {"contact force at rest, min-max [N]", "real-time factor"}
+    assert set(rows) == set(single) | set(pairs) | {
+        "largest thrust, arm torque / limit [-]",
+        "contact force at rest: mean, min-max [N]",
+        "real-time factor",
+    }
