@@ -46,6 +46,9 @@ REL = 1e-12
 reduction (max of norms, sums of masks times the period): equal to rounding, 1e-12 relative."""
 ABS = 1e-15
 """[unit of the number]: the absolute floor under ``REL`` for numbers that are exactly zero."""
+DEG_REL = 1e-9
+"""Q4's degrees: the summary's from ``np.rad2deg`` of the logged radians, the test's from
+``math.degrees`` of the same sample: equal to rounding (1e-9 relative, 1e-12 deg absolute)."""
 
 CELL_RUNS = {"ex2": 5.5, "ex2_stress": 4.5, "ex3": 5.5, "ex3_lossy": 5.5}
 """Mission 2 and 3 runs and their durations [s] (grasp at 3.62, 2.6, 3.72, 3.75 s)."""
@@ -654,7 +657,7 @@ def test_mission1_numbers_equal_the_logs(runs, results, tmp_path):
             if want[field] is None:
                 assert cell[field] is None, (key, field)
             else:
-                assert cell[field] == pytest.approx(want[field], rel=1e-9, abs=1e-12), (key, field)
+                assert cell[field] == pytest.approx(want[field], rel=DEG_REL, abs=1e-12), (key, field)
     assert [cells[k]["landed"] and cells[k]["aligned"] for k in Q4_CELLS] == [True, False, False]
     assert cells[("lab", 0.001, "h0")]["landed"], "the lab's landing touches down, misaligned"
     for variant, s in q4["summary"].items():
@@ -668,7 +671,7 @@ def test_mission1_numbers_equal_the_logs(runs, results, tmp_path):
         }, variant
         if landed:
             assert s["max_abs_misalignment_deg"] == pytest.approx(
-                max(abs(c["misalignment_deg"]) for c in landed), rel=1e-9
+                max(abs(c["misalignment_deg"]) for c in landed), rel=DEG_REL
             )
         else:
             assert s["max_abs_misalignment_deg"] is None
