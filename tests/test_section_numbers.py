@@ -425,6 +425,13 @@ M2_SAFETY = re.compile(
 )
 
 
+def _matches_printed(text: str, value: float) -> bool:
+    """``text`` (a plain decimal, two or more significant digits) is ``value`` rounded to its last digit."""
+    decimals = len(text.split(".")[1]) if "." in text else 0
+    digits = len(text.replace(".", "").lstrip("0"))
+    return digits >= 2 and abs(float(text) - value) <= 0.5 * 10.0**-decimals * (1 + 1e-9)
+
+
 def _section_text(text: str, run: str) -> str:
     """The part of a mission section's text about one run (from its heading to the next one)."""
     start = text.index(f'<h3 id="m{2 if run.startswith("ex2") else 3}-{run}">')
@@ -458,8 +465,10 @@ def test_mission2_text_follows_altered_results(runs, results, tmp_path):
     assert M2_SAFETY.search(before).groups() != M2_SAFETY.search(after).groups()
     assert "<code>min_altitude_right</code> h (peak 0.75, 0.42 s above 0.5)" in after
     assert "No safety-task row reaches" in before and "No safety-task row reaches" not in after
-    relative = f"{100 * max(gl['relative'], gr['relative']):.2g} % of the peak): safety tasks act"
-    assert not want["agree"] and relative in after
+    # the percentage to the digits the text prints (the template's precision may change)
+    printed = re.search(r"do not agree \((\S+) % of the peak\): safety tasks act", after)
+    assert not want["agree"] and printed, "the disagreement branch with safety tasks acting"
+    assert _matches_printed(printed.group(1), 100 * max(gl["relative"], gr["relative"]))
 
 
 # ---------------------------------------------------------------------------------- mission 3
