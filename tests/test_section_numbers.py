@@ -772,12 +772,14 @@ def _expected_task_cells(cfg: dict, names: dict) -> dict[str, list[str]]:
         elif kind == "workspace":
             out[task] = [
                 f"gain [1/s] {v(c['gain_1_s'])}",
+                f"threshold [m] {v(c['max_distance_m'])}",
                 f"buffer [m] {v(c['buffer_m'])}",
                 f"saturation [m/s] {v(c['max_speed_m_s'])}",
             ]
         elif kind == "horizontal_attitude":
             out[task] = [
                 f"gain [1/s] {v(c['gain_1_s'])}",
+                f"threshold [rad] {v(c['max_rad'])}",
                 f"buffer [rad] {v(c['buffer_rad'])}",
                 f"saturation [rad/s] {v(c['max_rate_rad_s'])}",
             ]
@@ -824,13 +826,8 @@ def test_task_tables_put_each_number_under_its_unit(runs):
         assert cells[task] == want, ("mission1", task, cells[task])
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="report/tables.py task_table prints WorkspaceTask's buffer (uvms.workspace.buffer_m) as "
-    "'buffer [rad]': its unit rule is 'm if the task has h_min, else rad' (issue 24 found it; report/ is "
-    "issue 23's)",
-)
 def test_mission1_workspace_buffer_is_in_metres(runs):
+    """The workspace task's limit and buffer in metres (the table once printed its buffer in rad)."""
     cells = _task_cells(mission1.numbers(runs)["tasks"])
     for task, want in _expected_task_cells(runs["ex1"].summary["scenario"]["uvms"], UVMS_WORKSPACE).items():
         assert cells[task] == want, ("mission1", task, cells[task])
