@@ -17,7 +17,7 @@ from diagrams.scenario import load_scenario
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _built(name: str):
     scenario = load_scenario(ROOT / "scenarios" / f"{name}.yaml")
     scenario.recording.meshcat_recording = False

@@ -141,8 +141,12 @@ def test_safety_during_carry_counts_rows_above_half_in_seconds_with_the_row_labe
     log["A/object_pose"][60] = 1.0
     rows = bimanual_metrics(sim, log)["safety_during_carry"]
     assert rows == [
-        {"task": "joint_limits_left", "row": "left_q4", "max_activation": 0.9,
-         "time_above_half_s": pytest.approx(12 * dt, abs=EXACT)},
+        {
+            "task": "joint_limits_left",
+            "row": "left_q4",
+            "max_activation": 0.9,
+            "time_above_half_s": pytest.approx(12 * dt, abs=EXACT),
+        },
         {"task": "min_altitude_right", "row": "h", "max_activation": 0.3, "time_above_half_s": 0.0},
     ]
 

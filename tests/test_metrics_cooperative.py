@@ -207,8 +207,12 @@ def test_safety_during_cooperate_per_agent_from_its_own_activations(sim, log, dt
     log["A/right/min_altitude"][400, 0] = 0.9
     s = cooperative_metrics(sim, log)["safety_during_cooperate"]
     assert s["left"] == [
-        {"task": "joint_limits", "row": "q3", "max_activation": 0.7,
-         "time_above_half_s": pytest.approx(8 * dt, abs=EXACT)}
+        {
+            "task": "joint_limits",
+            "row": "q3",
+            "max_activation": 0.7,
+            "time_above_half_s": pytest.approx(8 * dt, abs=EXACT),
+        }
     ]
     assert s["right"] == []
 
@@ -223,4 +227,6 @@ def test_dynamic_cell_numbers_over_cooperate():
     w = cooperative_metrics(sim, log)["dynamics"]["internal_wrench"]
     assert w["phase"] == "cooperate"
     assert w["max_force_N"] == pytest.approx(5.0, abs=EXACT)
-    assert "dynamics" not in cooperative_metrics(simulation("ex3"), cooperative_log(simulation("ex3"), COUNTS))
+    assert "dynamics" not in cooperative_metrics(
+        simulation("ex3"), cooperative_log(simulation("ex3"), COUNTS)
+    )

@@ -106,7 +106,11 @@ def test_velocity_scale_activations_and_clearance_minima(sim, log):
     log["hull_clearance_m"][90] = 0.25
     m = uvms_metrics(sim, log)
     assert m["min_velocity_scale"] == 0.42
-    assert m["max_activation"] == {"min_altitude": 0.7, "landing_min_altitude": 0.0, "horizontal_attitude": 0.3}
+    assert m["max_activation"] == {
+        "min_altitude": 0.7,
+        "landing_min_altitude": 0.0,
+        "horizontal_attitude": 0.3,
+    }
     assert m["min_hull_clearance_m"] == 0.25
 
 
