@@ -28,15 +28,30 @@ def log(sim):
 
 
 def test_object_error_and_goal_from_the_last_row(sim, log):
+    """The last row decides (1 mm / 5 mrad, within the 2 mm / 10 mrad tolerance): reached, with the
+    time the run entered ``end``; one row before it 1 m off does not count."""
     X = sim.extra["X_WO_goal"]
     log["X_WO"][-2] = moved(X, (1.0, 0.0, 0.0))
+    log["X_WO"][-1] = moved(X, (0.0, 0.0006, 0.0008), yaw_rad=0.005)
+    m = bimanual_metrics(sim, log)
+    assert m["object_final_error_m"] == pytest.approx(0.001, abs=EXACT)
+    assert m["object_final_error_rad"] == pytest.approx(0.005, abs=EXACT)
+    assert m["goal"]["reached"] is True and m["goal"]["stalled"] is False
+    assert m["goal"]["time_to_reach_s"] == pytest.approx(100 * sim.scenario.dt_s, abs=EXACT)
+    assert m["goal"]["final_distance_m"] == pytest.approx(0.001, abs=EXACT)
+    assert m["reached"] == {"carry": True, "end": True}
+
+
+def test_end_entered_short_of_the_goal_is_a_stall(sim, log):
+    """``end`` entered with the object 5 mm / 0.05 rad off (the stall watch ended the carry): not
+    reached, "stalled", the errors still those of the last row."""
+    X = sim.extra["X_WO_goal"]
     log["X_WO"][-1] = moved(X, (0.0, 0.003, 0.004), yaw_rad=0.05)
     m = bimanual_metrics(sim, log)
     assert m["object_final_error_m"] == pytest.approx(0.005, abs=EXACT)
     assert m["object_final_error_rad"] == pytest.approx(0.05, abs=EXACT)
-    assert m["goal"]["reached"] is True
-    assert m["goal"]["time_to_reach_s"] == pytest.approx(100 * sim.scenario.dt_s, abs=EXACT)
-    assert m["goal"]["final_distance_m"] == pytest.approx(0.005, abs=EXACT)
+    assert m["goal"]["reached"] is False and m["goal"]["stalled"] is True
+    assert m["goal"]["status"] == "goal not reached: stalled"
     assert m["reached"] == {"carry": True, "end": True}
 
 

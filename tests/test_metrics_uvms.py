@@ -330,40 +330,47 @@ def test_twist_tracking_rms_per_row_of_omega_then_v(dyn_sim):
 
 
 def test_landed_contact_force_from_rest_and_motion_from_touchdown_first_force_and_rest(dyn_sim):
-    """Touchdown row 60 (clearance 0); the contact force first > 0 at row 65; landed from row 70, so
-    resting from 1 s later (row 270). At rest the force is the net weight W except 1.1 W (row 300) and
-    0.95 W (row 310); 5 W at row 100 is before rest. The vehicle: x + 0.03 m on rows 62-64, + 0.01 m
-    from row 65, + 0.02 m at row 100, + 0.014 m at row 350. The hull 3 mm into the seabed at row 150."""
+    """Hull clearance 0 from row 60, the skids' first load at row 65 (touchdown: the first positive
+    contact force in landing), the landing's end at row 80 (fixed_base_manipulation's first row),
+    landed from row 70, so resting from 1 s later (row 270). While landed (from row 80) the force is the
+    net weight W except 1.1 W (row 300) and 0.95 W (row 310); 5 W at row 75 is before the landing's
+    end. The vehicle: x + 0.03 m on rows 62-64 (before the first load), + 0.01 m from row 65, + 0.02 m
+    at row 75, + 0.017 m at row 150, + 0.014 m at row 350. The hull 3 mm into the seabed at row 150."""
     log = uvms_dynamic_log(dyn_sim, N_DYN)
     dt = dyn_sim.scenario.dt_s
     W = dyn_sim.scenario.uvms.plant.hull.net_weight_in_water_n
     log["hull_clearance_m"][60:] = 0.0
     log["hull_clearance_m"][150] = -0.003
     log["contact_force_n"][65:] = W
-    log["contact_force_n"][100] = 5 * W
+    log["contact_force_n"][75] = 5 * W
     log["contact_force_n"][300] = 1.1 * W
     log["contact_force_n"][310] = 0.95 * W
     log["landed"][70:] = 1.0
     X = log["X_WV"][0].copy()
-    for rows, dx in ((slice(62, 65), 0.03), (slice(65, None), 0.01), (100, 0.02), (350, 0.014)):
+    moves = ((slice(62, 65), 0.03), (slice(65, None), 0.01), (75, 0.02), (150, 0.017), (350, 0.014))
+    for rows, dx in moves:
         log["X_WV"][rows] = moved(X, (dx, 0.0, 0.0))
     d = uvms_metrics(dyn_sim, log)["dynamics"]
     L = d["landed"]
-    k_rest = 70 + round(RESTING_SETTLE_S / dt)
-    assert k_rest == 270
-    assert L["touchdown_t_s"] == pytest.approx(60 * dt, abs=1e-12)
+    k_end = N_DYN["safe_navigation"] + N_DYN["landing"]
+    assert k_end == 80 and 70 + round(RESTING_SETTLE_S / dt) == 270
+    assert L["touchdown_t_s"] == pytest.approx(65 * dt, abs=1e-12)
     assert L["first_contact_force_t_s"] == pytest.approx(65 * dt, abs=1e-12)
-    assert L["resting_from_t_s"] == pytest.approx(k_rest * dt, abs=1e-12)
-    n_rest = 400 - k_rest
-    assert L["contact_force_mean_n"] == pytest.approx(W * (1 + (0.1 - 0.05) / n_rest), rel=1e-12)
+    assert L["landing_end_t_s"] == pytest.approx(k_end * dt, abs=1e-12)
+    assert L["settle_time_s"] == pytest.approx(15 * dt, abs=1e-12)
+    assert L["resting_from_t_s"] == pytest.approx(k_end * dt, abs=1e-12)
+    n_landed = 400 - k_end
+    assert L["contact_force_mean_n"] == pytest.approx(W * (1 + (0.1 - 0.05) / n_landed), rel=1e-12)
     assert L["contact_force_min_n"] == pytest.approx(0.95 * W, rel=1e-12)
     assert L["contact_force_max_n"] == pytest.approx(1.1 * W, rel=1e-12)
     assert L["contact_force_max_error_fraction"] == pytest.approx(0.1, abs=1e-12)
-    assert L["contact_force_mean_error_fraction"] == pytest.approx(0.05 / n_rest, abs=1e-12)
+    assert L["contact_force_mean_error_fraction"] == pytest.approx(0.05 / n_landed, abs=1e-12)
     assert L["max_depth_in_terrain_m"] == pytest.approx(0.003, abs=1e-12)
-    assert L["vehicle_position_change_m"] == pytest.approx(0.03, abs=1e-12)
+    assert L["vehicle_position_change_m"] == pytest.approx(0.01, abs=1e-12)
     assert L["from_first_contact_force"]["vehicle_position_change_m"] == pytest.approx(0.01, abs=1e-12)
+    assert L["from_landing_end"]["vehicle_position_change_m"] == pytest.approx(0.007, abs=1e-12)
     assert L["from_rest"]["vehicle_position_change_m"] == pytest.approx(0.004, abs=1e-12)
+    assert L["within_bound"] is True
     assert d["net_weight_in_water_n"] == W
     assert d["time_step_s"] == dyn_sim.scenario.uvms.plant.time_step_s
 
