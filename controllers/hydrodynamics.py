@@ -22,15 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers.se3 import cross3
+
 E_Z = np.array([0.0, 0.0, 1.0])
-
-
-def cross3(a, b) -> np.ndarray:
-    """``a x b`` of two 3-vectors (``np.cross`` costs about 20 us a call on 3-vectors: this runs every
-    plant step, several times)."""
-    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
-    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
-    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def relative_twist_B(R_WB: np.ndarray, nu_B: np.ndarray, current_W: np.ndarray) -> np.ndarray:

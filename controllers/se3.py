@@ -18,6 +18,14 @@ def skew(w: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
+def cross3(a, b) -> np.ndarray:
+    """``a x b`` of two 3-vectors (``np.cross`` costs about 20 us a call on 3-vectors, and this runs in
+    the tasks' evaluations and at every plant step)."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def rotation_log(R: np.ndarray) -> np.ndarray:
     """Rotation vector ``theta * axis`` [rad] of a rotation matrix, robust near 0 and pi."""
     # Plain floats: this runs several times per control step, where numpy's per-call overhead

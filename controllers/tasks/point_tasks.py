@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.jit import jit
-from controllers.se3 import saturate
+from controllers.se3 import cross3, saturate
 from controllers.snapshot import Snapshot
 from controllers.task import Task, TaskKind, TaskValue
 
@@ -84,14 +84,9 @@ def _position(X_WF, J_WF, p_WG, axes, gain, max_speed, drift):  # pragma: no cov
     return J, x, np.ones(m)
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    # numpy's cross costs tens of microseconds for one pair of 3-vectors
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-
-
 def axis_angle_rad(a_W: np.ndarray, b_W: np.ndarray) -> float:
     """Angle between two unit vectors [rad], accurate near 0 and pi."""
-    return float(np.arctan2(np.linalg.norm(_cross(a_W, b_W)), float(a_W @ b_W)))
+    return float(np.arctan2(np.linalg.norm(cross3(a_W, b_W)), float(a_W @ b_W)))
 
 
 class FrameAxisTask(Task):
@@ -140,7 +135,7 @@ class FrameAxisTask(Task):
         R = f.R_WF
         a = R[:, self.axis]
         U = R[:, self.others]  # 3 x 2
-        c = _cross(a, self.d_W)
+        c = cross3(a, self.d_W)
         sin_theta = float(np.linalg.norm(c))
         theta = float(np.arctan2(sin_theta, float(a @ self.d_W)))
         if sin_theta > 1e-12:

@@ -9,8 +9,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import ExternallyAppliedSpatialForceMultiplexer, Propeller, PropellerInfo
 from pydrake.systems.framework import BasicVector, Context, Diagram, DiagramBuilder, LeafSystem
 
-from controllers.hydrodynamics import cross3
-from controllers.se3 import rotation_log
+from controllers.se3 import cross3, rotation_log
 from diagrams.plants.hull_contact import HullContact, pose_from_floating
 from diagrams.plants.uvms import Uvms
 from diagrams.plants.uvms_dynamics import (

@@ -10,12 +10,13 @@ from pydrake.systems.framework import BasicVector, Context, DiscreteValues, Leaf
 
 from controllers.hydrodynamics import (
     added_mass_current_force_B,
-    cross3,
     damping_wrench_B,
     relative_twist_B,
     residual_added_mass_force_B,
     restoring_wrench_B,
 )
+from controllers.se3 import cross3
+from diagrams.plants.hull_contact import pose_from_floating
 from diagrams.plants.uvms_dynamics import ARM_BUOYANCY_RATIO, GRAVITY_M_S2, DynamicUvms, hull_buoyancy_n
 
 
@@ -23,16 +24,9 @@ def hull_state(x: np.ndarray, dyn: DynamicUvms) -> tuple[np.ndarray, np.ndarray,
     """``(R_WV, p_WV, nu_V = [omega_V; v_V])`` of the plant state ``x`` (twist in the vehicle frame)."""
     nq = dyn.plant.num_positions()
     qv = x[dyn.vehicle_position_indices]
-    qw, qx, qy, qz = qv[:4] / np.linalg.norm(qv[:4])  # the unit quaternion's rotation matrix, in numpy
-    R = np.array(
-        [
-            [1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy)],
-            [2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx)],
-            [2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)],
-        ]
-    )
+    R, p_WV = pose_from_floating(qv)
     V_W = x[nq + dyn.vehicle_velocity_indices]
-    return R, qv[4:], np.concatenate([R.T @ V_W[:3], R.T @ V_W[3:]])
+    return R, p_WV, np.concatenate([R.T @ V_W[:3], R.T @ V_W[3:]])
 
 
 class HullWater:
