@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from controllers.jit import jit
+from controllers.jit import ANY_1D, ANY_2D, VECTOR, jit, jit_once, signature
 
 
 def shift_to_origin(p_OG: np.ndarray) -> np.ndarray:
@@ -34,6 +34,22 @@ def internal_wrenches(points_OG: list[np.ndarray], wrenches_G: list[np.ndarray])
     return [internal[6 * i : 6 * i + 6] for i in range(len(wrenches_G))]
 
 
+# Written in scalars: numba's np.cross, matrix products and slice assignment each compile their own
+# machinery, several seconds of a fresh checkout's first dynamic run. grip_wrench has one signature
+# (jit_once: any layout, read-only or not), so its callees see one set of argument types too.
+
+
+@jit
+def _point_velocity(v_WB, w_WB, p_WP, X_WB):  # pragma: no cover - compiled
+    """``v_WB + w_WB x (p_WP - p_WB)`` [m/s]: the velocity of body B's material point at ``p_WP``."""
+    rx, ry, rz = p_WP[0] - X_WB[0, 3], p_WP[1] - X_WB[1, 3], p_WP[2] - X_WB[2, 3]
+    out = np.empty(3)
+    out[0] = v_WB[0] + (w_WB[1] * rz - w_WB[2] * ry)
+    out[1] = v_WB[1] + (w_WB[2] * rx - w_WB[0] * rz)
+    out[2] = v_WB[2] + (w_WB[0] * ry - w_WB[1] * rx)
+    return out
+
+
 @jit
 def spring_damper_wrench(
     X_WG: np.ndarray,
@@ -53,27 +69,40 @@ def spring_damper_wrench(
     for i in range(3):
         for j in range(3):
             R[i, j] = X_WG[i, 0] * X_WA[j, 0] + X_WG[i, 1] * X_WA[j, 1] + X_WG[i, 2] * X_WA[j, 2]
-    axial = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    axial = np.empty(3)
+    axial[0], axial[1], axial[2] = R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]
     cos_theta = min(max((R[0, 0] + R[1, 1] + R[2, 2] - 1.0) * 0.5, -1.0), 1.0)
     sin_theta = 0.5 * math.sqrt(axial[0] ** 2 + axial[1] ** 2 + axial[2] ** 2)
     theta = math.atan2(sin_theta, cos_theta)
+    theta_W = np.empty(3)
     if cos_theta > -0.9:  # theta / (2 sin theta) -> 1/2 at 0
-        theta_W = (0.5 if theta < 1e-9 else theta / (2.0 * sin_theta)) * axial
+        k = 0.5 if theta < 1e-9 else theta / (2.0 * sin_theta)
+        for i in range(3):
+            theta_W[i] = k * axial[i]
     else:  # near pi the axial part vanishes: the axis from the symmetric part's largest diagonal entry
-        S = 0.5 * (R + R.T) - cos_theta * np.eye(3)
-        j = int(np.argmax(np.array([S[0, 0], S[1, 1], S[2, 2]])))
-        axis = S[:, j] / math.sqrt(max(S[j, j], 1e-300))
-        if axis @ axial < 0.0:
-            axis = -axis
-        theta_W = theta * axis
+        j = 0  # the first largest of S's diagonal, S = (R + R^T) / 2 - cos_theta I (as np.argmax)
+        for i in range(1, 3):
+            if R[i, i] - cos_theta > R[j, j] - cos_theta:
+                j = i
+        # S = (1 - cos theta) u u^T: its column j over sqrt(S_jj) is u scaled by sqrt(1 - cos theta),
+        # so it is normalised (before stop 28 it was not: near pi the torque was ~1.4 times too large).
+        axis = np.empty(3)
+        for i in range(3):
+            axis[i] = 0.5 * (R[i, j] + R[j, i]) - (cos_theta if i == j else 0.0)
+        norm = math.sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2])
+        if axial[0] * axis[0] + axial[1] * axis[1] + axial[2] * axis[2] < 0.0:
+            norm = -norm
+        for i in range(3):
+            theta_W[i] = theta * (axis[i] / norm)
     k_lin, c_lin, k_rot, c_rot = gains[0], gains[1], gains[2], gains[3]
     out = np.empty(6)
-    out[:3] = -k_rot * theta_W - c_rot * (w_WG - w_WA)
-    out[3:] = -k_lin * (X_WG[:3, 3] - X_WA[:3, 3]) - c_lin * (v_WG - v_WA)
+    for i in range(3):
+        out[i] = -k_rot * theta_W[i] - c_rot * (w_WG[i] - w_WA[i])
+        out[3 + i] = -k_lin * (X_WG[i, 3] - X_WA[i, 3]) - c_lin * (v_WG[i] - v_WA[i])
     return out
 
 
-@jit
+@jit_once(signature((VECTOR, VECTOR), ANY_2D, ANY_1D, ANY_1D, ANY_2D, ANY_2D, ANY_1D, ANY_1D, ANY_2D, ANY_1D))
 def grip_wrench(
     X_WO: np.ndarray,
     w_WO: np.ndarray,
@@ -89,9 +118,21 @@ def grip_wrench(
     (``X_LA``), from both bodies' poses and spatial velocities (world, at their origins): the grip point
     ``p_WG`` [m] and the wrench on O at that point, world-expressed ``[torque; force]`` [N m; N]
     (:func:`spring_damper_wrench`; the body L receives its opposite)."""
-    X_WG = X_WO @ X_OG
-    X_WA = X_WL @ X_LA
-    p_WG = X_WG[:3, 3].copy()
-    v_WG = v_WO + np.cross(w_WO, p_WG - X_WO[:3, 3])
-    v_WA = v_WL + np.cross(w_WL, p_WG - X_WL[:3, 3])
+    X_WG = np.empty((4, 4))
+    X_WA = np.empty((4, 4))
+    for i in range(4):
+        for j in range(4):
+            g = 0.0
+            a = 0.0
+            for k in range(4):
+                g += X_WO[i, k] * X_OG[k, j]
+                a += X_WL[i, k] * X_LA[k, j]
+            X_WG[i, j] = g
+            X_WA[i, j] = a
+    p_WG = np.empty(3)
+    for i in range(3):
+        p_WG[i] = X_WG[i, 3]
+    v_WG = _point_velocity(v_WO, w_WO, p_WG, X_WO)
+    v_WA = _point_velocity(v_WL, w_WL, p_WG, X_WL)
     return p_WG, spring_damper_wrench(X_WG, w_WO, v_WG, X_WA, w_WL, v_WA, gains)
+

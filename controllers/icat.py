@@ -238,6 +238,91 @@ if COMPILED:
             t += u[i] * v[i]
         return t
 
+    # Element-wise helpers, written out: numba compiles each array expression (``A - B``,
+    # ``X * a``, ``R.any()``) into its own broadcasting loop, about three times the compile time
+    # of these loops, for the same operations on each element in the same order (same bits).
+    @_jit
+    def _sub_nb(A, B):  # pragma: no cover - compiled
+        """``A - B`` (m x n)."""
+        m, n = A.shape
+        C = np.empty((m, n))
+        for i in range(m):
+            for j in range(n):
+                C[i, j] = A[i, j] - B[i, j]
+        return C
+
+    @_jit
+    def _add_scaled_nb(A, s, B):  # pragma: no cover - compiled
+        """``A + s * B`` (m x n)."""
+        m, n = A.shape
+        C = np.empty((m, n))
+        for i in range(m):
+            for j in range(n):
+                C[i, j] = A[i, j] + s * B[i, j]
+        return C
+
+    @_jit
+    def _scale_cols_nb(A, c):  # pragma: no cover - compiled
+        """``A * c``: column ``j`` of ``A`` (m x n) times ``c[j]``."""
+        m, n = A.shape
+        C = np.empty((m, n))
+        for i in range(m):
+            for j in range(n):
+                C[i, j] = A[i, j] * c[j]
+        return C
+
+    @_jit
+    def _scale_rows_nb(A, r):  # pragma: no cover - compiled
+        """``A * r[:, None]``: row ``i`` of ``A`` (m x n) times ``r[i]``."""
+        m, n = A.shape
+        C = np.empty((m, n))
+        for i in range(m):
+            for j in range(n):
+                C[i, j] = A[i, j] * r[i]
+        return C
+
+    @_jit
+    def _nonzero_nb(A):  # pragma: no cover - compiled
+        """``A.any()`` of a matrix (NaN counts as non-zero, as in numpy)."""
+        m, n = A.shape
+        for i in range(m):
+            for j in range(n):
+                if A[i, j] != 0.0:
+                    return True
+        return False
+
+    @_jit
+    def _vadd_nb(x, s, y):  # pragma: no cover - compiled
+        """``x + s * y`` of vectors (``s`` = 1 or -1: exactly ``x + y`` or ``x - y``)."""
+        z = np.empty(x.shape[0])
+        for i in range(x.shape[0]):
+            z[i] = x[i] + s * y[i]
+        return z
+
+    @_jit
+    def _vmul_nb(x, y):  # pragma: no cover - compiled
+        """``x * y`` of vectors."""
+        z = np.empty(x.shape[0])
+        for i in range(x.shape[0]):
+            z[i] = x[i] * y[i]
+        return z
+
+    @_jit
+    def _vnonzero_nb(x):  # pragma: no cover - compiled
+        """``x.any()`` of a vector."""
+        for i in range(x.shape[0]):
+            if x[i] != 0.0:
+                return True
+        return False
+
+    @_jit
+    def _eye_nb(n):  # pragma: no cover - compiled
+        """``np.eye(n)``."""
+        eye = np.zeros((n, n))
+        for i in range(n):
+            eye[i, i] = 1.0
+        return eye
+
     @_jit
     def _damped_inverse_nb(w, lam, threshold):  # pragma: no cover - compiled
         f = np.empty(w.shape[0])
@@ -291,7 +376,36 @@ if COMPILED:
         if M.shape[0] > 0 and _cholesky_nb(M, threshold).shape[0] > 0:
             return _cholesky_inverse_nb(_cholesky_nb(M, 0.0))
         w, V = np.linalg.eigh(M)
-        return _mm(V * _damped_inverse_nb(w, lam, threshold), V.T)
+        return _mm(_scale_cols_nb(V, _damped_inverse_nb(w, lam, threshold)), V.T)
+
+    @_jit
+    def _peak_nb(x):  # pragma: no cover - compiled
+        """``np.max(np.abs(x))`` (NaN if any entry is NaN), written out: see :func:`_gather_nb`."""
+        peak = 0.0
+        for c in range(x.shape[0]):
+            e = abs(x[c])
+            if e != e:
+                return e
+            if e > peak:
+                peak = e
+        return peak
+
+    @_jit
+    def _gather_nb(a_all, J_all, x_all, idx):  # pragma: no cover - compiled
+        """The rows ``idx`` of ``a_all``, ``J_all``, ``x_all``, copied by loops: numba's fancy indexing
+        and array slice assignment each compile a shape-formatting error path (strings), about a
+        quarter of the kernel's compile time, for copies that cannot mismatch here."""
+        m, n = idx.shape[0], J_all.shape[1]
+        a = np.empty(m)
+        J = np.empty((m, n))
+        x = np.empty(m)
+        for r in range(m):
+            i = idx[r]
+            a[r] = a_all[i]
+            x[r] = x_all[i]
+            for c in range(n):
+                J[r, c] = J_all[i, c]
+        return a, J, x
 
     @_jit
     def _extend_basis_nb(Z, k, X):  # pragma: no cover - compiled
@@ -306,7 +420,7 @@ if COMPILED:
                 return k
             # Scaled by its largest entry first: a row's squared norm can underflow (rows of J Q
             # in directions the levels above took are ~1e-160 and below).
-            peak = np.max(np.abs(X[i]))
+            peak = _peak_nb(X[i])
             if not peak > 0.0:
                 continue
             for c in range(n):
@@ -330,7 +444,8 @@ if COMPILED:
                 for c in range(n):
                     v[c] /= norm_v
                 if norm_v > 0.5:
-                    Z[k] = v
+                    for c in range(n):
+                        Z[k, c] = v[c]
                     k += 1
                     break
         return k
@@ -343,35 +458,39 @@ if COMPILED:
         the range of ``X^T A X + eta R^T R``: its RegPinv is taken there."""
         m, n = X.shape
         if m < n:
-            r = np.sqrt(a)
-            B = X * r.reshape(m, 1)
+            r = np.empty(m)
+            for i in range(m):
+                r[i] = np.sqrt(a[i])
+            B = _scale_rows_nb(X, r)
             # B^T U diag(f(s)) U^T A^(3/2), with U diag(f) U^T = RegPinv(B B^T).
-            P2 = _mm(B.T, _reg_pinv_psd_nb(_mm(B, B.T), lam, threshold)) * (a * r)
+            P2 = _scale_cols_nb(_mm(B.T, _reg_pinv_psd_nb(_mm(B, B.T), lam, threshold)), _vmul_nb(a, r))
         else:
-            XtA = X.T * a
-            P2 = _mm(_reg_pinv_psd_nb(_mm(XtA, X), lam, threshold), XtA * a)
-        R = eye - Q
-        if q_is_eye or not R.any():
+            XtA = _scale_cols_nb(X.T, a)
+            P2 = _mm(_reg_pinv_psd_nb(_mm(XtA, X), lam, threshold), _scale_cols_nb(XtA, a))
+        R = _sub_nb(eye, Q)
+        if q_is_eye or not _nonzero_nb(R):
             return P2, P2
         if Z.shape[0] < n:
             # In the span: Z M Z^T = (X Z^T)^T A (X Z^T) + eta (R Z^T)^T (R Z^T), and
             # P1 = Z^T RegPinv(Z M Z^T) (X Z^T)^T A^2, with no n x n product at all.
             XZ = _mm(X, Z.T)
             RZ = _mm(R, Z.T)
-            Ms = _mm(XZ.T * a, XZ) + eta * _mm(RZ.T, RZ)
-            return P2, _mm(Z.T, _mm(_reg_pinv_psd_nb(Ms, lam, threshold), XZ.T * (a * a)))
-        XtA = X.T * a
-        return P2, _mm(_reg_pinv_psd_nb(_mm(XtA, X) + eta * _mm(R.T, R), lam, threshold), XtA * a)
+            Ms = _add_scaled_nb(_mm(_scale_cols_nb(XZ.T, a), XZ), eta, _mm(RZ.T, RZ))
+            XZtA2 = _scale_cols_nb(XZ.T, _vmul_nb(a, a))
+            return P2, _mm(Z.T, _mm(_reg_pinv_psd_nb(Ms, lam, threshold), XZtA2))
+        XtA = _scale_cols_nb(X.T, a)
+        Mr = _add_scaled_nb(_mm(XtA, X), eta, _mm(R.T, R))
+        return P2, _mm(_reg_pinv_psd_nb(Mr, lam, threshold), _scale_cols_nb(XtA, a))
 
     @_jit
     def _residual_nb(Q, eye, q_is_eye, lam, threshold, eta):  # pragma: no cover - compiled
         """``(RegPinv(Q^T Q), RegPinv(Q^T Q + eta R^T R))`` of the residual-damping level."""
         M = _mm(Q.T, Q)
         Rp2 = _reg_pinv_psd_nb(M, lam, threshold)
-        R = eye - Q
-        if q_is_eye or not R.any():
+        R = _sub_nb(eye, Q)
+        if q_is_eye or not _nonzero_nb(R):
             return Rp2, Rp2
-        return Rp2, _reg_pinv_psd_nb(M + eta * _mm(R.T, R), lam, threshold)
+        return Rp2, _reg_pinv_psd_nb(_add_scaled_nb(M, eta, _mm(R.T, R)), lam, threshold)
 
     @_jit
     def _kernel_nb(
@@ -381,11 +500,11 @@ if COMPILED:
         ``row0`` of level ``task_level`` (their columns of ``G``, then ``I - G J`` below, then the
         residual's); ``task_level = -1``, ``dim = 0``: the command alone, every level in vector
         form. One kernel for both: compiling is most of a fresh checkout's first solve (~19 s here)."""
-        eye = np.eye(n)
+        eye = _eye_nb(n)
         # Counters and flags start from runtime values, not literals: a literal True or 0 passed
         # to a compiled callee makes numba compile that callee twice (once for the literal).
         zero = starts[0] - starts[0]
-        Q = np.eye(n)
+        Q = _eye_nb(n)
         rho = np.zeros(n)
         K = np.zeros((n, dim))
         found = False
@@ -411,11 +530,11 @@ if COMPILED:
                 if a_all[i] != 0.0:
                     idx[k] = i
                     k += 1
-            a = a_all[idx]
-            J = J_all[idx]
-            x = x_all[idx]
+            a, J, x = _gather_nb(a_all, J_all, x_all, idx)
             X = _mm(J, Q)
-            X_rows[n_rows : n_rows + m] = X
+            for r in range(m):
+                for c in range(n):
+                    X_rows[n_rows + r, c] = X[r, c]
             n_rows += m
             if not q_is_eye:
                 nz = _extend_basis_nb(Z, nz, X_rows[n_done:n_rows])
@@ -424,30 +543,31 @@ if COMPILED:
             # Q P2 (n x m) once: with it the update of Q is two n x n x m products, not n^3.
             QP2 = _mm(Q, P2)
             if not found and level != task_level:
-                rho = rho + _mv(QP2, _mv(X, _mv(P1, x - _mv(J, rho))))
+                rho = _vadd_nb(rho, 1.0, _mv(QP2, _mv(X, _mv(P1, _vadd_nb(x, -1.0, _mv(J, rho))))))
             else:
                 G = _mm(QP2, _mm(X, P1))
-                rho = rho + _mv(G, x - _mv(J, rho))
+                rho = _vadd_nb(rho, 1.0, _mv(G, _vadd_nb(x, -1.0, _mv(J, rho))))
                 if found:
-                    K = K - _mm(G, _mm(J, K))
+                    K = _sub_nb(K, _mm(G, _mm(J, K)))
                 else:
                     for c in range(m):  # rows of zero activation are dropped: their columns stay 0
                         j = idx[c] - lo - row0
                         if 0 <= j < dim:
-                            K[:, j] = G[:, c]
+                            for r in range(n):
+                                K[r, j] = G[r, c]
                     found = True
-            Q = Q - _mm(QP2, X)
+            Q = _sub_nb(Q, _mm(QP2, X))
             q_is_eye = False
         if dim == 0:
-            if not rho.any():  # no level asked for anything: the command is exactly zero
+            if not _vnonzero_nb(rho):  # no level asked for anything: the command is exactly zero
                 return np.zeros(n), K
             Rp2, Rp1 = _residual_nb(Q, eye, q_is_eye, lam, threshold, eta)
-            return rho - _mv(Q, _mv(Rp2, _mv(Q.T, _mv(Q, _mv(Rp1, _mv(Q.T, rho)))))), K
+            return _vadd_nb(rho, -1.0, _mv(Q, _mv(Rp2, _mv(Q.T, _mv(Q, _mv(Rp1, _mv(Q.T, rho))))))), K
         Rp2, Rp1 = _residual_nb(Q, eye, q_is_eye, lam, threshold, eta)
         G = _mm(Q, _mm(Rp2, _mm(Q.T, _mm(Q, _mm(Rp1, Q.T)))))
-        if rho.any():
-            rho = rho - _mv(G, rho)
-        return rho, K - _mm(G, K)
+        if _vnonzero_nb(rho):
+            rho = _vadd_nb(rho, -1.0, _mv(G, rho))
+        return rho, _sub_nb(K, _mm(G, K))
 
     def _solve_nb(a_all, J_all, x_all, starts, n, lam, threshold, eta):  # pragma: no cover - compiled
         """The command of the hierarchy (the kernel without a map)."""

@@ -12,6 +12,7 @@ either level.
 
 from __future__ import annotations
 
+import functools
 import os
 
 try:
@@ -31,3 +32,57 @@ def jit(fn):
     if numba is None:
         return fn
     return numba.njit(cache=True, error_model="numpy", nogil=True)(fn)
+
+
+ANY_1D = numba.types.Array(numba.types.float64, 1, "A", readonly=True) if numba else None
+"""A float vector of any layout, writable or not, as a compiled function reads it (with :func:`jit_once`)."""
+ANY_2D = numba.types.Array(numba.types.float64, 2, "A", readonly=True) if numba else None
+"""A float matrix of any layout (Drake's column-major poses, read-only constants), read-only."""
+FLOAT = numba.types.float64 if numba else None
+"""A float scalar."""
+VECTOR = numba.types.float64[::1] if numba else None
+"""A new float vector, as a compiled function returns it."""
+
+
+def signature(result, *args):
+    """numba's signature ``result(*args)`` (None without numba); a tuple ``result`` returns several."""
+    if numba is None:
+        return None
+    if isinstance(result, tuple):
+        result = numba.types.Tuple(result)
+    return result(*args)
+
+
+def jit_once(sig):
+    """:func:`jit` with one explicit signature: compiled (or loaded from the cache) at the first call,
+    which then takes arguments of any layout, read-only or not, without compiling again.
+
+    A plainly jitted function compiles once per combination of its arguments' layouts and writability
+    (Drake's poses are column-major, shared constants read-only), ~1-3 s each on a fresh checkout;
+    with :data:`ANY_1D` / :data:`ANY_2D` in ``sig`` one compilation serves them all. Compiled on first
+    use, not at import: every run imports every mission's modules. For Python callers (a compiled
+    caller takes the plain function ``.dispatcher``); ~0.2 us per call on top of numba's dispatch.
+    """
+    if numba is None:
+        return lambda fn: fn
+
+    def wrap(fn):
+        dispatcher = numba.njit(cache=True, error_model="numpy", nogil=True)(fn)
+
+        def first_call(*args):
+            nonlocal call
+            dispatcher.compile(sig)
+            dispatcher.disable_compile()  # other argument types convert to sig's, or raise TypeError
+            call = dispatcher
+            return dispatcher(*args)
+
+        call = first_call
+
+        @functools.wraps(fn)
+        def entry(*args):
+            return call(*args)
+
+        entry.dispatcher = dispatcher
+        return entry
+
+    return wrap

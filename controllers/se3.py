@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from controllers.jit import jit
+from controllers.jit import ANY_2D, FLOAT, VECTOR, jit_once, signature
 
 
 def skew(w: np.ndarray) -> np.ndarray:
@@ -128,7 +128,7 @@ def saturated_twist(e: np.ndarray, gain: float, max_angular: float, max_linear: 
     return np.array([w0 * kw, w1 * kw, w2 * kw, v0 * kv, v1 * kv, v2 * kv])
 
 
-@jit
+@jit_once(signature(VECTOR, ANY_2D, ANY_2D, FLOAT, FLOAT, FLOAT))
 def pose_twist(
     X_WA: np.ndarray, X_WG: np.ndarray, gain: float, max_angular: float, max_linear: float
 ) -> np.ndarray:
@@ -150,16 +150,24 @@ def pose_twist(
     elif cos_theta > -0.9:
         k = theta / (2.0 * sin_theta)
         w[0], w[1], w[2] = k * ax, k * ay, k * az
-    else:  # near pi: the axis from the symmetric part, as _rotation_log_near_pi
-        B = (0.5 * (r + r.T) - cos_theta * np.eye(3)) / (1.0 - cos_theta)
+    else:  # near pi: the axis from the symmetric part, as _rotation_log_near_pi (in scalars)
+        B = np.empty((3, 3))
+        for i in range(3):
+            for j in range(3):
+                B[i, j] = (0.5 * (r[i, j] + r[j, i]) - cos_theta * (1.0 if i == j else 0.0)) / (1.0 - cos_theta)
         c = 0
         for i in range(1, 3):
             if B[i, i] > B[c, c]:
                 c = i
-        axis = B[:, c] / np.sqrt(B[c, c])
+        axis = np.empty(3)
+        for i in range(3):
+            axis[i] = B[i, c] / np.sqrt(B[c, c])
         if ax * axis[0] + ay * axis[1] + az * axis[2] < 0.0:
-            axis = -axis
-        w = theta * axis / np.sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2])
+            for i in range(3):
+                axis[i] = -axis[i]
+        norm = np.sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2])
+        for i in range(3):
+            w[i] = theta * axis[i] / norm
     out = np.empty(6)
     w0, w1, w2 = gain * w[0], gain * w[1], gain * w[2]
     v0, v1, v2 = (

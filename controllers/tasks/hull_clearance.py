@@ -100,7 +100,8 @@ def _predict(X_WV, J_WV, origins_V, ranges_m, usable, corners_V, J_out):  # prag
             gap = p[2] - under
         if gap < best:
             best, best_j = gap, j
-            p_best[:] = p
+            for r in range(3):  # not p_best[:] = p: numba's slice assignment compiles ~2 s of error path
+                p_best[r] = p[r]
     # J = [-b, -c, 1] (J_v - [r]x J_w), r = p_WK - p_WV: v_K = v_V + w x r
     rx, ry, rz = p_best[0] - X_WV[0, 3], p_best[1] - X_WV[1, 3], p_best[2] - X_WV[2, 3]
     for col in range(J_WV.shape[1]):
