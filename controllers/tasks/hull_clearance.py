@@ -114,13 +114,15 @@ def _predict(X_WV, J_WV, origins_V, ranges_m, usable, corners_V, J_out):  # prag
 
 
 @jit
-def _predict_rows(X_WV, origins_V, ranges_m, usable, corners_V):  # pragma: no cover - compiled
-    """:func:`_predict`'s clearance for every row of a log (``X_WV`` N x 4 x 4, ranges and usable N x n)."""
-    out = np.empty(X_WV.shape[0])
+def _predict_rows(X_VW_T, origins_V, ranges_m, usable, corners_V):  # pragma: no cover - compiled
+    """:func:`_predict`'s clearance for every row of a log (``X_VW_T`` N x 4 x 4: each row's pose
+    ``X_WV`` transposed, so that ``X_VW_T[k].T`` is column-major like Drake's live poses and
+    :func:`_predict` compiles once; ranges and usable N x n)."""
+    out = np.empty(X_VW_T.shape[0])
     J0 = np.zeros((6, 1))
     J = np.zeros((1, 1))
-    for k in range(X_WV.shape[0]):
-        out[k] = _predict(X_WV[k], J0, origins_V, ranges_m[k], usable[k], corners_V, J)[0]
+    for k in range(X_VW_T.shape[0]):
+        out[k] = _predict(X_VW_T[k].T, J0, origins_V, ranges_m[k], usable[k], corners_V, J)[0]
     return out
 
 
@@ -173,7 +175,7 @@ class HullClearanceEstimate:
         if self.age_value is not None:
             usable &= ages_s <= self.max_age_s
         return _predict_rows(
-            np.ascontiguousarray(X_WV, dtype=float),
+            np.ascontiguousarray(np.transpose(np.asarray(X_WV, dtype=float), (0, 2, 1))),
             self.origins_V,
             np.ascontiguousarray(ranges_m, dtype=float),
             usable,
