@@ -411,9 +411,11 @@ if COMPILED:
     @jit
     def _pair_bound_nb(D_a, e_a, D_b, e_b, x):  # pragma: no cover - compiled
         """pair_scale of the twist parts ``x = [x_a; x_b]`` over both agents."""
-        scale = _bound_nb(D_a, e_a, x, 0, 1.0)
+        # Offsets from runtime values, not literals: numba compiles a callee once per literal.
+        zero = x.shape[0] - x.shape[0]
+        scale = _bound_nb(D_a, e_a, x, zero, 1.0)
         if scale >= 0.0:
-            scale = _bound_nb(D_b, e_b, x, 6, scale)
+            scale = _bound_nb(D_b, e_b, x, zero + 6, scale)
         return max(scale, 0.0)
 
     @jit
@@ -445,6 +447,8 @@ if COMPILED:
         part, correction part)``."""
         xbar = np.empty(6)
         y = np.zeros(12)
+        zero = y.shape[0] - y.shape[0]  # offsets below: runtime values, not literals (one compile)
+        six = zero + 6
         finite = (
             _finite_nb(xbar_a)
             and _finite_nb(xbar_b)
@@ -478,8 +482,8 @@ if COMPILED:
         r = np.empty(12)  # the pair part
         q = np.empty(12)  # the correction's references
         o = np.zeros(12)  # the offsets' compensation
-        _matvec_nb(H_a, z[:6], r, 0)
-        _matvec_nb(H_b, z[6:], r, 6)
+        _matvec_nb(H_a, z[:6], r, zero)
+        _matvec_nb(H_b, z[6:], r, six)
         # The references whose achieved twists agree (achieving_references).
         if ideal:
             for i in range(6):
@@ -511,10 +515,10 @@ if COMPILED:
                         q[j] += c * Vt_M[k, j]
                         o[j] += co * Vt_M[k, j]
         # The correction scaled first, then the pair (pair_scale), the offsets never.
-        e_a1 = _rates_nb(D_a, e_a, o, 0, 1.0)
-        e_b1 = _rates_nb(D_b, e_b, o, 6, 1.0)
+        e_a1 = _rates_nb(D_a, e_a, o, zero, 1.0)
+        e_b1 = _rates_nb(D_b, e_b, o, six, 1.0)
         s_c = _pair_bound_nb(D_a, e_a1, D_b, e_b1, q)
-        scale = _pair_bound_nb(D_a, _rates_nb(D_a, e_a1, q, 0, s_c), D_b, _rates_nb(D_b, e_b1, q, 6, s_c), r)
+        scale = _pair_bound_nb(D_a, _rates_nb(D_a, e_a1, q, zero, s_c), D_b, _rates_nb(D_b, e_b1, q, six, s_c), r)
         pair = np.empty(12)
         corr = np.empty(12)
         for i in range(12):
