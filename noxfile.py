@@ -8,6 +8,7 @@ up from a warm cache takes seconds. Without uv, nox falls back to virtualenv and
 per session).
 """
 
+import hashlib
 import os
 from pathlib import Path
 
@@ -21,10 +22,25 @@ nox.options.default_venv_backend = "uv|virtualenv"
 os.environ.setdefault("UV_LINK_MODE", "hardlink")
 
 
+def _install_project(session: nox.Session, extras: str = "") -> None:
+    """``pip install -e .[extras]`` unless this environment already holds that install of this
+    ``pyproject.toml`` (a stamp in the environment says so): an editable install follows the sources
+    by itself, and re-installing costs every session about 2 s. A changed ``pyproject.toml`` (new
+    dependencies, entry points) installs again; ``nox --reinstall`` starts from a fresh environment."""
+    spec = f".[{extras}]" if extras else "."
+    stamp = Path(session.virtualenv.location) / ".tpik-lab-install"
+    key = hashlib.sha256(Path("pyproject.toml").read_bytes() + spec.encode()).hexdigest()
+    if stamp.is_file() and stamp.read_text() == key:
+        session.log(f"tpik-lab ({spec}) is installed from this pyproject.toml: not installing again")
+        return
+    session.install("-e", spec)
+    stamp.write_text(key)
+
+
 @nox.session
 def tests(session: nox.Session) -> None:
     """Run the test suite (pytest + hypothesis) on two workers."""
-    session.install("-e", ".[test]")
+    _install_project(session, "test")
     session.run("pytest", "-n", "2", *session.posargs)
 
 
@@ -32,7 +48,7 @@ def tests(session: nox.Session) -> None:
 def explore(session: nox.Session) -> None:
     """The property tests with new random examples on every run, ten times as many as ``tests``
     (Hypothesis profile ``explore``, tests/profiles.py); pin a failure found here as an ``@example``."""
-    session.install("-e", ".[test]")
+    _install_project(session, "test")
     explore_env = {"HYPOTHESIS_PROFILE": "explore"}
     session.run("pytest", "-n", "2", "-m", "not slow", *session.posargs, env=explore_env)
 
@@ -48,7 +64,7 @@ def _run_scenarios(session: nox.Session, *names: str, options: tuple[str, ...] =
 def ex2(session: nox.Session) -> None:
     """Mission 2 (bimanual): the nominal carry, the stress run and the nominal carry on the dynamic
     cell; writes results/ex2*/."""
-    session.install("-e", ".")
+    _install_project(session)
     _run_scenarios(session, "ex2", "ex2_stress", "ex2_dynamic", options=tuple(session.posargs))
 
 
@@ -56,7 +72,7 @@ def ex2(session: nox.Session) -> None:
 def ex3(session: nox.Session) -> None:
     """Mission 3 (cooperative): nominal, stress, lossy-link runs and the nominal run on the dynamic
     cell; writes results/ex3*/."""
-    session.install("-e", ".")
+    _install_project(session)
     _run_scenarios(session, "ex3", "ex3_stress", "ex3_lossy", "ex3_dynamic", options=tuple(session.posargs))
 
 
@@ -66,7 +82,7 @@ def robustness(session: nox.Session) -> None:
     ``-- --scheduler tcp://...``); writes results/robustness/robustness.json and its table, and
     each failing draw's scenario file to results/robustness/failures/; then mission 1 with altimeter
     outages (results/ex1_dropout*/, ~20 s each: too slow for ``ex1``)."""
-    session.install("-e", ".[sweep]")
+    _install_project(session, "sweep")
     session.run("tpik-lab", "sweep", "--dump-failures", "results/robustness/failures", *session.posargs)
     _run_scenarios(session, "ex1_dropout", "ex1_dropout_nan")
 
@@ -82,7 +98,7 @@ def ex1(session: nox.Session) -> None:
     off/on), the safety tasks acting (a ridge on the route, a tilted start) and Q4's grid (four
     landing variants x three alignment gains x three headings); writes results/ex1*/ (the list is
     report.ex1_runs.EX1_RUNS; ``python -m report.ex1_runs`` prints their landings again)."""
-    session.install("-e", ".")
+    _install_project(session)
     _run_scenarios(
         session,
         "ex1",
@@ -111,7 +127,7 @@ BENCH_PACKAGES = (
 def bench(session: nox.Session) -> None:
     """Benchmarks vs pink and Drake's differential IK, per-step TPIK times, real-time factors;
     writes results/bench/bench.json and prints a table (asserts nothing about time)."""
-    session.install("-e", ".")
+    _install_project(session)
     session.install(*BENCH_PACKAGES)
     session.run("python", "-m", "benchmarks", *session.posargs)
     session.run("python", "-m", "benchmarks.compile_time")  # numba's optimisation level: compile vs call
@@ -120,7 +136,7 @@ def bench(session: nox.Session) -> None:
 @nox.session
 def report(session: nox.Session) -> None:
     """The lab report from results/ (run the missions first): report/build/report.html and .pdf."""
-    session.install("-e", ".")
+    _install_project(session)
     session.run("tpik-lab", "report", "--results", "results", "--out", "report/build", *session.posargs)
 
 

@@ -518,7 +518,8 @@ if COMPILED:
         e_a1 = _rates_nb(D_a, e_a, o, zero, 1.0)
         e_b1 = _rates_nb(D_b, e_b, o, six, 1.0)
         s_c = _pair_bound_nb(D_a, e_a1, D_b, e_b1, q)
-        scale = _pair_bound_nb(D_a, _rates_nb(D_a, e_a1, q, zero, s_c), D_b, _rates_nb(D_b, e_b1, q, six, s_c), r)
+        e_a2 = _rates_nb(D_a, e_a1, q, zero, s_c)
+        scale = _pair_bound_nb(D_a, e_a2, D_b, _rates_nb(D_b, e_b1, q, six, s_c), r)
         pair = np.empty(12)
         corr = np.empty(12)
         for i in range(12):

@@ -135,4 +135,3 @@ def grip_wrench(
     v_WG = _point_velocity(v_WO, w_WO, p_WG, X_WO)
     v_WA = _point_velocity(v_WL, w_WL, p_WG, X_WL)
     return p_WG, spring_damper_wrench(X_WG, w_WO, v_WG, X_WA, w_WL, v_WA, gains)
-

@@ -154,7 +154,8 @@ def pose_twist(
         B = np.empty((3, 3))
         for i in range(3):
             for j in range(3):
-                B[i, j] = (0.5 * (r[i, j] + r[j, i]) - cos_theta * (1.0 if i == j else 0.0)) / (1.0 - cos_theta)
+                eye_ij = 1.0 if i == j else 0.0
+                B[i, j] = (0.5 * (r[i, j] + r[j, i]) - cos_theta * eye_ij) / (1.0 - cos_theta)
         c = 0
         for i in range(1, 3):
             if B[i, i] > B[c, c]:

@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytest.importorskip("numba")
@@ -30,10 +31,8 @@ def test_numba_compiles_at_level_2_unless_the_user_says_otherwise():
 def test_jit_once_compiles_one_signature_for_every_layout_and_writability():
     """``jit_once`` functions take Drake's column-major poses, C-ordered copies and read-only
     constants with one compilation (each extra one costs a fresh checkout ~1-3 s), same values."""
-    import numpy as np
-
     from controllers.grasp_wrench import grip_wrench
-    from controllers.se3 import pose_twist, pose_error, saturated_twist
+    from controllers.se3 import pose_error, pose_twist, saturated_twist
 
     rng = np.random.default_rng(7)
     X_WA = np.asfortranarray(_pose(rng))
@@ -48,13 +47,12 @@ def test_jit_once_compiles_one_signature_for_every_layout_and_writability():
     eye.setflags(write=False)
     gains = np.array([1e4, 50.0, 300.0, 2.0])
     for X in (X_WA, X_WG, frozen, eye):
-        grip_wrench(X, np.ones(3), np.ones(3), eye, np.asfortranarray(X), np.zeros(3), frozen[:3, 0], X, gains)
+        X_F = np.asfortranarray(X)
+        grip_wrench(X, np.ones(3), np.ones(3), eye, X_F, np.zeros(3), frozen[:3, 0], X, gains)
     assert len(grip_wrench.dispatcher.signatures) == 1
 
 
-def _pose(rng) -> "np.ndarray":
-    import numpy as np
-
+def _pose(rng) -> np.ndarray:
     from controllers.se3 import pose, rotation_exp
 
     return pose(rotation_exp(rng.normal(size=3)), rng.normal(size=3))
