@@ -20,6 +20,11 @@ nox.options.default_venv_backend = "uv|virtualenv"
 # Hard links from uv's cache (uv's default on Linux, said here because .nox's size depends on it);
 # on another file system than the cache uv copies instead, and says so.
 os.environ.setdefault("UV_LINK_MODE", "hardlink")
+# Installed packages' bytecode compiled once at set-up, as pip does by default (uv does not): where
+# Python may not write .pyc files (PYTHONDONTWRITEBYTECODE, a read-only environment), every process
+# would otherwise compile numpy's, Drake's and matplotlib's sources again, ~1 s per process (measured:
+# importing the simulation 2.1-2.4 s -> 0.8-1.4 s wall). Set-up takes ~10 s longer per environment.
+os.environ.setdefault("UV_COMPILE_BYTECODE", "1")
 
 
 def _install_project(session: nox.Session, extras: str = "") -> None:
