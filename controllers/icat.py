@@ -499,7 +499,7 @@ if COMPILED:
         """The hierarchy's command ``ydot`` and ``K = d ydot / d xdot`` of the ``dim`` rows from
         ``row0`` of level ``task_level`` (their columns of ``G``, then ``I - G J`` below, then the
         residual's); ``task_level = -1``, ``dim = 0``: the command alone, every level in vector
-        form. One kernel for both: compiling is most of a fresh checkout's first solve (~19 s here)."""
+        form. One kernel for both: compiling is most of a fresh checkout's first solve (~11 s here)."""
         eye = _eye_nb(n)
         # Counters and flags start from runtime values, not literals: a literal True or 0 passed
         # to a compiled callee makes numba compile that callee twice (once for the literal).

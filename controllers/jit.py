@@ -4,10 +4,14 @@
 written in: the same numbers, slower. ``cache=True`` keeps the machine code between processes.
 
 LLVM's optimisation level is 2 unless ``NUMBA_OPT`` says otherwise. At numba's default, 3, the iCAT
-kernel took 34.5 s of CPU to compile against 19.3 s at level 2, for the same time per call (40.6 and
-39.4 us) and the same bits (``python -m benchmarks.compile_time``); a fresh checkout's first run
-pays the compile once per process. Without fast-math LLVM reorders no floating-point operation at
-either level.
+kernel took 34.5 s of CPU to compile against 19.3 s at level 2, for the same time per call and the same
+bits. Most of that was LLVM optimising numba's code for array expressions, slice assignment (its
+error message's string formatting) and fancy indexing; written out as loops (stop 28), the kernel
+compiles in 11-13 s at either level, 35-37 us per call, the same bits (``python -m
+benchmarks.compile_time --levels 2 3 2 3``, machine loaded). Level 2 stays (the two levels no longer
+differ at the kernel). A fresh checkout's first run pays the compile once per process; ``cache=True``
+keeps it on disk for every later process. Without fast-math LLVM reorders no floating-point operation
+at either level.
 """
 
 from __future__ import annotations
