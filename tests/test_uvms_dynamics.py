@@ -595,3 +595,29 @@ def test_a_landed_hull_is_held_still_whatever_the_tpik_asks():
         veh = v_ref[dyn.vehicle_velocity_indices]
         assert np.linalg.norm(veh[3:]) == pytest.approx(factor * 0.05, abs=1e-12)
         assert np.linalg.norm(veh[:3]) == pytest.approx(factor * 0.02, abs=1e-12)
+
+
+def test_hull_state_keeps_the_last_answer_and_follows_a_new_state():
+    """hull_state is asked about five times a plant step of the same state: the kept answer is the
+    same values, read-only (a caller writing into it would corrupt the others'), and a new state or
+    another plant gets a new answer."""
+    from pydrake.systems.framework import DiagramBuilder
+
+    from diagrams.plants.uvms_dynamics import add_dynamic_uvms
+    from diagrams.systems.hydrodynamics import hull_state
+
+    dyn_a = add_dynamic_uvms(DiagramBuilder(), 0.005, contact=None)
+    dyn_b = add_dynamic_uvms(DiagramBuilder(), 0.005, contact=None)
+    x = np.zeros(dyn_a.plant.num_multibody_states())
+    x[dyn_a.vehicle_position_indices[:4]] = [np.cos(0.2), 0.0, 0.0, np.sin(0.2)]  # yawed 0.4 rad
+    nq = dyn_a.plant.num_positions()
+    x[nq + dyn_a.vehicle_velocity_indices] = [0.0, 0.0, 0.1, 0.3, 0.0, 0.0]  # [omega_W; v_W]
+    R, p, nu = hull_state(x, dyn_a)
+    again = hull_state(x.copy(), dyn_a)
+    assert all(a is b for a, b in zip(again, (R, p, nu), strict=True))
+    assert not (R.flags.writeable or p.flags.writeable or nu.flags.writeable)
+    np.testing.assert_allclose(nu, [0.0, 0.0, 0.1, 0.3 * np.cos(0.4), -0.3 * np.sin(0.4), 0.0], atol=1e-15)
+    moved = x.copy()
+    moved[nq + dyn_a.vehicle_velocity_indices[3]] = 0.5
+    np.testing.assert_allclose(hull_state(moved, dyn_a)[2][3], 0.5 * np.cos(0.4), atol=1e-15)
+    assert hull_state(x, dyn_b)[2] is not nu

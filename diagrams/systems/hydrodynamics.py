@@ -20,13 +20,25 @@ from diagrams.plants.hull_contact import pose_from_floating
 from diagrams.plants.uvms_dynamics import ARM_BUOYANCY_RATIO, GRAVITY_M_S2, DynamicUvms, hull_buoyancy_n
 
 
+_LAST_HULL_STATE: list = [None, b"", None]  # the last call's plant, state bytes and answer
+
+
 def hull_state(x: np.ndarray, dyn: DynamicUvms) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(R_WV, p_WV, nu_V = [omega_V; v_V])`` of the plant state ``x`` (twist in the vehicle frame)."""
+    """``(R_WV, p_WV, nu_V = [omega_V; v_V])`` of the plant state ``x`` (twist in the vehicle frame),
+    read-only: the water, the whole-body controller and their updates ask it of the same state about
+    five times a plant step, and the last answer is kept."""
+    key = x.tobytes()
+    if _LAST_HULL_STATE[0] is dyn and _LAST_HULL_STATE[1] == key:
+        return _LAST_HULL_STATE[2]
     nq = dyn.plant.num_positions()
     qv = x[dyn.vehicle_position_indices]
     R, p_WV = pose_from_floating(qv)
     V_W = x[nq + dyn.vehicle_velocity_indices]
-    return R, p_WV, np.concatenate([R.T @ V_W[:3], R.T @ V_W[3:]])
+    out = (R, p_WV, np.concatenate([R.T @ V_W[:3], R.T @ V_W[3:]]))
+    for a in out:
+        a.setflags(write=False)
+    _LAST_HULL_STATE[:] = [dyn, key, out]
+    return out
 
 
 class HullWater:
