@@ -19,7 +19,6 @@ from controllers.se3 import cross3
 from diagrams.plants.hull_contact import pose_from_floating
 from diagrams.plants.uvms_dynamics import ARM_BUOYANCY_RATIO, GRAVITY_M_S2, DynamicUvms, hull_buoyancy_n
 
-
 _LAST_HULL_STATE: list = [None, b"", None]  # the last call's plant, state bytes and answer
 
 
