@@ -100,7 +100,8 @@ def _predict(X_WV, J_WV, origins_V, ranges_m, usable, corners_V, J_out):  # prag
             gap = p[2] - under
         if gap < best:
             best, best_j = gap, j
-            p_best[:] = p
+            for r in range(3):  # not p_best[:] = p: numba's slice assignment compiles ~2 s of error path
+                p_best[r] = p[r]
     # J = [-b, -c, 1] (J_v - [r]x J_w), r = p_WK - p_WV: v_K = v_V + w x r
     rx, ry, rz = p_best[0] - X_WV[0, 3], p_best[1] - X_WV[1, 3], p_best[2] - X_WV[2, 3]
     for col in range(J_WV.shape[1]):
@@ -113,13 +114,15 @@ def _predict(X_WV, J_WV, origins_V, ranges_m, usable, corners_V, J_out):  # prag
 
 
 @jit
-def _predict_rows(X_WV, origins_V, ranges_m, usable, corners_V):  # pragma: no cover - compiled
-    """:func:`_predict`'s clearance for every row of a log (``X_WV`` N x 4 x 4, ranges and usable N x n)."""
-    out = np.empty(X_WV.shape[0])
+def _predict_rows(X_VW_T, origins_V, ranges_m, usable, corners_V):  # pragma: no cover - compiled
+    """:func:`_predict`'s clearance for every row of a log (``X_VW_T`` N x 4 x 4: each row's pose
+    ``X_WV`` transposed, so that ``X_VW_T[k].T`` is column-major like Drake's live poses and
+    :func:`_predict` compiles once; ranges and usable N x n)."""
+    out = np.empty(X_VW_T.shape[0])
     J0 = np.zeros((6, 1))
     J = np.zeros((1, 1))
-    for k in range(X_WV.shape[0]):
-        out[k] = _predict(X_WV[k], J0, origins_V, ranges_m[k], usable[k], corners_V, J)[0]
+    for k in range(X_VW_T.shape[0]):
+        out[k] = _predict(X_VW_T[k].T, J0, origins_V, ranges_m[k], usable[k], corners_V, J)[0]
     return out
 
 
@@ -172,7 +175,7 @@ class HullClearanceEstimate:
         if self.age_value is not None:
             usable &= ages_s <= self.max_age_s
         return _predict_rows(
-            np.ascontiguousarray(X_WV, dtype=float),
+            np.ascontiguousarray(np.transpose(np.asarray(X_WV, dtype=float), (0, 2, 1))),
             self.origins_V,
             np.ascontiguousarray(ranges_m, dtype=float),
             usable,
