@@ -21,10 +21,12 @@ Plain numpy on the analytic ``Terrain`` (no Drake). The hull is the box ``HULL_S
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from controllers.se3 import cross3
 from diagrams.plants.terrain import Terrain
 
 WORLD_SIGNALS = ("current_x_m_s", "current_y_m_s", "current_z_m_s", "in_contact", "hull_clearance_m")
@@ -70,7 +72,7 @@ def hull_bottom_points_V(hull_size_m, hull_centre_V=(0.0, 0.0, 0.0), nx: int = 9
 
 def pose_from_floating(qv) -> tuple[np.ndarray, np.ndarray]:
     """``(R_WV, p_WV)`` of a quaternion floating joint's positions ``[qw qx qy qz x y z]`` (normalised)."""
-    w, x, y, z, px, py, pz = (float(c) for c in qv)
+    w, x, y, z, px, py, pz = np.asarray(qv, dtype=float).tolist()  # plain floats, as float(c) gives them
     s = 2.0 / (w * w + x * x + y * y + z * z)
     R = np.array(
         [
@@ -80,6 +82,10 @@ def pose_from_floating(qv) -> tuple[np.ndarray, np.ndarray]:
         ]
     )
     return R, np.array([px, py, pz])
+
+
+_E_Z = np.array([0.0, 0.0, 1.0])
+_E_Z.setflags(write=False)
 
 
 class HullContact:
@@ -97,6 +103,7 @@ class HullContact:
         self.params = params
         self.points_V = hull_bottom_points_V(hull_size_m, hull_centre_V, *grid)
         self._last: tuple = (b"", None)
+        self._last_normal: tuple = (b"", None)
 
     def clearance(self, R_WV: np.ndarray, p_WV: np.ndarray) -> tuple[float, np.ndarray]:
         """``(clearance_m, p_WP)``: the smallest height of a bottom-face point above the seabed [m]
@@ -119,8 +126,8 @@ class HullContact:
         h, p_WP = self.clearance(R_WV, p_WV)
         if h > self.params.tolerance_m:
             return w_W, v_W, False, h
-        v_P = v_W + np.cross(w_W, p_WP - p_WV)
-        n = self.terrain.normal(p_WP[0], p_WP[1])
+        v_P = v_W + cross3(w_W, p_WP - p_WV)
+        n = self._normal(p_WP)
         p = self.params
         w = p.submerged_weight_n / p.linear_drag_n_s_m  # the weight as a velocity [m/s]
         v_n = float(n @ v_P)
@@ -128,13 +135,23 @@ class HullContact:
         if normal < 0.0:  # the command pulls the hull off harder than its weight presses it
             return w_W, v_W, False, h
         # tangential force / D: the command and the current, and the weight's pull down the slope
-        g = v_P - v_n * n - w * (np.array([0.0, 0.0, 1.0]) - float(n[2]) * n)
-        push = float(np.linalg.norm(g))
+        g = v_P - v_n * n - w * (_E_Z - float(n[2]) * n)
+        push = math.sqrt(g.dot(g))  # np.linalg.norm's own sum, without its overhead
         limit = p.friction_coefficient * normal
         zero = np.zeros(3)
         if push <= limit:
             return zero, zero, True, h
         return zero, g * (1.0 - limit / push), True, h
+
+    def _normal(self, p_WP: np.ndarray) -> np.ndarray:
+        """The seabed's upward normal under ``p_WP`` (read-only; a resting hull asks at the same point
+        every step)."""
+        key = p_WP.tobytes()
+        if self._last_normal[0] != key:
+            n = self.terrain.normal(p_WP[0], p_WP[1])
+            n.setflags(write=False)
+            self._last_normal = (key, n)
+        return self._last_normal[1]
 
     def penetration_m(self, R_WV: np.ndarray, p_WV: np.ndarray) -> float:
         """How deep the lowest bottom-face point is below the seabed [m] (0 when above it)."""
@@ -157,7 +174,8 @@ class SeaWorld:
             raise ValueError(f"current_m_s must be finite, got {self.current_W}")
         self._q = np.asarray(vehicle_position_indices, dtype=int)
         v = np.asarray(vehicle_velocity_indices, dtype=int)
-        self._w, self._v = v[:3], v[3:]
+        self._w, self._v = _as_slice(v[:3]), _as_slice(v[3:])
+        self._current = self.current_W.tolist()
         self._margin_m = 0.05
 
     def velocity(self, q: np.ndarray, v: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -168,7 +186,7 @@ class SeaWorld:
         v[self._v] += self.current_W
         w_W, v_W, held, h = self.contact.constrain(R, p, v[self._w], v[self._v])
         v[self._w], v[self._v] = w_W, v_W
-        signals = np.array([*self.current_W, 1.0 if held else 0.0, h])
+        signals = np.array([*self._current, 1.0 if held else 0.0, h])
         return v, signals
 
     def correct(self, q_next: np.ndarray, clearance_before_m: float) -> np.ndarray:
@@ -181,3 +199,11 @@ class SeaWorld:
             q_next = q_next.copy()
             q_next[self._q[6]] += depth
         return q_next
+
+
+def _as_slice(indices: np.ndarray):
+    """``indices`` as a slice when they are contiguous (cheaper to index with), else themselves."""
+    i0 = int(indices[0])
+    if np.array_equal(indices, np.arange(i0, i0 + len(indices))):
+        return slice(i0, i0 + len(indices))
+    return indices

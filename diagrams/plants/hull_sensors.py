@@ -134,6 +134,7 @@ class ContactSwitch(LeafSystem):
         if not tick_period_s > 0.0:
             raise ValueError(f"tick_period_s must be > 0, got {tick_period_s}")
         self._contact = contact
+        self._last: tuple = (b"", False)
         self._q_idx = np.asarray(uvms.vehicle_position_indices, dtype=int)
         self._q = self.DeclareVectorInputPort("q", uvms.plant.num_positions())
         self.DeclareVectorOutputPort("touching", 1, self._calc)
@@ -147,8 +148,12 @@ class ContactSwitch(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(float(tick_period_s), 0.0, self._update)
 
     def touching(self, plant_q) -> bool:
-        R, p = pose_from_floating(np.asarray(plant_q, dtype=float)[self._q_idx])
-        return self._contact.clearance(R, p)[0] <= self._contact.params.tolerance_m
+        q = np.asarray(plant_q, dtype=float)
+        key = q.tobytes()  # the output and the update ask at the same positions every step
+        if key != self._last[0]:
+            R, p = pose_from_floating(q[self._q_idx])
+            self._last = (key, self._contact.clearance(R, p)[0] <= self._contact.params.tolerance_m)
+        return self._last[1]
 
     def _calc(self, context: Context, output: BasicVector) -> None:
         output.SetAtIndex(0, 1.0 if self.touching(self._q.Eval(context)) else 0.0)
