@@ -54,15 +54,17 @@ class DriftObserver(LeafSystem):
 
     def _update(self, context: Context, state: DiscreteValues) -> None:
         q = self._q.Eval(context)
-        p = self._plant.EvalBodyPoseInWorld(self._view.at(q), self._body).translation()
-        v_cmd = (self._view.velocity_matrix(self._map, q) @ self._ydot.Eval(context))[self._v_idx]
+        p = self._plant.EvalBodyPoseInWorld(self._view.at(q), self._body).translation().tolist()
         if self._contact is not None and self._contact.Eval(context)[0] > 0.5:
-            v_cmd = np.zeros(3)  # this step the seabed, not the command, decides the motion
-        memory = context.get_discrete_state(self._memory).get_value()
+            v_cmd = [0.0, 0.0, 0.0]  # this step the seabed, not the command, decides the motion
+        else:  # the integrator's M ydot (the same product, shared through the view)
+            v_cmd = self._view.velocity(self._map, q, self._ydot.Eval(context))[self._v_idx].tolist()
+        # Plain floats on these 3-vectors: the same operations as numpy's, without its per-call cost.
+        memory = context.get_discrete_state(self._memory).get_value().tolist()
         if memory[6] > 0.0:
-            measured = (p - memory[:3]) / self._dt
-            drift = context.get_discrete_state(self._drift).get_value()
+            dt, alpha = self._dt, self._alpha
+            drift = context.get_discrete_state(self._drift).get_value().tolist()
             state.get_mutable_vector(self._drift).SetFromVector(
-                drift + self._alpha * (measured - memory[3:6] - drift)
+                [d + alpha * ((pi - m) / dt - c - d) for pi, m, c, d in zip(p, memory[:3], memory[3:6], drift)]
             )
-        state.get_mutable_vector(self._memory).SetFromVector(np.concatenate([p, v_cmd, [1.0]]))
+        state.get_mutable_vector(self._memory).SetFromVector([*p, *v_cmd, 1.0])

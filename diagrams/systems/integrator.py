@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Protocol
 
@@ -90,7 +91,7 @@ class KinematicIntegrator(LeafSystem):
         key = (t, q.tobytes(), ydot.tobytes())
         if self._last_step[0] == key:
             return self._last_step[1]
-        v = self._view.velocity_matrix(self._map, q) @ ydot
+        v = self._view.velocity(self._map, q, ydot)
         if self._disturbance is not None:
             v = v + self._disturbance(q, t)
         signals = None
@@ -106,7 +107,8 @@ class KinematicIntegrator(LeafSystem):
         qdot = self._plant.MapVelocityToQDot(ctx, v)
         q_next = q + self._dt * qdot
         for i in self._quaternion_starts:
-            q_next[i : i + 4] /= np.linalg.norm(q_next[i : i + 4])
+            quaternion = q_next[i : i + 4]
+            quaternion /= math.sqrt(quaternion.dot(quaternion))  # np.linalg.norm's sum, without its overhead
         if self._world is not None:
             q_next = self._world.correct(q_next, float(signals[-1]))
         return q_next

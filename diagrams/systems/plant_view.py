@@ -21,6 +21,7 @@ class PlantView:
         self.context = plant.CreateDefaultContext()
         self._q = b""
         self._M: dict[int, np.ndarray] = {}
+        self._v: dict[int, tuple[bytes, np.ndarray]] = {}
 
     def at(self, q: np.ndarray) -> Context:
         """The context with positions ``q`` (all the plant's)."""
@@ -31,6 +32,7 @@ class PlantView:
             self.plant.SetPositions(self.context, q)
             self._q = key
             self._M.clear()
+            self._v.clear()
         return self.context
 
     def velocity_matrix(self, command_map, q: np.ndarray) -> np.ndarray:
@@ -42,3 +44,15 @@ class PlantView:
             M.setflags(write=False)
             self._M[id(command_map)] = M
         return M
+
+    def velocity(self, command_map, q: np.ndarray, ydot: np.ndarray) -> np.ndarray:
+        """``M ydot`` (read-only) at positions ``q``: the plant velocities ``command_map`` gives the
+        command (the integrator and the drift observer ask for the same product every step)."""
+        M = self.velocity_matrix(command_map, q)
+        key = ydot.tobytes()
+        last = self._v.get(id(command_map))
+        if last is None or last[0] != key:
+            v = M @ ydot
+            v.setflags(write=False)
+            last = self._v[id(command_map)] = (key, v)
+        return last[1]
