@@ -85,7 +85,7 @@ class TpikController(LeafSystem):
             raise ValueError("every velocity limit must be > 0")
         self._params = params
         self.layout = monitor_layout(hierarchy)
-        self._monitor_index: dict[tuple[bool, ...], tuple[np.ndarray, ...]] = {}
+        self._monitor_index: dict[tuple[str, ...], tuple] = {}
         self._last_inputs = None
         self._last = None
         self._snapshot = self.DeclareAbstractInputPort(
@@ -127,16 +127,21 @@ class TpikController(LeafSystem):
     def CalcMonitor(self, context: Context, output: BasicVector) -> None:
         result = self._result.Eval(context)
         records = result.solution.records
-        present = tuple(name in records for name, _ in self.layout)
-        scatter = self._monitor_index.get(present)
+        # The records hold the evaluated tasks in hierarchy order (a subset of the layout's):
+        # their names say which blocks are present.
+        names = tuple(records)
+        scatter = self._monitor_index.get(names)
         if scatter is None:
-            scatter = self._monitor_index[present] = self._monitor_scatter(present)
-        zeros, a_idx, x_idx, achieved_idx = scatter
-        out = np.full(output.size(), np.nan)
-        out[zeros] = 0.0
+            present = tuple(name in records for name, _ in self.layout)
+            ordered = tuple(name for (name, _), here in zip(self.layout, present, strict=True) if here)
+            # (None: the records are the present tasks in layout order, as the hierarchy builds them)
+            scatter = (None if ordered == names else ordered, *self._monitor_scatter(present))
+            self._monitor_index[names] = scatter
+        ordered, template, a_idx, x_idx, achieved_idx = scatter
+        out = template.copy()
         if a_idx.size:
             # Every evaluated task in one stack: one product J ydot for all of them.
-            stacked = [records[name] for (name, _), here in zip(self.layout, present, strict=True) if here]
+            stacked = records.values() if ordered is None else [records[name] for name in ordered]
             out[a_idx] = np.concatenate([r.a for r in stacked])
             out[x_idx] = np.concatenate([r.xdot for r in stacked])
             out[achieved_idx] = np.concatenate([r.J for r in stacked]) @ result.ydot
@@ -157,7 +162,10 @@ class TpikController(LeafSystem):
             else:
                 zeros += rows
             i += 3 * dim
-        return tuple(np.array(ix, dtype=np.int64) for ix in (zeros, a_idx, x_idx, achieved_idx))
+        template = np.full(3 * sum(d for _, d in self.layout), np.nan)
+        template[np.array(zeros, dtype=np.int64)] = 0.0
+        template.setflags(write=False)
+        return (template, *(np.array(ix, dtype=np.int64) for ix in (a_idx, x_idx, achieved_idx)))
 
     def CalcFrameTwists(self, context: Context, output: BasicVector) -> None:
         s = self._snapshot.Eval(context)
