@@ -15,6 +15,7 @@ until the descent begins; optionally keep the nodule within reach) -> ``fixed_ba
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -128,6 +129,13 @@ class UvmsParams:
     landing_settle: bool = False
     """The landing ends only once snapshot value ``hull_settled`` says the hull is settled on the seabed
     (the dynamic mode's settle watch, from the measured state); false: the skids' switch is enough."""
+
+
+def _norm(x) -> float:
+    """``np.linalg.norm`` of a vector, its own ``sqrt(x . x)`` without its overhead (the switch
+    conditions run every supervisor tick)."""
+    x = np.asarray(x, dtype=float)
+    return math.sqrt(x.dot(x))
 
 
 def _min_altitude(p: UvmsParams, name: str, **kwargs) -> MinAltitudeTask:
@@ -334,8 +342,8 @@ def build_mission(
     def at_waypoint(s: Snapshot, memory) -> bool:
         e = pose_error(s.frame("vehicle").X_WF, X_WV_goal)
         return bool(
-            np.linalg.norm(e[3:]) <= p.waypoint_tolerance_m
-            and np.linalg.norm(e[:3]) <= p.waypoint_tolerance_rad
+            _norm(e[3:]) <= p.waypoint_tolerance_m
+            and _norm(e[:3]) <= p.waypoint_tolerance_rad
         )
 
     if p.plan == "navigation":
@@ -377,7 +385,7 @@ def build_mission(
     def landed_and_aligned(s: Snapshot, memory) -> bool:
         # settled: the observer no longer sees a drift, so the frozen vehicle's zero twist (a binary
         # constraint) replaces a command that is already about zero
-        settled = drift is None or float(np.linalg.norm(s.value(drift))) <= p.settled_drift_m_s
+        settled = drift is None or _norm(s.value(drift)) <= p.settled_drift_m_s
         # a hull with mass: the arm starts only once the hull has settled on its skids
         hull_settled = not p.landing_settle or bool(s.value("hull_settled")[0] > 0.5)
         return (
@@ -389,7 +397,7 @@ def build_mission(
 
     def tool_at_nodule(s: Snapshot, memory) -> bool:
         return bool(
-            np.linalg.norm(tool_position.error_m(s)) <= p.tool_tolerance_m
+            _norm(tool_position.error_m(s)) <= p.tool_tolerance_m
             and tool_axis.angle_rad(s) <= p.tool_tolerance_rad
         )
 

@@ -47,7 +47,7 @@ def compute_command(
 ) -> ControllerOutput:
     """Solve the hierarchy and scale the command into the velocity limits (direction kept)."""
     solution = hierarchy.solve(s, action, params)
-    if not np.all(np.isfinite(solution.ydot)):
+    if not np.isfinite(solution.ydot).all():
         bad = [
             name
             for name, r in solution.records.items()
@@ -122,7 +122,7 @@ class TpikController(LeafSystem):
         output.SetFromVector(self._result.Eval(context).ydot)
 
     def CalcScale(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector([self._result.Eval(context).scale])
+        output.SetAtIndex(0, self._result.Eval(context).scale)
 
     def CalcMonitor(self, context: Context, output: BasicVector) -> None:
         result = self._result.Eval(context)

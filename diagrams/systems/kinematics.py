@@ -75,6 +75,7 @@ class KinematicsSystem(LeafSystem):
         self._world = plant.world_frame()
         self._agents = {a.name: a for a in agents}
         self._last: dict[str, tuple] = {}
+        self._value_ports: dict[str, list] = {}
         self._q = self.DeclareVectorInputPort("q", plant.num_positions())
         self._mission = self.DeclareAbstractInputPort("mission_state", AbstractValue.Make(MissionState(None)))
         self._inputs = {
@@ -105,7 +106,10 @@ class KinematicsSystem(LeafSystem):
     def CalcSnapshot(self, context: Context, agent: AgentView) -> Snapshot:
         q = self._q.Eval(context)
         mission = self._mission.Eval(context)
-        values = {name: self._inputs[port].Eval(context) for name, port in agent.values.items()}
+        ports = self._value_ports.get(agent.name)
+        if ports is None:
+            ports = self._value_ports[agent.name] = [(n, self._inputs[p]) for n, p in agent.values.items()]
+        values = {name: port.Eval(context) for name, port in ports}
         # Drake invalidates this after every state update, the supervisor's included, even
         # when nothing changed: rebuild only when an input did (same inputs, same object).
         key = (context.get_time(), q.tobytes(), mission.version, tuple(v.tobytes() for v in values.values()))
@@ -147,7 +151,10 @@ class KinematicsSystem(LeafSystem):
 
     def CalcFramePoses(self, context: Context, output: BasicVector) -> None:
         out = np.empty(16 * len(self.logged_frames))
+        snapshots: dict[str, Snapshot] = {}  # each agent's snapshot evaluated once
         for i, (agent, frame) in enumerate(self.logged_frames):
-            s = self._snapshots[agent].Eval(context)
+            s = snapshots.get(agent)
+            if s is None:
+                s = snapshots[agent] = self._snapshots[agent].Eval(context)
             out[16 * i : 16 * (i + 1)] = s.frame(frame).X_WF.reshape(-1) if frame in s.frames else np.nan
         output.SetFromVector(out)

@@ -54,6 +54,14 @@ class StallRule:
 NO_STALL = StallWatch(None, 0.0, False)
 
 
+def _phase_indices(plan: MissionPlan) -> dict[str, int]:
+    """``plan.phase_index`` of every action, looked up once (the phase is logged every step)."""
+    phases: dict[str, int] = {}
+    for i, name in enumerate(plan.actions):
+        phases.setdefault(name, i)
+    return phases
+
+
 class MissionSupervisor(LeafSystem):
     """Abstract state: a :class:`MissionState` (current action, previous, switch time, memory).
 
@@ -83,6 +91,7 @@ class MissionSupervisor(LeafSystem):
         self.DeclarePeriodicUnrestrictedUpdateEvent(dt, 0.0, self.Update)
         self.DeclareStateOutputPort("mission_state", index)
         self._index = index
+        self._phases = _phase_indices(plan)
         self.DeclareVectorOutputPort("phase", 1, self.CalcPhase)
 
     def full_speed(self, mission: MissionState, s: Snapshot) -> bool:
@@ -110,8 +119,9 @@ class MissionSupervisor(LeafSystem):
         return EventStatus.Succeeded()
 
     def CalcPhase(self, context: Context, output: BasicVector) -> None:
-        current = context.get_abstract_state(self._index).get_value()
-        output.SetFromVector([self.plan.phase_index(current.action.current)])
+        action = context.get_abstract_state(self._index).get_value().action.current
+        phase = self._phases.get(action)
+        output.SetAtIndex(0, self.plan.phase_index(action) if phase is None else phase)
 
     def stall_watch(self, context: Context) -> StallWatch:
         """The watch's state in ``context`` (:data:`NO_STALL` without a stall rule)."""
