@@ -11,6 +11,7 @@ import json
 import os
 import shutil
 import tempfile
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -108,6 +109,20 @@ def _jsonable(x):
     return x
 
 
+LOG_COMPRESSLEVEL = 1
+"""zlib level of ``log.npz``: ``np.savez_compressed`` uses zlib's default (6), which took about twice the
+CPU time for a log 2 % smaller (mission 1's nominal run: 0.32 vs 0.17 s, 4.09 vs 4.17 MB)."""
+
+
+def save_log(path: Path, log: dict[str, np.ndarray]) -> None:
+    """``log`` as ``np.savez_compressed`` writes it (a zip of one ``.npy`` per key, read by ``np.load``),
+    deflated at :data:`LOG_COMPRESSLEVEL`."""
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=LOG_COMPRESSLEVEL) as zf:
+        for key, value in log.items():
+            with zf.open(f"{key}.npy", "w", force_zip64=True) as f:
+                np.lib.format.write_array(f, np.asanyarray(value), allow_pickle=True)  # as savez
+
+
 def hierarchy_tables(sim: Simulation) -> dict[str, list[dict]]:
     return {name: [dataclasses.asdict(row) for row in h.table()] for name, h in sim.hierarchies.items()}
 
@@ -128,7 +143,7 @@ def write_results(
     tmp.chmod(0o755)  # mkdtemp makes it private; a results folder is for everyone to read
     old = None
     try:
-        np.savez_compressed(tmp / "log.npz", **log)
+        save_log(tmp / "log.npz", log)
         summary = {
             "scenario": dataclasses.asdict(sim.scenario),
             "run": {
