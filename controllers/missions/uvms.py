@@ -341,10 +341,7 @@ def build_mission(
 
     def at_waypoint(s: Snapshot, memory) -> bool:
         e = pose_error(s.frame("vehicle").X_WF, X_WV_goal)
-        return bool(
-            _norm(e[3:]) <= p.waypoint_tolerance_m
-            and _norm(e[:3]) <= p.waypoint_tolerance_rad
-        )
+        return bool(_norm(e[3:]) <= p.waypoint_tolerance_m and _norm(e[:3]) <= p.waypoint_tolerance_rad)
 
     if p.plan == "navigation":
         actions = [navigation, Action("end", ("min_altitude", "horizontal_attitude", "stop"))]

@@ -64,7 +64,8 @@ class DriftObserver(LeafSystem):
         if memory[6] > 0.0:
             dt, alpha = self._dt, self._alpha
             drift = context.get_discrete_state(self._drift).get_value().tolist()
+            rows = zip(p, memory[:3], memory[3:6], drift, strict=True)
             state.get_mutable_vector(self._drift).SetFromVector(
-                [d + alpha * ((pi - m) / dt - c - d) for pi, m, c, d in zip(p, memory[:3], memory[3:6], drift)]
+                [d + alpha * ((pi - m) / dt - c - d) for pi, m, c, d in rows]
             )
         state.get_mutable_vector(self._memory).SetFromVector([*p, *v_cmd, 1.0])
