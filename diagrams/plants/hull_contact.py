@@ -175,7 +175,6 @@ class SeaWorld:
         self._q = np.asarray(vehicle_position_indices, dtype=int)
         v = np.asarray(vehicle_velocity_indices, dtype=int)
         self._w, self._v = _as_slice(v[:3]), _as_slice(v[3:])
-        self._current = self.current_W.tolist()
         self._margin_m = 0.05
 
     def velocity(self, q: np.ndarray, v: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -186,7 +185,7 @@ class SeaWorld:
         v[self._v] += self.current_W
         w_W, v_W, held, h = self.contact.constrain(R, p, v[self._w], v[self._v])
         v[self._w], v[self._v] = w_W, v_W
-        signals = np.array([*self._current, 1.0 if held else 0.0, h])
+        signals = np.array([*self.current_W, 1.0 if held else 0.0, h])
         return v, signals
 
     def correct(self, q_next: np.ndarray, clearance_before_m: float) -> np.ndarray:
