@@ -18,6 +18,7 @@ import jinja2
 
 from report import formulas
 from report.figures import FigureBook
+from report.pdf import APPENDIX_ANCHOR, SECTION_ANCHORS, load_weasyprint, write_pdf, write_pdf_job  # noqa: F401
 from report.results import Run, load_runs
 
 PACKAGE_DIR = Path(__file__).resolve().parent
@@ -37,10 +38,9 @@ class Report:
     context: dict
     timings_s: dict[str, float] = field(default_factory=dict)
     pages: dict[str, int] = field(default_factory=dict)
+    pdf_pid: int | None = None
+    """The process that wrote the PDF: the build's worker, or this one when the worker had died."""
 
-
-APPENDIX_ANCHOR = "appendix"
-"""The id of the appendix's section: the main body is every page before the one holding it."""
 OPTIONAL = {
     "ex1_dropout": "nox -s robustness",
     "ex1_dropout_nan": "nox -s robustness",
@@ -62,7 +62,8 @@ def optional_runs(runs: dict, robustness: dict) -> list[dict]:
     return out
 
 
-def _environment() -> jinja2.Environment:
+def _environment(formula_keys: set[str] | None = None) -> jinja2.Environment:
+    """The templates' environment; each formula the templates show is added to ``formula_keys``."""
     env = jinja2.Environment(
         loader=jinja2.FileSystemLoader(TEMPLATES_DIR),
         autoescape=jinja2.select_autoescape(["html", "j2"]),
@@ -74,8 +75,29 @@ def _environment() -> jinja2.Environment:
     env.filters["mm"] = lambda x: NA if x is None else f"{1e3 * x:.3g} mm"
     env.filters["g"] = lambda x, digits=3: NA if x is None else f"{x:.{digits}g}"
     env.filters["sci"] = lambda x: NA if x is None else f"{x:.2e}"
-    env.globals["formula"] = lambda key: jinja2.filters.Markup(formulas.formula_svg(key))
+
+    def formula(key: str) -> jinja2.filters.Markup:
+        if formula_keys is not None:
+            formula_keys.add(key)
+        return jinja2.filters.Markup(formulas.formula_img(key))
+
+    env.globals["formula"] = formula
     return env
+
+
+def _write_formulas(out_dir: Path, keys: set[str]) -> None:
+    """``out_dir/formulas/<key>.svg`` of each formula the report shows (the ``<img>`` of
+    ``formulas.formula_img``); files of formulas it no longer shows are removed."""
+    folder = out_dir / formulas.FORMULAS_DIR
+    folder.mkdir(parents=True, exist_ok=True)
+    for old in folder.glob("*.svg"):
+        if old.stem not in keys:
+            old.unlink()
+    for key in sorted(keys):
+        text = formulas.formula_svg(key)
+        target = folder / f"{key}.svg"
+        if not target.is_file() or target.read_text() != text:
+            target.write_text(text)
 
 
 RECORDINGS_DIR = "recordings"
@@ -120,25 +142,51 @@ class _RecordingLinks:
                 old.unlink()
 
 
-def _start_screenshots(results_dir: Path, names: list[str], out_dir: Path, enabled: bool):
-    """Render the screenshots in a worker process (Drake's VTK renderer and the figures then share the
-    two cores); returns a function that waits for them: name -> shots or the reason there are none."""
+class _Worker:
+    """The build's second process, spawned (Drake's VTK renderer and weasyprint load there, not in the
+    process that makes the figures). It runs its jobs one after another in the order given: the
+    screenshots, weasyprint's import, then the PDF once the HTML exists; on two cores the figures
+    are made meanwhile."""
+
+    def __init__(self):
+        context = multiprocessing.get_context("spawn")
+        self._pool = concurrent.futures.ProcessPoolExecutor(1, mp_context=context)
+
+    def submit(self, fn, *args) -> concurrent.futures.Future:
+        return self._pool.submit(fn, *args)
+
+    def close(self) -> None:
+        self._pool.shutdown(cancel_futures=True)
+
+
+def _start_screenshots(worker: _Worker | None, results_dir: Path, names: list[str], out_dir: Path):
+    """Render the screenshots in the worker (Drake's VTK renderer and the figures then share the two
+    cores); returns a function that waits for them: name -> shots or the reason there are none."""
     from report.screenshots import render_runs
 
-    if not enabled or not names:
+    if worker is None or not names:
         return lambda: {}
-    pool = concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
-    future = pool.submit(render_runs, str(results_dir), names, str(out_dir))
+    future = worker.submit(render_runs, str(results_dir), names, str(out_dir))
 
     def wait() -> dict:
         try:
             return future.result()
         except Exception as e:  # the worker died: say so in the report
             return dict.fromkeys(names, f"{type(e).__name__}: {e}")
-        finally:
-            pool.shutdown()
 
     return wait
+
+
+def _pdf(worker: _Worker | None, html: str, out_dir: Path) -> tuple[Path, dict, dict]:
+    """The PDF written by the worker (its weasyprint already imported), or by this process when there is
+    no worker or it died (a crash while rendering the screenshots); ``(path, pages, how)``, ``how``
+    holding the writing process's ``pid`` and its ``wall_s`` and ``cpu_s``."""
+    if worker is not None:
+        try:
+            return worker.submit(write_pdf_job, html, str(out_dir)).result()
+        except concurrent.futures.process.BrokenProcessPool:
+            pass
+    return write_pdf_job(html, str(out_dir))
 
 
 def _shown(shots, which):
@@ -166,7 +214,26 @@ def build_report(
     out_dir.mkdir(parents=True, exist_ok=True)
     runs = load_runs(results_dir)
     wanted = [n for mod in (mission1, mission2, mission3) for n in mod.SCREENSHOTS if n in runs]
-    job = _start_screenshots(results_dir, wanted, out_dir, screenshots)
+    worker = _Worker() if pdf or (screenshots and wanted) else None
+    try:
+        job = _start_screenshots(worker if screenshots else None, results_dir, wanted, out_dir)
+        if pdf:
+            worker.submit(load_weasyprint)  # after the screenshots, before the HTML is ready
+        report = _build(runs, results_dir, out_dir, job, worker if pdf else None, timings, cpu)
+    finally:
+        if worker is not None:
+            worker.close()
+    timings["total"] = time.perf_counter() - t0
+    timings["cpu_main"] = time.process_time() - cpu0  # the wall time on an idle machine, about
+    timings.update({f"cpu_{k}": v for k, v in cpu.items()})
+    return report
+
+
+def _build(runs, results_dir: Path, out_dir: Path, job, pdf_worker, timings: dict, cpu: dict) -> Report:
+    """``build_report`` once its worker runs: the sections and figures, the HTML, then the PDF
+    (``pdf_worker`` None: no PDF)."""
+    from report import mission1, mission2, mission3
+
     book = FigureBook()
     links = _RecordingLinks(out_dir)
     sections = {}
@@ -201,7 +268,7 @@ def build_report(
     timings["svg"] = time.perf_counter() - t
     cpu["svg"] = time.process_time() - c
     t, c = time.perf_counter(), time.process_time()
-    shots = job() if wanted else {}
+    shots = job()
     shown = {n: sel for mod in (mission1, mission2, mission3) for n, sel in mod.SHOWN.items()}
     shots = {n: _shown(v, shown.get(n)) for n, v in shots.items()}
     timings["screenshots_wait"] = time.perf_counter() - t
@@ -217,7 +284,8 @@ def build_report(
         "built": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
     }
     t, c = time.perf_counter(), time.process_time()
-    template = _environment().get_template("report.html.j2")
+    formula_keys: set[str] = set()
+    template = _environment(formula_keys).get_template("report.html.j2")
     html = template.render(**context)
     # Figures are numbered in the order the text shows them (the sections make them in another order).
     order = {key: i for i, key in enumerate(re.findall(r'<figure id="([^"]+)">', html))}
@@ -227,84 +295,17 @@ def build_report(
     html = template.render(**context)
     html_path = out_dir / "report.html"
     html_path.write_text(html)
+    _write_formulas(out_dir, formula_keys)
     timings["html"] = time.perf_counter() - t
     cpu["html"] = time.process_time() - c
-    pdf_path, pages = None, {}
-    if pdf:
+    pdf_path, pages, pid = None, {}, None
+    if pdf_worker is not None:
         t, c = time.perf_counter(), time.process_time()
-        pdf_path, pages = write_pdf(html, out_dir)
+        pdf_path, pages, how = _pdf(pdf_worker, html, out_dir)
         timings["pdf"] = time.perf_counter() - t
         cpu["pdf"] = time.process_time() - c
-    timings["total"] = time.perf_counter() - t0
-    timings["cpu_main"] = time.process_time() - cpu0  # the wall time on an idle machine, about
-    timings.update({f"cpu_{k}": v for k, v in cpu.items()})
-    return Report(html_path, pdf_path, book, context, timings, pages)
-
-
-def write_pdf(html: str, out_dir: Path) -> tuple[Path, dict[str, int]]:
-    """The PDF of the same HTML with weasyprint (local styles and fonts, no network), and its page
-    counts: ``total``, ``main`` (the pages before the one holding ``APPENDIX_ANCHOR``; all of them if
-    there is no appendix) and ``appendix``."""
-    import logging
-
-    import weasyprint
-
-    logging.getLogger("weasyprint").setLevel(logging.ERROR)
-    logging.getLogger("fontTools").setLevel(logging.ERROR)
-
-    from weasyprint.urls import URLFetcher
-
-    # Local files and inline data only: any other URL stops the build instead of reaching the network.
-    fetcher = URLFetcher(allowed_protocols={"file", "data"}, fail_on_errors=True)
-    path = out_dir / "report.pdf"
-    base = out_dir.resolve()
-    document = weasyprint.HTML(string=html, base_url=str(base), url_fetcher=fetcher).render()
-    # weasyprint resolves every link against base_url (file:///...): written back relative, the
-    # PDF's links follow the report folder wherever it is moved.
-    for page in document.pages:
-        page.links = [(kind, _relative_to(target, base), *rest) for kind, target, *rest in page.links]
-    tmp = path.with_name(f".{path.name}.tmp")
-    document.write_pdf(tmp)
-    os.replace(tmp, path)
-    total = len(document.pages)
-    start = next((i for i, p in enumerate(document.pages) if APPENDIX_ANCHOR in p.anchors), total)
-    sections = _section_pages(document)
-    return path, {"total": total, "main": start, "appendix": total - start, "sections": sections}
-
-
-SECTION_ANCHORS = (
-    "summary",
-    "method",
-    "mission1",
-    "m1-dynamics",
-    "mission2",
-    "mission3",
-    "dynamics",
-    "robustness",
-)
-"""The main body's sections in the order of the report (``_section_pages`` counts each one's pages)."""
-
-
-def _section_pages(document) -> dict[str, float]:
-    """Pages [-] of each section of ``SECTION_ANCHORS`` present: from the page holding its anchor to the
-    page before the one holding the next anchor (a page two sections share counts for the later one)."""
-    first = {}
-    for i, page in enumerate(document.pages):
-        for a in (*SECTION_ANCHORS, APPENDIX_ANCHOR):
-            if a in page.anchors and a not in first:
-                first[a] = i
-    order = sorted(first.items(), key=lambda kv: kv[1])
-    out = {}
-    for (name, i), (_, j) in zip(order, order[1:] + [("end", len(document.pages))], strict=True):
-        if name != APPENDIX_ANCHOR:
-            out[name] = float(j - i)
-    return out
-
-
-def _relative_to(target: str, base: Path) -> str:
-    """``file:///<base>/x/y.html#a`` -> ``x/y.html#a``; any other target as it is."""
-    prefix = base.as_uri() + "/"
-    return target[len(prefix) :] if isinstance(target, str) and target.startswith(prefix) else target
+        timings["pdf_writer_wall"], timings["pdf_writer_cpu"], pid = how["wall_s"], how["cpu_s"], how["pid"]
+    return Report(html_path, pdf_path, book, context, timings, pages, pid)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -201,12 +201,15 @@ def small_multiples(
 
 def to_svg(fig: Figure, salt: str) -> str:
     """The figure as an SVG document: no metadata (it names external URLs), fonts as text
-    (DejaVu Sans, present wherever matplotlib is), ids salted by ``salt``."""
+    (DejaVu Sans, present wherever matplotlib is), ids salted by ``salt``; rewritten by
+    ``svgslim.slim`` (the same drawing, fewer nodes for weasyprint to draw)."""
+    from report.svgslim import slim
+
     buf = io.StringIO()
     style = {"svg.hashsalt": salt, "svg.fonttype": "none", "font.family": "DejaVu Sans"}
     with mpl.rc_context(style):
         fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None})
-    return _SVG_METADATA.sub("", buf.getvalue())
+    return slim(_SVG_METADATA.sub("", buf.getvalue()))
 
 
 class FigureBook:

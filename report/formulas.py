@@ -1,4 +1,5 @@
-"""Formulas of the report: matplotlib mathtext rendered to inline SVG (weasyprint shows SVG, not MathML)."""
+"""Formulas of the report: matplotlib mathtext rendered to SVG (weasyprint shows SVG, not MathML), one file
+per formula beside the report (``formulas/<key>.svg``), shown by an ``<img>`` like the figures."""
 
 from __future__ import annotations
 
@@ -11,6 +12,8 @@ from pathlib import Path
 
 import matplotlib as mpl
 from matplotlib import mathtext
+
+from report import svgslim
 
 _PROLOGUE = re.compile(r"^.*?(?=<svg)", re.S)
 _METADATA = re.compile(r"<metadata>.*?</metadata>\s*", re.S)
@@ -106,19 +109,30 @@ FORMULAS: dict[str, str] = {
 
 CACHE_DIR = Path(__file__).resolve().parent / "static" / "formulas"
 """Rendered formulas, one SVG per formula text (mathtext's parser costs about 0.3 s a formula, most of
-a build's time): named by a hash of the text, the font size and matplotlib's version, so a changed
-formula or another matplotlib renders anew."""
+a build's time): named by a hash of the text, the font size, matplotlib's version and the rewrite's
+(``svgslim.VERSION``), so a changed formula, another matplotlib or another rewrite renders anew."""
+FORMULAS_DIR = "formulas"
+"""The folder of the report (beside ``report.html``) holding the formulas' SVG files."""
 
 
 def _cache_path(key: str, fontsize: float) -> Path:
-    digest = hashlib.sha256(f"{FORMULAS[key]}|{fontsize}|{mpl.__version__}".encode()).hexdigest()[:16]
+    text = f"{FORMULAS[key]}|{fontsize}|{mpl.__version__}|slim {svgslim.VERSION}"
+    digest = hashlib.sha256(text.encode()).hexdigest()[:16]
     return CACHE_DIR / f"{key}-{digest}.svg"
+
+
+def formula_img(key: str) -> str:
+    """The ``<img>`` of formula ``key`` in the report (its file: ``FORMULAS_DIR/<key>.svg``); its text
+    is the mathtext source."""
+    from html import escape
+
+    return f'<img src="{FORMULAS_DIR}/{key}.svg" alt="{escape(FORMULAS[key])}">'
 
 
 @functools.cache
 def formula_svg(key: str, fontsize: float = 11.0) -> str:
-    """The formula ``key`` as an inline ``<svg>`` element: from ``CACHE_DIR`` when rendered before,
-    else rendered and stored there (a read-only checkout renders every build)."""
+    """The formula ``key`` as an ``<svg>`` document: from ``CACHE_DIR`` when rendered before, else
+    rendered and stored there (a read-only checkout renders every build)."""
     path = _cache_path(key, fontsize)
     if path.is_file():
         return path.read_text()
@@ -134,10 +148,11 @@ def formula_svg(key: str, fontsize: float = 11.0) -> str:
 
 
 def render_formula(key: str, fontsize: float = 11.0) -> str:
-    """The formula ``key`` rendered by matplotlib's mathtext as an ``<svg>`` element."""
+    """The formula ``key`` rendered by matplotlib's mathtext as an ``<svg>`` document (one filled path
+    per glyph: ``svgslim.slim`` of mathtext's glyph ``<use>`` elements)."""
     tex = FORMULAS[key]
     buf = io.StringIO()
     with mpl.rc_context({"svg.hashsalt": f"formula-{key}", "svg.fonttype": "path", "mathtext.fontset": "cm"}):
         mathtext.math_to_image(tex, buf, prop=mpl.font_manager.FontProperties(size=fontsize), format="svg")
     text = _METADATA.sub("", _PROLOGUE.sub("", buf.getvalue(), count=1))
-    return text
+    return svgslim.slim(text)
