@@ -98,14 +98,14 @@ def iauv_scene(hull_size_m, bottom_z_m: float):
 
 def iauv_gltf(hull_size_m, bottom_z_m: float) -> Path:
     """The glTF file of :func:`iauv_scene` (written once, atomically, named by its parameters)."""
-    import trimesh
-
     key = hashlib.sha256(
         f"{VERSION} {list(map(float, hull_size_m))} {float(bottom_z_m)}".encode()
     ).hexdigest()[:16]
     path = cache_root() / "iauv" / f"iauv-{key}.gltf"
     if path.is_file():
         return path
+    import trimesh  # only to write the file (imported, it costs seconds of a process that only reads it)
+
     scene = trimesh.Scene()
     for name, (mesh, colour) in iauv_scene(hull_size_m, bottom_z_m).items():
         mesh.visual = trimesh.visual.TextureVisuals(

@@ -81,9 +81,6 @@ def _key(*parts) -> str:
 def seabed_gltf(terrain, x_range, y_range, resolution_m: float) -> Path:
     """The glTF file of ``terrain`` tessellated as ``Terrain.mesh`` does, textured by
     :func:`sediment_texture` (a matte PBR material: metallic 0, roughness 0.95)."""
-    import trimesh
-    from PIL import Image
-
     key = _key(
         repr(terrain),
         repr(terrain.ridges),
@@ -98,6 +95,9 @@ def seabed_gltf(terrain, x_range, y_range, resolution_m: float) -> Path:
     path = cache_root() / "seabed" / f"seabed-{key}.gltf"
     if path.is_file():
         return path
+    import trimesh  # only to write the file (imported, it costs seconds of a process that only reads it)
+    from PIL import Image
+
     V, N, T = terrain.mesh(x_range, y_range, resolution_m)
     (x0, x1), (y0, y1) = x_range, y_range
     uv = np.column_stack([(V[:, 0] - x0) / (x1 - x0), (V[:, 1] - y0) / (y1 - y0)])
@@ -145,11 +145,11 @@ def nodule_rock(radius_m: float, seed: int = 7):
 
 def nodule_gltf(radius_m: float) -> Path:
     """The glTF file of :func:`nodule_rock` in ``NODULE_RGBA`` (rough, slightly glossy)."""
-    import trimesh
-
     path = cache_root() / "seabed" / f"nodule-{_key(float(radius_m), NODULE_RGBA, NODULE_ROUGHNESS)}.gltf"
     if path.is_file():
         return path
+    import trimesh  # only to write the file
+
     rock = nodule_rock(radius_m)
     rock.visual = trimesh.visual.TextureVisuals(
         material=trimesh.visual.material.PBRMaterial(
