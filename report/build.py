@@ -14,12 +14,15 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import jinja2
+from typing import TYPE_CHECKING
 
-from report import formulas
-from report.figures import FigureBook
 from report.pdf import APPENDIX_ANCHOR, SECTION_ANCHORS, load_weasyprint, write_pdf, write_pdf_job  # noqa: F401
-from report.results import Run, load_runs
+
+if TYPE_CHECKING:  # imported where used: the worker starts before this process loads matplotlib
+    import jinja2
+
+    from report.figures import FigureBook
+    from report.results import Run
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 TEMPLATES_DIR = PACKAGE_DIR / "templates"
@@ -64,6 +67,10 @@ def optional_runs(runs: dict, robustness: dict) -> list[dict]:
 
 def _environment(formula_keys: set[str] | None = None) -> jinja2.Environment:
     """The templates' environment; each formula the templates show is added to ``formula_keys``."""
+    import jinja2
+
+    from report import formulas
+
     env = jinja2.Environment(
         loader=jinja2.FileSystemLoader(TEMPLATES_DIR),
         autoescape=jinja2.select_autoescape(["html", "j2"]),
@@ -88,6 +95,8 @@ def _environment(formula_keys: set[str] | None = None) -> jinja2.Environment:
 def _write_formulas(out_dir: Path, keys: set[str]) -> None:
     """``out_dir/formulas/<key>.svg`` of each formula the report shows (the ``<img>`` of
     ``formulas.formula_img``); files of formulas it no longer shows are removed."""
+    from report import formulas
+
     folder = out_dir / formulas.FORMULAS_DIR
     folder.mkdir(parents=True, exist_ok=True)
     for old in folder.glob("*.svg"):
@@ -205,17 +214,22 @@ def build_report(
     screenshots: bool = True,
 ) -> Report:
     """Write ``out_dir/report.html`` (and ``report.pdf``) from every run under ``results_dir``."""
-    from report import mission1, mission2, mission3
-
     timings: dict[str, float] = {}
     cpu: dict[str, float] = {}  # the same stages' CPU time [s] of this process
     t0, cpu0 = time.perf_counter(), time.process_time()
     results_dir, out_dir = Path(results_dir), Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    runs = load_runs(results_dir)
-    wanted = [n for mod in (mission1, mission2, mission3) for n in mod.SCREENSHOTS if n in runs]
-    worker = _Worker() if pdf or (screenshots and wanted) else None
+    worker = _Worker() if pdf or screenshots else None
     try:
+        if screenshots:
+            from report.screenshots import load_modules
+
+            worker.submit(load_modules)  # the worker imports Drake's renderer while this process imports
+        from report import mission1, mission2, mission3
+        from report.results import load_runs
+
+        runs = load_runs(results_dir)
+        wanted = [n for mod in (mission1, mission2, mission3) for n in mod.SCREENSHOTS if n in runs]
         job = _start_screenshots(worker if screenshots else None, results_dir, wanted, out_dir)
         if pdf:
             worker.submit(load_weasyprint)  # after the screenshots, before the HTML is ready
@@ -233,6 +247,7 @@ def _build(runs, results_dir: Path, out_dir: Path, job, pdf_worker, timings: dic
     """``build_report`` once its worker runs: the sections and figures, the HTML, then the PDF
     (``pdf_worker`` None: no PDF)."""
     from report import mission1, mission2, mission3
+    from report.figures import FigureBook
 
     book = FigureBook()
     links = _RecordingLinks(out_dir)

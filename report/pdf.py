@@ -81,7 +81,9 @@ def _section_pages(document) -> dict[str, float]:
             if a in page.anchors and a not in first:
                 first[a] = i
     order = sorted(first.items(), key=lambda kv: kv[1])
-    out = {}
+    out: dict[str, float] = {}
+    if not order:  # a document without any section (none of the report's)
+        return out
     for (name, i), (_, j) in zip(order, order[1:] + [("end", len(document.pages))], strict=True):
         if name != APPENDIX_ANCHOR:
             out[name] = float(j - i)

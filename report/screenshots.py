@@ -281,6 +281,27 @@ def manipulation_shot(run, out_dir: Path, renderers: dict | None = None) -> Shot
     return phase_shot(run, "manipulation", out_dir, renderers)
 
 
+def load_modules() -> float:
+    """Import what ``render_runs`` needs (the build's worker does this first, while the main process
+    imports its own); the CPU time it took [s]."""
+    import time
+
+    c = time.process_time()
+    import PIL.Image  # noqa: F401
+    import pydrake.geometry  # noqa: F401
+    import pydrake.systems.rendering  # noqa: F401
+    import pydrake.systems.sensors  # noqa: F401
+    from pydrake.common.yaml import yaml_load_typed  # noqa: F401
+
+    import diagrams.plants.panda_cell  # noqa: F401
+    import diagrams.plants.uvms  # noqa: F401
+    import diagrams.scenario  # noqa: F401
+    import diagrams.scene_views  # noqa: F401
+    import report.results  # noqa: F401
+
+    return time.process_time() - c
+
+
 def render_runs(results_dir: str, names: list[str], out_dir: str) -> dict[str, list[Shot] | str]:
     """Screenshots of the named runs (a worker process runs this while the figures are made):
     name -> its shots, or the one-line reason they could not be rendered."""

@@ -29,8 +29,6 @@ import xml.etree.ElementTree as ET
 
 SVG_NS = "http://www.w3.org/2000/svg"
 XLINK_NS = "http://www.w3.org/1999/xlink"
-ET.register_namespace("", SVG_NS)
-ET.register_namespace("xlink", XLINK_NS)
 _G, _PATH, _USE, _STYLE, _DEFS = (f"{{{SVG_NS}}}{t}" for t in ("g", "path", "use", "style", "defs"))
 _HREF = f"{{{XLINK_NS}}}href"
 
@@ -45,7 +43,7 @@ PRESENTATION = frozenset(
 """CSS properties that SVG also accepts as attributes (the ones matplotlib's styles use, and a few
 more): a style holding any other keeps the document as it is."""
 _NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
-VERSION = 3
+VERSION = 5
 """Bump when ``slim``'s output changes (the formulas' cache is keyed by it)."""
 
 
@@ -65,9 +63,43 @@ def slim(svg: str) -> str:
         for path in root.iter(_PATH):  # one space between numbers (matplotlib ends each command with a
             if "d" in path.attrib:  # newline, which an attribute written back holds as "&#10;")
                 path.set("d", " ".join(path.get("d").split()))
+        return _serialise(root)
     except (Unsupported, ET.ParseError):
         return svg
-    return ET.tostring(root, encoding="unicode")
+
+
+def _serialise(root: ET.Element) -> str:
+    """The tree as SVG text, SVG's namespace the default and XLink's ``xlink:`` (written here, not by
+    ``ET.tostring``: its prefixes come from a registry any library in the process may change)."""
+    from xml.sax.saxutils import escape, quoteattr
+
+    prefixes = {SVG_NS: "", XLINK_NS: "xlink:", "http://www.w3.org/XML/1998/namespace": "xml:"}
+
+    def name(qualified: str) -> str:
+        if not qualified.startswith("{"):
+            return qualified
+        uri, local = qualified[1:].split("}", 1)
+        if uri not in prefixes:
+            raise Unsupported(f"namespace {uri}")
+        return prefixes[uri] + local
+
+    out: list[str] = []
+
+    def write(el: ET.Element, top: bool) -> None:
+        attrs = [f' xmlns="{SVG_NS}" xmlns:xlink="{XLINK_NS}"'] if top else []
+        attrs += [f" {name(k)}={quoteattr(v)}" for k, v in el.attrib.items()]
+        out.append(f"<{name(el.tag)}{''.join(attrs)}")
+        if len(el) or el.text:
+            out.append(">" + escape(el.text or ""))
+            for child in el:
+                write(child, False)
+            out.append(f"</{name(el.tag)}>")
+        else:
+            out.append("/>")
+        out.append(escape(el.tail or ""))
+
+    write(root, True)
+    return "".join(out)
 
 
 @functools.lru_cache(maxsize=4096)
