@@ -13,10 +13,15 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-
 from typing import TYPE_CHECKING
 
-from report.pdf import APPENDIX_ANCHOR, SECTION_ANCHORS, load_weasyprint, write_pdf, write_pdf_job  # noqa: F401
+from report.pdf import (  # noqa: F401 (write_pdf, the anchors: part of this module's API)
+    APPENDIX_ANCHOR,
+    SECTION_ANCHORS,
+    load_weasyprint,
+    write_pdf,
+    write_pdf_job,
+)
 
 if TYPE_CHECKING:  # imported where used: the worker starts before this process loads matplotlib
     import jinja2
@@ -43,6 +48,7 @@ class Report:
     pages: dict[str, int] = field(default_factory=dict)
     pdf_pid: int | None = None
     """The process that wrote the PDF: the build's worker, or this one when the worker had died."""
+
 
 OPTIONAL = {
     "ex1_dropout": "nox -s robustness",
@@ -219,16 +225,17 @@ def build_report(
     t0, cpu0 = time.perf_counter(), time.process_time()
     results_dir, out_dir = Path(results_dir), Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    worker = _Worker() if pdf or screenshots else None
+    from report.results import load_runs
+
+    runs = load_runs(results_dir)
+    worker = _Worker() if pdf or (screenshots and runs) else None
     try:
-        if screenshots:
+        if screenshots and runs:
             from report.screenshots import load_modules
 
             worker.submit(load_modules)  # the worker imports Drake's renderer while this process imports
         from report import mission1, mission2, mission3
-        from report.results import load_runs
 
-        runs = load_runs(results_dir)
         wanted = [n for mod in (mission1, mission2, mission3) for n in mod.SCREENSHOTS if n in runs]
         job = _start_screenshots(worker if screenshots else None, results_dir, wanted, out_dir)
         if pdf:

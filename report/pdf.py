@@ -69,7 +69,8 @@ def write_pdf_job(html: str, out_dir: str) -> tuple[Path, dict, dict]:
     (``pid``, ``wall_s``, ``cpu_s``)."""
     t, c = time.perf_counter(), time.process_time()
     path, pages = write_pdf(html, Path(out_dir))
-    return path, pages, {"pid": os.getpid(), "wall_s": time.perf_counter() - t, "cpu_s": time.process_time() - c}
+    how = {"pid": os.getpid(), "wall_s": time.perf_counter() - t, "cpu_s": time.process_time() - c}
+    return path, pages, how
 
 
 def _section_pages(document) -> dict[str, float]:

@@ -32,10 +32,10 @@ def _pixels(svgs: list[str], tmp: Path, name: str) -> list[np.ndarray]:
     for i, svg in enumerate(svgs):
         (folder / f"{i}.svg").write_text(svg)
     body = "".join(f'<p style="break-after: page"><img src="{i}.svg"></p>' for i in range(len(svgs)))
-    weasyprint.HTML(string=f"<html><body>{body}</body></html>", base_url=str(folder) + "/").write_pdf(
-        folder / "out.pdf"
-    )
-    subprocess.run(["pdftoppm", "-r", str(DPI), "-png", str(folder / "out.pdf"), str(folder / "p")], check=True)
+    html = weasyprint.HTML(string=f"<html><body>{body}</body></html>", base_url=str(folder) + "/")
+    html.write_pdf(folder / "out.pdf")
+    pdf = folder / "out.pdf"
+    subprocess.run(["pdftoppm", "-r", str(DPI), "-png", str(pdf), str(folder / "p")], check=True)
     pages = sorted(folder.glob("p-*.png"))
     assert len(pages) == len(svgs)
     return [np.asarray(Image.open(p).convert("RGB")).astype(int) for p in pages]
@@ -103,7 +103,10 @@ def test_slimmed_formula_draws_the_same_pixels(tmp_path, monkeypatch):
     assert np.any(before != 255), "blank drawing"
 
 
-SVG_HEAD = '<svg xmlns="http://www.w3.org/2000/svg" xmlns:xlink="http://www.w3.org/1999/xlink" width="10pt" height="10pt">'
+SVG_HEAD = (
+    '<svg xmlns="http://www.w3.org/2000/svg" xmlns:xlink="http://www.w3.org/1999/xlink" '
+    'width="10pt" height="10pt">'
+)
 
 
 def test_slim_applies_the_cascade_in_weasyprints_order():
@@ -133,12 +136,14 @@ def test_slim_keeps_a_subscript_glyph_in_two_matrices():
     writes 6): the copy gets a group with the use's transform and keeps its own; an unscaled glyph's
     product (1/64 = 0.015625) is exact: one path."""
     svg = (
-        SVG_HEAD + '<defs><path id="g" d="M 1031 -72 Q 741 -72 566 140 z" transform="scale(0.015625)"/></defs>'
+        SVG_HEAD
+        + '<defs><path id="g" d="M 1031 -72 Q 741 -72 566 140 z" transform="scale(0.015625)"/></defs>'
         '<use xlink:href="#g" transform="translate(10.5 2) scale(0.7)"/>'
         '<use xlink:href="#g" transform="translate(20.25 2)"/></svg>'
     )
     out = svgslim.slim(svg)
-    assert re.search(r'<g [^>]*transform="translate\(10.5 2\) scale\(0.7\)"[^>]*><path [^>]*transform="scale\(0.015625\)"', out), out
+    group = r'<g [^>]*transform="translate\(10.5 2\) scale\(0.7\)"[^>]*>'
+    assert re.search(group + r'<path [^>]*transform="scale\(0.015625\)"', out), out
     assert re.search(r'<path [^>]*transform="translate\(20.25 2\) scale\(0.015625\)"', out), out
     assert "M 1031 -72 Q 741 -72 566 140 z" in out  # the glyph's data as it was
 
@@ -160,7 +165,8 @@ def test_slim_keeps_a_document_it_cannot_rewrite_exactly(body):
 def test_slim_keeps_a_use_drawn_in_its_own_space():
     """A use with a clip (applied after the use's transform, before its x/y) or a rotation stays a use."""
     svg = (
-        SVG_HEAD + '<defs><path id="m" d="M 0 0 L 0 3"/><clipPath id="c"><rect width="5" height="5"/></clipPath></defs>'
+        SVG_HEAD + '<defs><path id="m" d="M 0 0 L 0 3"/>'
+        '<clipPath id="c"><rect width="5" height="5"/></clipPath></defs>'
         '<use xlink:href="#m" x="1" y="1" clip-path="url(#c)"/>'
         '<use xlink:href="#m" transform="rotate(30)"/></svg>'
     )
