@@ -242,18 +242,8 @@ if COMPILED:
     # ``X * a``, ``R.any()``) into its own broadcasting loop, about three times the compile time
     # of these loops, for the same operations on each element in the same order (same bits).
     @_jit
-    def _sub_nb(A, B):  # pragma: no cover - compiled
-        """``A - B`` (m x n)."""
-        m, n = A.shape
-        C = np.empty((m, n))
-        for i in range(m):
-            for j in range(n):
-                C[i, j] = A[i, j] - B[i, j]
-        return C
-
-    @_jit
     def _add_scaled_nb(A, s, B):  # pragma: no cover - compiled
-        """``A + s * B`` (m x n)."""
+        """``A + s * B`` (m x n); ``s = -1`` gives exactly ``A - B`` (negation is exact)."""
         m, n = A.shape
         C = np.empty((m, n))
         for i in range(m):
@@ -467,7 +457,7 @@ if COMPILED:
         else:
             XtA = _scale_cols_nb(X.T, a)
             P2 = _mm(_reg_pinv_psd_nb(_mm(XtA, X), lam, threshold), _scale_cols_nb(XtA, a))
-        R = _sub_nb(eye, Q)
+        R = _add_scaled_nb(eye, -1.0, Q)
         if q_is_eye or not _nonzero_nb(R):
             return P2, P2
         if Z.shape[0] < n:
@@ -487,7 +477,7 @@ if COMPILED:
         """``(RegPinv(Q^T Q), RegPinv(Q^T Q + eta R^T R))`` of the residual-damping level."""
         M = _mm(Q.T, Q)
         Rp2 = _reg_pinv_psd_nb(M, lam, threshold)
-        R = _sub_nb(eye, Q)
+        R = _add_scaled_nb(eye, -1.0, Q)
         if q_is_eye or not _nonzero_nb(R):
             return Rp2, Rp2
         return Rp2, _reg_pinv_psd_nb(_add_scaled_nb(M, eta, _mm(R.T, R)), lam, threshold)
@@ -548,7 +538,7 @@ if COMPILED:
                 G = _mm(QP2, _mm(X, P1))
                 rho = _vadd_nb(rho, 1.0, _mv(G, _vadd_nb(x, -1.0, _mv(J, rho))))
                 if found:
-                    K = _sub_nb(K, _mm(G, _mm(J, K)))
+                    K = _add_scaled_nb(K, -1.0, _mm(G, _mm(J, K)))
                 else:
                     for c in range(m):  # rows of zero activation are dropped: their columns stay 0
                         j = idx[c] - lo - row0
@@ -556,7 +546,7 @@ if COMPILED:
                             for r in range(n):
                                 K[r, j] = G[r, c]
                     found = True
-            Q = _sub_nb(Q, _mm(QP2, X))
+            Q = _add_scaled_nb(Q, -1.0, _mm(QP2, X))
             q_is_eye = False
         if dim == 0:
             if not _vnonzero_nb(rho):  # no level asked for anything: the command is exactly zero
@@ -567,7 +557,7 @@ if COMPILED:
         G = _mm(Q, _mm(Rp2, _mm(Q.T, _mm(Q, _mm(Rp1, Q.T)))))
         if _vnonzero_nb(rho):
             rho = _vadd_nb(rho, -1.0, _mv(G, rho))
-        return rho, _sub_nb(K, _mm(G, K))
+        return rho, _add_scaled_nb(K, -1.0, _mm(G, K))
 
     def _solve_nb(a_all, J_all, x_all, starts, n, lam, threshold, eta):  # pragma: no cover - compiled
         """The command of the hierarchy (the kernel without a map)."""
